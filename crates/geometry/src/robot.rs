@@ -1,0 +1,347 @@
+//! Thrusters mounted on revolute joints, and the configuration matrix they give.
+
+use std::path::{Path, PathBuf};
+
+use nalgebra::{DMatrix, Unit, UnitQuaternion, Vector3, Vector6};
+use serde::{Deserialize, Serialize};
+
+use crate::error::GeometryError;
+use crate::thruster::{ThrusterModel, ThrusterModelFile};
+
+/// A revolute joint whose angle moves one or more thrusters.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Joint {
+    /// Name used in files and messages (e.g. `alpha_F`).
+    pub name: String,
+    /// Lower joint limit (rad).
+    pub min_rad: f64,
+    /// Upper joint limit (rad).
+    pub max_rad: f64,
+    /// Largest joint speed (rad/s): the joint moves at most `rate_max_rad_s * dt` per sample.
+    pub rate_max_rad_s: f64,
+    /// Angle at which the thruster poses of its mounts are given (rad).
+    pub reference_rad: f64,
+}
+
+/// One thruster: where it sits and where it pushes, fixed or on a joint.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Mount {
+    /// Name used in files and messages.
+    pub name: String,
+    /// Index of the joint that moves it; `None` for a fixed thruster.
+    pub joint: Option<usize>,
+    /// A point on the hinge axis, body frame (m). Unused for a fixed thruster.
+    pub hinge_point_m: Vector3<f64>,
+    /// Unit hinge axis, body frame; a positive angle turns right-handed about it.
+    pub hinge_axis: Unit<Vector3<f64>>,
+    /// Thruster position at the joint's reference angle, body frame (m).
+    pub position_m: Vector3<f64>,
+    /// Unit thrust direction at the joint's reference angle, body frame.
+    pub direction: Unit<Vector3<f64>>,
+}
+
+/// A column of A and its first and second derivative with respect to the thruster's own
+/// joint angle (both zero for a fixed thruster).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ColumnDerivatives {
+    /// `(u ; r x u)`.
+    pub column: Vector6<f64>,
+    /// d column / d alpha.
+    pub first: Vector6<f64>,
+    /// d^2 column / d alpha^2.
+    pub second: Vector6<f64>,
+}
+
+/// A vehicle: joints, thruster mounts and the thruster model they all share.
+#[derive(Clone, Debug)]
+pub struct Robot {
+    /// Name from the robot file.
+    pub name: String,
+    /// The joints, in the order of the angle vector alpha.
+    pub joints: Vec<Joint>,
+    /// The thrusters, in the order of the columns of A.
+    pub mounts: Vec<Mount>,
+    /// Thrust, PWM and power of one thruster (every thruster of the robot uses it).
+    pub thruster: ThrusterModel,
+}
+
+/// Pose of one thruster at a given angle.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Pose {
+    /// Position, body frame (m).
+    pub position_m: Vector3<f64>,
+    /// Unit thrust direction, body frame.
+    pub direction: Vector3<f64>,
+}
+
+impl Robot {
+    /// Builds and checks a robot from its parts.
+    pub fn new(
+        name: impl Into<String>,
+        joints: Vec<Joint>,
+        mounts: Vec<Mount>,
+        thruster: ThrusterModel,
+    ) -> Result<Self, GeometryError> {
+        for joint in &joints {
+            let finite = [
+                joint.min_rad,
+                joint.max_rad,
+                joint.rate_max_rad_s,
+                joint.reference_rad,
+            ]
+            .iter()
+            .all(|v| v.is_finite());
+            if !finite || joint.min_rad > joint.max_rad || joint.rate_max_rad_s <= 0.0 {
+                return Err(GeometryError::InvalidJoint {
+                    joint: joint.name.clone(),
+                    reason: "limits must be finite with min <= max and a positive rate limit"
+                        .into(),
+                });
+            }
+        }
+        for mount in &mounts {
+            if let Some(j) = mount.joint {
+                if j >= joints.len() {
+                    return Err(GeometryError::UnknownJoint {
+                        thruster: mount.name.clone(),
+                        joint: format!("#{j}"),
+                    });
+                }
+            }
+        }
+        if mounts.is_empty() {
+            return Err(GeometryError::NoThrusters);
+        }
+        Ok(Self {
+            name: name.into(),
+            joints,
+            mounts,
+            thruster,
+        })
+    }
+
+    /// Reads a robot file (TOML, see `scenarios/robots/karst.toml`). The thruster table path
+    /// in it is relative to the robot file.
+    pub fn from_file(path: impl AsRef<Path>) -> Result<Self, GeometryError> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|e| GeometryError::Io {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
+        let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+        Self::from_toml_str(&text, &dir).map_err(|e| e.in_file(path))
+    }
+
+    /// Parses a robot from TOML text; `base_dir` resolves the thruster table path.
+    pub fn from_toml_str(text: &str, base_dir: &Path) -> Result<Self, GeometryError> {
+        let file: RobotFile = toml::from_str(text).map_err(|e| GeometryError::Parse {
+            path: PathBuf::new(),
+            message: e.to_string(),
+        })?;
+        file.build(base_dir)
+    }
+
+    /// Number of thrusters (columns of A).
+    pub fn thruster_count(&self) -> usize {
+        self.mounts.len()
+    }
+
+    /// Number of joints (entries of alpha).
+    pub fn joint_count(&self) -> usize {
+        self.joints.len()
+    }
+
+    /// Checks that `alpha` has one finite angle per joint, each within its limits.
+    pub fn check_angles(&self, alpha: &[f64]) -> Result<(), GeometryError> {
+        if alpha.len() != self.joints.len() {
+            return Err(GeometryError::AngleCount {
+                expected: self.joints.len(),
+                got: alpha.len(),
+            });
+        }
+        for (joint, &a) in self.joints.iter().zip(alpha) {
+            if !a.is_finite() || a < joint.min_rad || a > joint.max_rad {
+                return Err(GeometryError::AngleOutOfRange {
+                    joint: joint.name.clone(),
+                    value_deg: a.to_degrees(),
+                    min_deg: joint.min_rad.to_degrees(),
+                    max_deg: joint.max_rad.to_degrees(),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// The joint angle that moves thruster `i` relative to its reference (0 if fixed).
+    fn turn(&self, i: usize, alpha: &[f64]) -> f64 {
+        match self.mounts[i].joint {
+            Some(j) => alpha[j] - self.joints[j].reference_rad,
+            None => 0.0,
+        }
+    }
+
+    /// Position and direction of thruster `i` at the angles `alpha`.
+    ///
+    /// # Panics
+    /// If `i` is out of range or `alpha` is shorter than the joint count.
+    pub fn pose(&self, i: usize, alpha: &[f64]) -> Pose {
+        let m = &self.mounts[i];
+        let rot = UnitQuaternion::from_axis_angle(&m.hinge_axis, self.turn(i, alpha));
+        Pose {
+            position_m: m.hinge_point_m + rot * (m.position_m - m.hinge_point_m),
+            direction: rot * m.direction.into_inner(),
+        }
+    }
+
+    /// Column `i` of A and its derivatives with respect to that thruster's joint angle.
+    ///
+    /// A rotation about the unit axis `a` has d(R v)/dtheta = a x (R v), so with
+    /// `p = r - hinge`: u' = a x u, u'' = a x u', p' = a x p, p'' = a x p', and
+    /// `(r x u)' = p' x u + r x u'`, `(r x u)'' = p'' x u + 2 p' x u' + r x u''`.
+    ///
+    /// # Panics
+    /// As [`Robot::pose`].
+    pub fn column(&self, i: usize, alpha: &[f64]) -> ColumnDerivatives {
+        let m = &self.mounts[i];
+        let Pose {
+            position_m: r,
+            direction: u,
+        } = self.pose(i, alpha);
+        let stack = |f: Vector3<f64>, t: Vector3<f64>| Vector6::new(f.x, f.y, f.z, t.x, t.y, t.z);
+        let column = stack(u, r.cross(&u));
+        if m.joint.is_none() {
+            return ColumnDerivatives {
+                column,
+                first: Vector6::zeros(),
+                second: Vector6::zeros(),
+            };
+        }
+        let a = m.hinge_axis.into_inner();
+        let p = r - m.hinge_point_m;
+        let (du, dp) = (a.cross(&u), a.cross(&p));
+        let (ddu, ddp) = (a.cross(&du), a.cross(&dp));
+        ColumnDerivatives {
+            column,
+            first: stack(du, dp.cross(&u) + r.cross(&du)),
+            second: stack(ddu, ddp.cross(&u) + 2.0 * dp.cross(&du) + r.cross(&ddu)),
+        }
+    }
+
+    /// The 6xN configuration matrix A(alpha). Allocates its result: for setup and tools;
+    /// a control loop fills its own buffer from [`Robot::column`].
+    ///
+    /// # Panics
+    /// As [`Robot::pose`].
+    pub fn configuration_matrix(&self, alpha: &[f64]) -> DMatrix<f64> {
+        let mut a = DMatrix::zeros(6, self.thruster_count());
+        for i in 0..self.thruster_count() {
+            a.set_column(i, &self.column(i, alpha).column);
+        }
+        a
+    }
+}
+
+/// The robot file as written (angles in degrees).
+#[derive(Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+struct RobotFile {
+    name: String,
+    #[serde(default)]
+    joints: Vec<JointFile>,
+    thrusters: Vec<MountFile>,
+    thruster_model: ThrusterModelFile,
+}
+
+#[derive(Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+struct JointFile {
+    name: String,
+    min_deg: f64,
+    max_deg: f64,
+    rate_max_deg_s: f64,
+    reference_deg: f64,
+}
+
+#[derive(Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+struct MountFile {
+    name: String,
+    joint: Option<String>,
+    hinge_point_m: Option<[f64; 3]>,
+    hinge_axis: Option<[f64; 3]>,
+    position_m: [f64; 3],
+    direction: [f64; 3],
+}
+
+fn unit(thruster: &str, key: &str, v: [f64; 3]) -> Result<Unit<Vector3<f64>>, GeometryError> {
+    let v = Vector3::from(v);
+    if !v.iter().all(|x| x.is_finite()) || v.norm() < 1e-9 {
+        return Err(GeometryError::BadVector {
+            thruster: thruster.into(),
+            key: key.into(),
+        });
+    }
+    Ok(Unit::new_normalize(v))
+}
+
+impl RobotFile {
+    fn build(self, base_dir: &Path) -> Result<Robot, GeometryError> {
+        let joints: Vec<Joint> = self
+            .joints
+            .into_iter()
+            .map(|j| Joint {
+                name: j.name,
+                min_rad: j.min_deg.to_radians(),
+                max_rad: j.max_deg.to_radians(),
+                rate_max_rad_s: j.rate_max_deg_s.to_radians(),
+                reference_rad: j.reference_deg.to_radians(),
+            })
+            .collect();
+        let mut mounts = Vec::with_capacity(self.thrusters.len());
+        for t in self.thrusters {
+            let position = Vector3::from(t.position_m);
+            if !position.iter().all(|x| x.is_finite()) {
+                return Err(GeometryError::BadVector {
+                    thruster: t.name,
+                    key: "position_m".into(),
+                });
+            }
+            let direction = unit(&t.name, "direction", t.direction)?;
+            let (joint, hinge_point_m, hinge_axis) = match t.joint {
+                None => (None, Vector3::zeros(), Vector3::x_axis()),
+                Some(name) => {
+                    let Some(j) = joints.iter().position(|j| j.name == name) else {
+                        return Err(GeometryError::UnknownJoint {
+                            thruster: t.name,
+                            joint: name,
+                        });
+                    };
+                    let missing = |key: &str| GeometryError::MissingKey {
+                        thruster: t.name.clone(),
+                        key: key.into(),
+                    };
+                    let point = t.hinge_point_m.ok_or_else(|| missing("hinge_point_m"))?;
+                    let axis = t.hinge_axis.ok_or_else(|| missing("hinge_axis"))?;
+                    let point = Vector3::from(point);
+                    if !point.iter().all(|x| x.is_finite()) {
+                        return Err(GeometryError::BadVector {
+                            thruster: t.name,
+                            key: "hinge_point_m".into(),
+                        });
+                    }
+                    (Some(j), point, unit(&t.name, "hinge_axis", axis)?)
+                }
+            };
+            mounts.push(Mount {
+                name: t.name,
+                joint,
+                hinge_point_m,
+                hinge_axis,
+                position_m: position,
+                direction,
+            });
+        }
+        let thruster = self.thruster_model.load(base_dir)?;
+        Robot::new(self.name, joints, mounts, thruster)
+    }
+}

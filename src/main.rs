@@ -1,0 +1,122 @@
+//! `rauv`: the command-line front end over the geometry, allocator and simulator crates.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::{bail, Context, Result};
+use clap::{Parser, Subcommand};
+use rauv_geometry::Robot;
+use serde::Serialize;
+
+/// The shipped reference robot, relative to the workspace root.
+const DEFAULT_ROBOT: &str = "scenarios/robots/karst.toml";
+
+#[derive(Parser)]
+#[command(
+    name = "rauv",
+    version,
+    about = "Energy-efficient configuration and control allocation for a reconfigurable underwater robot"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Print the configuration matrix A(alpha) and the thruster poses as JSON.
+    Matrix {
+        /// Robot file (TOML). Default: the shipped karst robot.
+        #[arg(long)]
+        robot: Option<PathBuf>,
+        /// Joint angles in degrees, comma separated (e.g. 60,80).
+        #[arg(long, allow_hyphen_values = true)]
+        alpha_deg: String,
+    },
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Matrix { robot, alpha_deg } => matrix(robot, &alpha_deg),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// Finds the robot file: the one given, or the shipped one next to the workspace.
+fn robot_path(given: Option<PathBuf>) -> PathBuf {
+    given.unwrap_or_else(|| {
+        let beside_cwd = PathBuf::from(DEFAULT_ROBOT);
+        if beside_cwd.exists() {
+            beside_cwd
+        } else {
+            PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(DEFAULT_ROBOT)
+        }
+    })
+}
+
+fn load_robot(given: Option<PathBuf>) -> Result<Robot> {
+    Ok(Robot::from_file(robot_path(given))?)
+}
+
+/// Parses `count` comma-separated finite numbers given for option `name`.
+fn parse_numbers(name: &str, text: &str, count: usize) -> Result<Vec<f64>> {
+    let values: Vec<f64> = text
+        .split(',')
+        .map(|s| {
+            let s = s.trim();
+            s.parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite())
+                .with_context(|| format!("--{name}: `{s}` is not a finite number"))
+        })
+        .collect::<Result<_>>()?;
+    if values.len() != count {
+        bail!(
+            "--{name}: expected {count} comma-separated numbers, got {}",
+            values.len()
+        );
+    }
+    Ok(values)
+}
+
+/// Joint angles given in degrees, checked against the robot's joint limits: (deg, rad).
+fn parse_angles(robot: &Robot, text: &str) -> Result<(Vec<f64>, Vec<f64>)> {
+    let degrees = parse_numbers("alpha-deg", text, robot.joint_count())?;
+    let alpha: Vec<f64> = degrees.iter().map(|d| d.to_radians()).collect();
+    robot.check_angles(&alpha).context("--alpha-deg")?;
+    Ok((degrees, alpha))
+}
+
+#[derive(Serialize)]
+struct MatrixReport {
+    alpha_deg: Vec<f64>,
+    a: Vec<Vec<f64>>,
+    positions_m: Vec<[f64; 3]>,
+    directions: Vec<[f64; 3]>,
+}
+
+fn matrix(robot: Option<PathBuf>, alpha_deg: &str) -> Result<()> {
+    let robot = load_robot(robot)?;
+    let (degrees, alpha) = parse_angles(&robot, alpha_deg)?;
+    let a = robot.configuration_matrix(&alpha);
+    let poses: Vec<_> = (0..robot.thruster_count())
+        .map(|i| robot.pose(i, &alpha))
+        .collect();
+    let report = MatrixReport {
+        alpha_deg: degrees,
+        a: a.row_iter()
+            .map(|row| row.iter().copied().collect())
+            .collect(),
+        positions_m: poses.iter().map(|p| p.position_m.into()).collect(),
+        directions: poses.iter().map(|p| p.direction.into()).collect(),
+    };
+    println!("{}", serde_json::to_string(&report)?);
+    Ok(())
+}
