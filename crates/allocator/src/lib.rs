@@ -1,0 +1,18 @@
+//! Control allocation for a robot whose thrusters sit on revolute joints.
+//!
+//! At every sample the allocator approximately solves
+//! `min ||F||^2  s.t.  A(alpha) F = w,  F_min <= F <= F_max,  alpha in its box`
+//! in two steps (Dang et al. 2023): a predictor (one SQP iteration) moves the joint
+//! angles `alpha`, then a corrector solves the box-constrained weighted least-squares
+//! problem (the paper's eq. 15)
+//! `min ||W_F F||^2 + ||W_B (A F - w)||^2  s.t.  F_min <= F <= F_max`
+//! for the thrusts at the new angles.
+//!
+//! - [`lsq`]: a warm-started active-set solver for box-constrained linear least squares
+//!   (QR on the free columns, no heap allocation per solve).
+//! - [`corrector`]: eq. (15) as such a problem.
+//! - [`reference`]: the same problem through Clarabel, for tests and benchmarks.
+
+pub mod corrector;
+pub mod lsq;
+pub mod reference;
