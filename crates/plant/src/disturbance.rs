@@ -59,3 +59,65 @@ pub fn disturbance_at(pulses: &[WrenchPulse], t_s: f64) -> Vector6<f64> {
             acc + Vector6::from(p.wrench_body)
         })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn overlapping_pulses_add_and_end_is_exclusive() {
+        let pulses: Vec<WrenchPulse> = [
+            (1.0, 2.0, [1.0, 0.0, 0.0, 0.0, 0.0, 0.5]),
+            (1.5, 3.0, [0.0, 2.0, 0.0, 0.0, 0.0, 0.5]),
+        ]
+        .iter()
+        .map(|&(start_s, end_s, wrench_body)| WrenchPulse {
+            start_s,
+            end_s,
+            wrench_body,
+        })
+        .collect();
+        assert_eq!(disturbance_at(&pulses, 0.5), Vector6::zeros());
+        assert_eq!(
+            disturbance_at(&pulses, 1.0),
+            Vector6::new(1.0, 0.0, 0.0, 0.0, 0.0, 0.5)
+        );
+        assert_eq!(
+            disturbance_at(&pulses, 1.75),
+            Vector6::new(1.0, 2.0, 0.0, 0.0, 0.0, 1.0)
+        );
+        assert_eq!(
+            disturbance_at(&pulses, 2.0),
+            Vector6::new(0.0, 2.0, 0.0, 0.0, 0.0, 0.5)
+        );
+        assert_eq!(disturbance_at(&pulses, 3.0), Vector6::zeros());
+    }
+
+    #[test]
+    fn parses_and_validates() {
+        #[derive(Deserialize)]
+        struct File {
+            disturbance: Vec<WrenchPulse>,
+        }
+        let file: File = toml::from_str(
+            "[[disturbance]]\nstart_s = 23.4\nend_s = 27.6\nwrench_body = [5.0, 0.0, 0.0, 0.0, 0.0, 1.0]\n",
+        )
+        .unwrap();
+        assert_eq!(file.disturbance[0].end_s, 27.6);
+        assert!(file.disturbance[0].validate().is_ok());
+        let typo = "[[disturbance]]\nstart_s = 1.0\nend = 2.0\nwrench_body = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]\n";
+        assert!(toml::from_str::<File>(typo).is_err());
+        let backwards = WrenchPulse {
+            start_s: 2.0,
+            end_s: 1.0,
+            wrench_body: [0.0; 6],
+        };
+        assert!(backwards.validate().is_err());
+        let nan = WrenchPulse {
+            start_s: 0.0,
+            end_s: 1.0,
+            wrench_body: [0.0, f64::NAN, 0.0, 0.0, 0.0, 0.0],
+        };
+        assert!(nan.validate().is_err());
+    }
+}

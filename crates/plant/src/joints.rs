@@ -137,3 +137,122 @@ impl JointActuator {
         &self.limits
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn limits() -> Vec<JointLimits> {
+        vec![
+            JointLimits {
+                min_rad: 0.0,
+                max_rad: 1.5,
+                rate_max_rad_s: 0.5,
+            },
+            JointLimits {
+                min_rad: -1.0,
+                max_rad: 1.0,
+                rate_max_rad_s: 2.0,
+            },
+        ]
+    }
+
+    #[test]
+    fn follows_within_rate_then_reaches_the_command() {
+        let mut joints = JointActuator::new(limits(), &[0.0, 0.0]).unwrap();
+        joints.follow(&[1.0, -0.1], 0.1).unwrap();
+        // Joint 0 is rate limited (0.05 per step); joint 1 reaches -0.1 at once (0.2 allowed).
+        assert!((joints.angles()[0] - 0.05).abs() < 1e-15);
+        assert_eq!(joints.angles()[1], -0.1);
+        for _ in 0..19 {
+            joints.follow(&[1.0, -0.1], 0.1).unwrap();
+        }
+        assert!((joints.angles()[0] - 1.0).abs() < 1e-12);
+        joints.follow(&[1.0, -0.1], 0.1).unwrap();
+        assert!((joints.angles()[0] - 1.0).abs() < 1e-12, "no overshoot");
+    }
+
+    #[test]
+    fn commands_outside_the_range_stop_at_the_limit() {
+        let mut joints = JointActuator::new(limits(), &[1.4, 0.0]).unwrap();
+        joints.follow(&[5.0, -5.0], 10.0).unwrap();
+        assert_eq!(joints.angles(), &[1.5, -1.0]);
+    }
+
+    #[test]
+    fn bad_inputs_are_errors() {
+        assert!(matches!(
+            JointActuator::new(limits(), &[0.0]),
+            Err(PlantError::DimensionMismatch {
+                expected: 2,
+                got: 1,
+                ..
+            })
+        ));
+        assert!(matches!(
+            JointActuator::new(limits(), &[2.0, 0.0]),
+            Err(PlantError::AngleOutOfRange { joint: 0, .. })
+        ));
+        let zero_rate = vec![JointLimits {
+            min_rad: 0.0,
+            max_rad: 1.0,
+            rate_max_rad_s: 0.0,
+        }];
+        assert!(JointActuator::new(zero_rate, &[0.5]).is_err());
+        let inverted = vec![JointLimits {
+            min_rad: 1.0,
+            max_rad: 0.0,
+            rate_max_rad_s: 1.0,
+        }];
+        assert!(JointActuator::new(inverted, &[0.5]).is_err());
+        let mut joints = JointActuator::new(limits(), &[0.0, 0.0]).unwrap();
+        assert!(joints.follow(&[f64::NAN, 0.0], 0.1).is_err());
+        assert!(joints.follow(&[0.0, 0.0], -0.1).is_err());
+        assert!(joints.follow(&[0.0], 0.1).is_err());
+        assert_eq!(joints.angles(), &[0.0, 0.0]);
+    }
+
+    #[test]
+    fn builds_from_the_reference_robot() {
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../scenarios/robots/karst.toml"
+        );
+        let robot = rauv_geometry::Robot::from_file(path).unwrap();
+        let start: Vec<f64> = robot
+            .joints
+            .iter()
+            .map(|j| j.min_rad.max(0.0).min(j.max_rad))
+            .collect();
+        let mut joints = JointActuator::from_joints(&robot.joints, &start).unwrap();
+        let far: Vec<f64> = robot.joints.iter().map(|j| j.max_rad).collect();
+        joints.follow(&far, 0.1).unwrap();
+        for (j, joint) in robot.joints.iter().enumerate() {
+            let moved = joints.angles()[j] - start[j];
+            assert!(moved <= joint.rate_max_rad_s * 0.1 + 1e-15);
+            assert!(moved > 0.0 || start[j] == joint.max_rad);
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+
+        #[test]
+        fn never_faster_than_the_rate_nor_outside_the_range(
+            commands in proptest::collection::vec((-3.0f64..3.0, -3.0f64..3.0), 1..20),
+            dt_s in 0.01f64..0.5,
+        ) {
+            let mut joints = JointActuator::new(limits(), &[0.5, 0.5]).unwrap();
+            for (a, b) in commands {
+                let before = joints.angles().to_vec();
+                joints.follow(&[a, b], dt_s).unwrap();
+                for (j, lim) in limits().iter().enumerate() {
+                    let x = joints.angles()[j];
+                    prop_assert!(x >= lim.min_rad && x <= lim.max_rad);
+                    prop_assert!((x - before[j]).abs() <= lim.rate_max_rad_s * dt_s * (1.0 + 1e-12));
+                }
+            }
+        }
+    }
+}
