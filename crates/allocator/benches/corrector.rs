@@ -1,1 +1,3 @@
+//! Corrector benchmark (being written).
+
 fn main() {}
