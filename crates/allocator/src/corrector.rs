@@ -115,3 +115,203 @@ impl Corrector {
         self.lsq.forget_active_set();
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::lsq::tests::Rng;
+    use crate::reference::solve_with_clarabel;
+    use rauv_geometry::Robot;
+
+    const THRUST_WEIGHT: f64 = 1.0;
+    const WRENCH_WEIGHT: f64 = 1e5;
+
+    fn karst() -> Robot {
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../scenarios/robots/karst.toml"
+        );
+        Robot::from_file(path).expect("karst robot loads")
+    }
+
+    /// Random joint angles within the limits and `A` there (column-major 6 x n).
+    fn random_matrix(robot: &Robot, rng: &mut Rng) -> Vec<f64> {
+        let alpha: Vec<f64> = robot
+            .joints
+            .iter()
+            .map(|j| rng.uniform(j.min_rad, j.max_rad))
+            .collect();
+        robot.configuration_matrix(&alpha).as_slice().to_vec()
+    }
+
+    /// Eq. (15) written out independently of `Corrector`, for the Clarabel reference.
+    fn reference(a: &[f64], w: &[f64; 6], lo: &[f64], hi: &[f64]) -> Vec<f64> {
+        let n = lo.len();
+        let rows = 6 + n;
+        let mut m = vec![0.0; rows * n];
+        let mut b = vec![0.0; rows];
+        for j in 0..n {
+            for i in 0..6 {
+                m[j * rows + i] = WRENCH_WEIGHT * a[j * 6 + i];
+            }
+            m[j * rows + 6 + j] = THRUST_WEIGHT;
+        }
+        for i in 0..6 {
+            b[i] = WRENCH_WEIGHT * w[i];
+        }
+        let p = LsqProblem {
+            rows,
+            cols: n,
+            m: &m,
+            b: &b,
+            lo,
+            hi,
+        };
+        solve_with_clarabel(&p).expect("clarabel solves eq. 15")
+    }
+
+    fn wrench_of(a: &[f64], f: &[f64]) -> [f64; 6] {
+        let mut w = [0.0; 6];
+        for (j, fj) in f.iter().enumerate() {
+            for i in 0..6 {
+                w[i] += a[j * 6 + i] * fj;
+            }
+        }
+        w
+    }
+
+    fn residual_norm(a: &[f64], f: &[f64], w: &[f64; 6]) -> f64 {
+        let af = wrench_of(a, f);
+        af.iter()
+            .zip(w)
+            .map(|(x, y)| (x - y) * (x - y))
+            .sum::<f64>()
+            .sqrt()
+    }
+
+    fn max_abs_diff(a: &[f64], b: &[f64]) -> f64 {
+        a.iter()
+            .zip(b)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max)
+    }
+
+    /// `F0` inside the box shrunk by `fraction` about its centre, or blown up when > 1.
+    fn random_thrusts(rng: &mut Rng, lo: &[f64], hi: &[f64], fraction: f64) -> Vec<f64> {
+        lo.iter()
+            .zip(hi)
+            .map(|(l, h)| {
+                let (c, r) = ((l + h) / 2.0, (h - l) / 2.0);
+                c + fraction * r * rng.uniform(-1.0, 1.0)
+            })
+            .collect()
+    }
+
+    /// On attainable wrenches the corrector meets them to 1e-6 and agrees with Clarabel;
+    /// warm-started and cold-started solutions agree.
+    #[test]
+    fn karst_attainable_wrenches_are_met() {
+        let robot = karst();
+        let n = robot.thruster_count();
+        let lo = vec![robot.thruster.min_thrust_n(); n];
+        let hi = vec![robot.thruster.max_thrust_n(); n];
+        let mut warm = Corrector::new(n, &vec![THRUST_WEIGHT; n], &[WRENCH_WEIGHT; 6]);
+        let mut forces = vec![0.0; n];
+        let mut rng = Rng::new(7);
+        let mut max_iterations = 0;
+        for _ in 0..40 {
+            let a = random_matrix(&robot, &mut rng);
+            let f0 = random_thrusts(&mut rng, &lo, &hi, 0.5);
+            let w = wrench_of(&a, &f0);
+            let out = warm.solve(&a, &w, &lo, &hi, &mut forces, 100);
+            assert!(out.converged);
+            max_iterations = max_iterations.max(out.iterations);
+            let residual = residual_norm(&a, &forces, &w);
+            assert!(
+                residual <= 1e-6,
+                "residual {residual:e} on an attainable wrench"
+            );
+            assert!(forces
+                .iter()
+                .zip(&lo)
+                .zip(&hi)
+                .all(|((f, l), h)| l <= f && f <= h));
+
+            let mut cold = Corrector::new(n, &vec![THRUST_WEIGHT; n], &[WRENCH_WEIGHT; 6]);
+            let mut cold_forces = vec![0.0; n];
+            assert!(
+                cold.solve(&a, &w, &lo, &hi, &mut cold_forces, 100)
+                    .converged
+            );
+            let diff = max_abs_diff(&forces, &cold_forces);
+            assert!(diff <= 1e-9, "warm and cold differ by {diff:e} N");
+
+            let reference = reference(&a, &w, &lo, &hi);
+            let diff = max_abs_diff(&forces, &reference);
+            assert!(diff <= 1e-6, "differs from Clarabel by {diff:e} N");
+        }
+        eprintln!("karst attainable: max corrector iterations {max_iterations}");
+    }
+
+    /// A wrench far outside the attainable set: the best-effort least-squares solution,
+    /// as Clarabel finds it, with a clearly non-zero residual and saturated thrusters.
+    #[test]
+    fn karst_unattainable_wrench_is_best_effort() {
+        let robot = karst();
+        let n = robot.thruster_count();
+        let lo = vec![robot.thruster.min_thrust_n(); n];
+        let hi = vec![robot.thruster.max_thrust_n(); n];
+        let mut corrector = Corrector::new(n, &vec![THRUST_WEIGHT; n], &[WRENCH_WEIGHT; 6]);
+        let mut rng = Rng::new(11);
+        let mut forces = vec![0.0; n];
+        for _ in 0..20 {
+            let a = random_matrix(&robot, &mut rng);
+            let f0 = random_thrusts(&mut rng, &lo, &hi, 3.0);
+            let w = wrench_of(&a, &f0);
+            let out = corrector.solve(&a, &w, &lo, &hi, &mut forces, 100);
+            assert!(out.converged);
+            let reference = reference(&a, &w, &lo, &hi);
+            let diff = max_abs_diff(&forces, &reference);
+            assert!(diff <= 1e-6, "differs from Clarabel by {diff:e} N");
+            let residual = residual_norm(&a, &forces, &w);
+            let best = residual_norm(&a, &reference, &w);
+            assert!(
+                residual > 1e-3,
+                "residual {residual:e} on an unattainable wrench"
+            );
+            assert!(
+                residual <= best + 1e-6,
+                "residual {residual} vs Clarabel {best}"
+            );
+            assert!(forces
+                .iter()
+                .zip(&lo)
+                .zip(&hi)
+                .any(|((f, l), h)| f == l || f == h));
+        }
+    }
+
+    /// Zero thrust weights leave `M` rank-deficient (7 columns in R^6): the corrector
+    /// still meets attainable wrenches.
+    #[test]
+    fn zero_thrust_weights_still_meet_the_wrench() {
+        let robot = karst();
+        let n = robot.thruster_count();
+        let lo = vec![robot.thruster.min_thrust_n(); n];
+        let hi = vec![robot.thruster.max_thrust_n(); n];
+        let mut corrector = Corrector::new(n, &vec![0.0; n], &[WRENCH_WEIGHT; 6]);
+        let mut rng = Rng::new(3);
+        let mut forces = vec![0.0; n];
+        for _ in 0..20 {
+            let a = random_matrix(&robot, &mut rng);
+            let w = wrench_of(&a, &random_thrusts(&mut rng, &lo, &hi, 0.5));
+            assert!(
+                corrector
+                    .solve(&a, &w, &lo, &hi, &mut forces, 100)
+                    .converged
+            );
+            let residual = residual_norm(&a, &forces, &w);
+            assert!(residual <= 1e-6, "residual {residual:e}");
+        }
+    }
+}
