@@ -16,3 +16,13 @@
 pub mod corrector;
 pub mod lsq;
 pub mod reference;
+
+// The allocator (predictor + corrector + modes) and its settings and errors.
+mod allocator;
+mod error;
+pub mod predictor;
+mod settings;
+
+pub use allocator::{Allocation, Allocator, Status};
+pub use error::{AllocError, ConfigError};
+pub use settings::{Mode, Settings};

@@ -1,0 +1,462 @@
+//! The allocator: predictor (SQP step on the angles), corrector (eq. 15 for the thrusts),
+//! dead-zone compensation and PWM, one sample per [`Allocator::step`].
+
+use nalgebra::Vector6;
+use rauv_geometry::Robot;
+
+use crate::corrector::Corrector;
+use crate::error::{AllocError, ConfigError};
+use crate::lsq::LsqOutcome;
+use crate::predictor::{Linearisation, Predictor};
+use crate::settings::{Mode, Settings};
+
+/// Rows of a wrench.
+const WRENCH: usize = 6;
+
+/// What the solvers did during one step.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Status {
+    /// Active-set iterations spent on predictor QPs (summed over the SQP iterations in
+    /// `converged` mode; 0 in `fixed` and `pinv`).
+    pub predictor_iterations: usize,
+    /// Active-set iterations of the corrector, including the re-solve after dead-zone
+    /// compensation (0 in `pinv`).
+    pub corrector_iterations: usize,
+    /// The exact Hessian was indefinite (Schur complement below
+    /// [`Settings::hessian_min_eigenvalue`]) and was raised, in some SQP iteration.
+    pub convexified: bool,
+    /// The predictor's slack exceeded [`Settings::slack_active_threshold`] in the last SQP
+    /// iteration: the linearised wrench equality could not be met within the step box.
+    pub slack_active: bool,
+    /// An iteration cap was reached (a QP solve, or the SQP loop of `converged` mode); the
+    /// outputs still satisfy every bound.
+    pub iteration_limit_hit: bool,
+}
+
+/// The result of one step. Its vectors are allocated in [`Allocator::new`] and overwritten
+/// by each step.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Allocation {
+    /// Joint angles reached this sample (rad), after the rate limit.
+    pub alpha_rad: Vec<f64>,
+    /// Thrusts commanded (N), after dead-zone compensation.
+    pub forces_n: Vec<f64>,
+    /// PWM of each thruster (us).
+    pub pwm_us: Vec<f64>,
+    /// The desired wrench of this step.
+    pub wrench_desired: Vector6<f64>,
+    /// `A(alpha) F` with the commanded thrusts.
+    pub wrench_achieved: Vector6<f64>,
+    /// `wrench_desired - wrench_achieved`: the unallocated wrench.
+    pub residual: Vector6<f64>,
+    /// `||F||^2` of the commanded thrusts (N^2): the paper's energy-like criterion.
+    pub energy: f64,
+    /// Per thruster: the commanded thrust is at its lower or upper limit.
+    pub saturated: Vec<bool>,
+    /// What the solvers did.
+    pub status: Status,
+}
+
+/// Energy-efficient configuration and control allocation for one robot.
+///
+/// The state carried from sample to sample is the primal-dual point `(alpha, F, lambda)`
+/// and the active sets of the predictor's and corrector's solvers. The `F` carried is the
+/// corrector's solution before dead-zone compensation: it is the exact optimum of eq. (15)
+/// at the angles reached, so the next linearisation starts from thrusts that meet the
+/// wrench (the predictor's own `F` is only a first-order guess, e.g. poor at 45/45 where
+/// A has rank 3), and it is smooth in the input (the dead-zone rounding is not).
+///
+/// # Memory
+/// [`Allocator::new`] allocates every buffer (the solvers' workspaces, the matrices, the
+/// output [`Allocation`]); [`Allocator::step`], [`Allocator::reset`] and
+/// [`Allocator::set_target_angles`] allocate nothing (tested with a counting global
+/// allocator). [`Allocator::step_with_clarabel_predictor`] allocates (reference only).
+#[derive(Clone, Debug)]
+pub struct Allocator {
+    robot: Robot,
+    settings: Settings,
+    thrust_box_n: [f64; 2],
+    /// Current angles, linearisation thrusts and multipliers.
+    alpha: Vec<f64>,
+    forces: Vec<f64>,
+    lambda: Vector6<f64>,
+    /// Target angles of `fixed` and `pinv` modes.
+    target: Vec<f64>,
+    predictor: Predictor,
+    corrector: Corrector,
+    /// A second corrector for the re-solve with pinned thrusts, so the main one's active
+    /// set stays the warm start of the next sample.
+    pinned: Corrector,
+    // Scratch.
+    alpha_new: Vec<f64>,
+    lambda_new: Vector6<f64>,
+    iterate_forces: Vec<f64>,
+    dalpha_lo: Vec<f64>,
+    dalpha_hi: Vec<f64>,
+    a: Vec<f64>,
+    f_lo: Vec<f64>,
+    f_hi: Vec<f64>,
+    pin_lo: Vec<f64>,
+    pin_hi: Vec<f64>,
+    corrected: Vec<f64>,
+    out: Allocation,
+}
+
+/// Which solver the predictor QP goes to.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum QpSolver {
+    Dense,
+    Clarabel,
+}
+
+impl Allocator {
+    /// Validates `settings`, allocates every buffer and starts at the paper's initial
+    /// guess: each joint at its lower limit (45/45 on karst), `F = 0`, `lambda = 0`.
+    ///
+    /// # Errors
+    /// [`ConfigError`] for an invalid setting or a thruster model whose thrust range does
+    /// not contain zero.
+    pub fn new(robot: Robot, settings: Settings) -> Result<Self, ConfigError> {
+        settings.validate()?;
+        let (min_n, max_n) = (robot.thruster.min_thrust_n(), robot.thruster.max_thrust_n());
+        if !(min_n <= 0.0 && 0.0 <= max_n) {
+            return Err(ConfigError::ThrustRange { min_n, max_n });
+        }
+        let (nj, n) = (robot.joint_count(), robot.thruster_count());
+        let alpha: Vec<f64> = robot.joints.iter().map(|j| j.min_rad).collect();
+        let thrust_weights = vec![settings.thrust_weight; n];
+        let corrector = Corrector::new(n, &thrust_weights, &settings.wrench_weights);
+        Ok(Self {
+            predictor: Predictor::new(&robot),
+            pinned: corrector.clone(),
+            corrector,
+            thrust_box_n: [min_n, max_n],
+            target: alpha.clone(),
+            alpha_new: alpha.clone(),
+            out: Allocation {
+                alpha_rad: alpha.clone(),
+                forces_n: vec![0.0; n],
+                pwm_us: vec![robot.thruster.pwm_us(0.0); n],
+                wrench_desired: Vector6::zeros(),
+                wrench_achieved: Vector6::zeros(),
+                residual: Vector6::zeros(),
+                energy: 0.0,
+                saturated: vec![false; n],
+                status: Status::default(),
+            },
+            alpha,
+            forces: vec![0.0; n],
+            lambda: Vector6::zeros(),
+            lambda_new: Vector6::zeros(),
+            iterate_forces: vec![0.0; n],
+            dalpha_lo: vec![0.0; nj],
+            dalpha_hi: vec![0.0; nj],
+            a: vec![0.0; WRENCH * n],
+            f_lo: vec![min_n; n],
+            f_hi: vec![max_n; n],
+            pin_lo: vec![min_n; n],
+            pin_hi: vec![max_n; n],
+            corrected: vec![0.0; n],
+            robot,
+            settings,
+        })
+    }
+
+    /// Restarts at the angles `alpha_rad` (also the new target of `fixed`/`pinv`) with
+    /// `F = 0`, `lambda = 0` and cold active sets.
+    ///
+    /// # Errors
+    /// [`AllocError::Angles`] if the angles are of the wrong count, not finite or out of
+    /// their limits; the state is then unchanged.
+    pub fn reset(&mut self, alpha_rad: &[f64]) -> Result<(), AllocError> {
+        self.robot.check_angles(alpha_rad)?;
+        self.alpha.copy_from_slice(alpha_rad);
+        self.target.copy_from_slice(alpha_rad);
+        self.forces.fill(0.0);
+        self.lambda = Vector6::zeros();
+        self.forget_active_sets();
+        Ok(())
+    }
+
+    /// Sets the angles that `fixed` and `pinv` modes move toward, at most the joint rate
+    /// limit per step (ignored by `dynamic` and `converged`, which choose their angles).
+    ///
+    /// # Errors
+    /// [`AllocError::Angles`] as for [`Allocator::reset`]; the target is then unchanged.
+    pub fn set_target_angles(&mut self, alpha_rad: &[f64]) -> Result<(), AllocError> {
+        self.robot.check_angles(alpha_rad)?;
+        self.target.copy_from_slice(alpha_rad);
+        Ok(())
+    }
+
+    /// Allocates one sample for the desired body wrench `(Fx, Fy, Fz, Tx, Ty, Tz)` (N, N m).
+    /// Allocates no memory. Reaching an iteration cap is reported in the status, not as an
+    /// error.
+    ///
+    /// # Errors
+    /// [`AllocError::NonFiniteWrench`] for a NaN or infinite component, and
+    /// [`AllocError::NonFiniteComputation`] if a finite but absurdly large wrench
+    /// overflows; in both cases the state is unchanged.
+    pub fn step(&mut self, wrench: &Vector6<f64>) -> Result<&Allocation, AllocError> {
+        self.step_inner(wrench, QpSolver::Dense)
+    }
+
+    /// As [`Allocator::step`], with the predictor QP solved by Clarabel in its original
+    /// form (see [`Predictor::solve_with_clarabel`]): the reference path for tests and the
+    /// `dynamic-clarabel` benchmark. Allocates. In `fixed` and `pinv` modes it is `step`.
+    ///
+    /// # Errors
+    /// As [`Allocator::step`], and [`AllocError::ReferenceSolver`] when Clarabel fails.
+    pub fn step_with_clarabel_predictor(
+        &mut self,
+        wrench: &Vector6<f64>,
+    ) -> Result<&Allocation, AllocError> {
+        self.step_inner(wrench, QpSolver::Clarabel)
+    }
+
+    /// The robot.
+    pub fn robot(&self) -> &Robot {
+        &self.robot
+    }
+
+    /// The settings.
+    pub fn settings(&self) -> &Settings {
+        &self.settings
+    }
+
+    /// The current joint angles (rad).
+    pub fn alpha_rad(&self) -> &[f64] {
+        &self.alpha
+    }
+
+    /// The thrusts the next predictor step linearises at (N): the last corrector solution
+    /// before dead-zone compensation.
+    pub fn linearisation_forces_n(&self) -> &[f64] {
+        &self.forces
+    }
+
+    /// The multipliers `lambda` of `A F = w` carried to the next step (see
+    /// [`crate::predictor`] for the sign convention).
+    pub fn multipliers(&self) -> &Vector6<f64> {
+        &self.lambda
+    }
+
+    fn forget_active_sets(&mut self) {
+        self.predictor.forget_active_set();
+        self.corrector.forget_active_set();
+        self.pinned.forget_active_set();
+    }
+
+    fn step_inner(
+        &mut self,
+        wrench: &Vector6<f64>,
+        solver: QpSolver,
+    ) -> Result<&Allocation, AllocError> {
+        if let Some((axis, &value)) = wrench.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Err(AllocError::NonFiniteWrench { axis, value });
+        }
+        let mut status = Status::default();
+        self.lambda_new = self.lambda;
+        match self.settings.mode {
+            Mode::Dynamic => self.predict(wrench, solver, 1, &mut status)?,
+            Mode::Converged => {
+                let cap = self.settings.converged_max_iterations;
+                self.predict(wrench, solver, cap, &mut status)?;
+            }
+            Mode::Fixed | Mode::Pinv => self.move_toward_target(),
+        }
+        for i in 0..self.robot.thruster_count() {
+            let col = self.robot.column(i, &self.alpha_new).column;
+            self.a[i * WRENCH..(i + 1) * WRENCH].copy_from_slice(col.as_slice());
+        }
+        if self.settings.mode == Mode::Pinv {
+            self.pseudo_inverse(wrench);
+        } else {
+            self.correct(wrench, &mut status);
+        }
+        self.finish(wrench, status)
+    }
+
+    /// `fixed`/`pinv`: the angles move toward the target at most the rate limit.
+    fn move_toward_target(&mut self) {
+        for (j, joint) in self.robot.joints.iter().enumerate() {
+            let limit = joint.rate_max_rad_s * self.settings.dt_s;
+            let step = (self.target[j] - self.alpha[j]).clamp(-limit, limit);
+            self.alpha_new[j] = (self.alpha[j] + step).clamp(joint.min_rad, joint.max_rad);
+        }
+    }
+
+    /// SQP iterations from `(alpha, F, lambda)`: one in `dynamic` mode, until the step is
+    /// small or `cap` in `converged` mode. Leaves the angles in `alpha_new` and the
+    /// multipliers in `lambda_new`.
+    fn predict(
+        &mut self,
+        wrench: &Vector6<f64>,
+        solver: QpSolver,
+        cap: usize,
+        status: &mut Status,
+    ) -> Result<(), AllocError> {
+        let s = &self.settings;
+        self.alpha_new.copy_from_slice(&self.alpha);
+        self.iterate_forces.copy_from_slice(&self.forces);
+        let [f_min, f_max] = self.thrust_box_n;
+        let mut small_step = false;
+        for _ in 0..cap {
+            // The angle box intersected with the rate box around this sample's start angle.
+            for (j, joint) in self.robot.joints.iter().enumerate() {
+                let limit = joint.rate_max_rad_s * s.dt_s;
+                let lo = joint.min_rad.max(self.alpha[j] - limit);
+                let hi = joint.max_rad.min(self.alpha[j] + limit);
+                self.dalpha_lo[j] = (lo - self.alpha_new[j]).min(0.0);
+                self.dalpha_hi[j] = (hi - self.alpha_new[j]).max(0.0);
+            }
+            let at = Linearisation {
+                alpha_rad: &self.alpha_new,
+                forces_n: &self.iterate_forces,
+                multipliers: &self.lambda_new,
+                wrench,
+                dalpha_lo: &self.dalpha_lo,
+                dalpha_hi: &self.dalpha_hi,
+                thrust_box_n: self.thrust_box_n,
+                slack_weight: s.slack_weight,
+                min_eigenvalue: s.hessian_min_eigenvalue,
+            };
+            self.predictor.build(&self.robot, &at);
+            status.convexified |= self.predictor.convexified();
+            match solver {
+                QpSolver::Dense => {
+                    let LsqOutcome {
+                        iterations,
+                        converged,
+                    } = self.predictor.solve(s.predictor_max_iterations);
+                    status.predictor_iterations += iterations;
+                    status.iteration_limit_hit |= !converged;
+                }
+                QpSolver::Clarabel => self
+                    .predictor
+                    .solve_with_clarabel()
+                    .map_err(|message| AllocError::ReferenceSolver { message })?,
+            }
+            let (nj, step) = (self.robot.joint_count(), self.predictor.step());
+            for (j, joint) in self.robot.joints.iter().enumerate() {
+                let limit = joint.rate_max_rad_s * s.dt_s;
+                // Clamp away rounding: the rate and angle bounds hold exactly.
+                self.alpha_new[j] = (self.alpha_new[j] + step[j])
+                    .clamp(self.alpha[j] - limit, self.alpha[j] + limit)
+                    .clamp(joint.min_rad, joint.max_rad);
+            }
+            for (f, d) in self.iterate_forces.iter_mut().zip(&step[nj..]) {
+                *f = (*f + d).clamp(f_min, f_max);
+            }
+            self.lambda_new = *self.predictor.multipliers();
+            small_step = step.iter().all(|d| d.abs() < s.converged_step_tolerance);
+            if small_step {
+                break;
+            }
+        }
+        if cap > 1 && !small_step {
+            status.iteration_limit_hit = true;
+        }
+        status.slack_active = self
+            .predictor
+            .slack()
+            .iter()
+            .any(|v| v.abs() > s.slack_active_threshold);
+        Ok(())
+    }
+
+    /// Corrector at `A(alpha_new)`, then dead-zone compensation: thrusts the thruster
+    /// cannot produce are pinned at their rounded value and the corrector is solved once
+    /// more, so the other thrusters make up the difference.
+    fn correct(&mut self, wrench: &Vector6<f64>, status: &mut Status) {
+        let w: [f64; WRENCH] = (*wrench).into();
+        let cap = self.settings.corrector_max_iterations;
+        self.corrected.copy_from_slice(&self.forces);
+        let first = self.corrector.solve(
+            &self.a,
+            &w,
+            &self.f_lo,
+            &self.f_hi,
+            &mut self.corrected,
+            cap,
+        );
+        status.corrector_iterations = first.iterations;
+        status.iteration_limit_hit |= !first.converged;
+        let thruster = &self.robot.thruster;
+        let mut any_pinned = false;
+        for i in 0..self.corrected.len() {
+            let f = self.corrected[i];
+            let commanded = thruster.compensate(f);
+            if commanded != f {
+                any_pinned = true;
+                self.pin_lo[i] = commanded;
+                self.pin_hi[i] = commanded;
+            } else {
+                self.pin_lo[i] = self.f_lo[i];
+                self.pin_hi[i] = self.f_hi[i];
+            }
+        }
+        let out = &mut self.out.forces_n;
+        out.copy_from_slice(&self.corrected);
+        if any_pinned {
+            let second = self
+                .pinned
+                .solve(&self.a, &w, &self.pin_lo, &self.pin_hi, out, cap);
+            status.corrector_iterations += second.iterations;
+            status.iteration_limit_hit |= !second.converged;
+        }
+        for f in out.iter_mut() {
+            *f = thruster.compensate(*f);
+        }
+    }
+
+    /// `pinv`: `F = A^T (A A^T + delta I)^-1 w`, clipped to the box, then compensated.
+    fn pseudo_inverse(&mut self, wrench: &Vector6<f64>) {
+        let mut gram = nalgebra::Matrix6::identity() * self.settings.pinv_damping;
+        for i in 0..self.robot.thruster_count() {
+            let col = Vector6::from_column_slice(&self.a[i * WRENCH..(i + 1) * WRENCH]);
+            gram += col * col.transpose();
+        }
+        // Positive definite: gram >= delta I with delta > 0 (validated).
+        let y = gram
+            .cholesky()
+            .map_or_else(Vector6::zeros, |c| c.solve(wrench));
+        let [f_min, f_max] = self.thrust_box_n;
+        for i in 0..self.robot.thruster_count() {
+            let col = Vector6::from_column_slice(&self.a[i * WRENCH..(i + 1) * WRENCH]);
+            self.corrected[i] = col.dot(&y).clamp(f_min, f_max);
+            self.out.forces_n[i] = self.robot.thruster.compensate(self.corrected[i]);
+        }
+    }
+
+    /// Checks the outputs are finite, commits the state and fills the rest of the output.
+    fn finish(&mut self, wrench: &Vector6<f64>, status: Status) -> Result<&Allocation, AllocError> {
+        let finite = self.out.forces_n.iter().all(|f| f.is_finite())
+            && self.corrected.iter().all(|f| f.is_finite())
+            && self.alpha_new.iter().all(|a| a.is_finite())
+            && self.lambda_new.iter().all(|l| l.is_finite());
+        if !finite {
+            self.forget_active_sets();
+            return Err(AllocError::NonFiniteComputation);
+        }
+        self.alpha.copy_from_slice(&self.alpha_new);
+        self.forces.copy_from_slice(&self.corrected);
+        self.lambda = self.lambda_new;
+
+        let out = &mut self.out;
+        let [f_min, f_max] = self.thrust_box_n;
+        out.alpha_rad.copy_from_slice(&self.alpha);
+        let mut achieved = Vector6::zeros();
+        for (i, &f) in out.forces_n.iter().enumerate() {
+            achieved += Vector6::from_column_slice(&self.a[i * WRENCH..(i + 1) * WRENCH]) * f;
+            out.pwm_us[i] = self.robot.thruster.pwm_us(f);
+            out.saturated[i] = f <= f_min || f >= f_max;
+        }
+        out.wrench_desired = *wrench;
+        out.wrench_achieved = achieved;
+        out.residual = wrench - achieved;
+        out.energy = out.forces_n.iter().map(|f| f * f).sum();
+        out.status = status;
+        Ok(&self.out)
+    }
+}

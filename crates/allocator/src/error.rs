@@ -1,0 +1,57 @@
+//! Errors of the allocator: a bad configuration at construction, bad input at a step.
+
+use rauv_geometry::GeometryError;
+
+/// Why an [`Allocator`](crate::Allocator) could not be built.
+#[derive(Debug, thiserror::Error, Clone, PartialEq)]
+#[non_exhaustive]
+pub enum ConfigError {
+    /// A setting is out of its valid range.
+    #[error("setting `{name}` = {value}: {reason}")]
+    InvalidSetting {
+        /// The setting's field name.
+        name: &'static str,
+        /// The value given.
+        value: f64,
+        /// What a valid value is.
+        reason: &'static str,
+    },
+    /// The robot's thruster model gives an empty or inverted thrust range.
+    #[error("the thruster model's thrust range [{min_n}, {max_n}] N does not contain 0 N")]
+    ThrustRange {
+        /// Largest reverse thrust (N).
+        min_n: f64,
+        /// Largest forward thrust (N).
+        max_n: f64,
+    },
+}
+
+/// Why a call on an [`Allocator`](crate::Allocator) was refused. The allocator's state is
+/// unchanged whenever one of these is returned.
+#[derive(Debug, thiserror::Error, Clone, PartialEq)]
+#[non_exhaustive]
+pub enum AllocError {
+    /// A component of the desired wrench is NaN or infinite.
+    #[error("desired wrench component {axis} is not finite ({value})")]
+    NonFiniteWrench {
+        /// Index 0..6 in (Fx, Fy, Fz, Tx, Ty, Tz).
+        axis: usize,
+        /// The value given.
+        value: f64,
+    },
+    /// Joint angles given to `reset` or `set_target_angles` are of the wrong count, not
+    /// finite, or outside the joint limits.
+    #[error(transparent)]
+    Angles(#[from] GeometryError),
+    /// The step produced a non-finite number (only for absurdly large finite wrenches that
+    /// overflow); the primal-dual state is unchanged and the solvers' active sets are reset.
+    #[error("the allocation overflowed (desired wrench too large to represent); state unchanged")]
+    NonFiniteComputation,
+    /// The reference (Clarabel) predictor path failed; only from
+    /// [`Allocator::step_with_clarabel_predictor`](crate::Allocator::step_with_clarabel_predictor).
+    #[error("reference QP solver: {message}")]
+    ReferenceSolver {
+        /// Clarabel's status or setup error.
+        message: String,
+    },
+}

@@ -1,0 +1,194 @@
+//! Allocator settings: the mode and every solver constant, with documented defaults.
+
+use std::fmt;
+use std::str::FromStr;
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::ConfigError;
+
+/// How each sample is allocated.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Mode {
+    /// The paper's scheme: one SQP iteration moves the angles (predictor), then the
+    /// box-constrained weighted least squares of eq. (15) gives the thrusts (corrector).
+    #[default]
+    Dynamic,
+    /// Corrector only: the angles are held, or moved toward the target set with
+    /// [`Allocator::set_target_angles`](crate::Allocator::set_target_angles) at the joint rate
+    /// limit (the paper's fixed 70/70 and 90/90 cases).
+    Fixed,
+    /// Damped pseudo-inverse `F = A^T (A A^T + delta I)^-1 w` clipped to the thrust box, angles
+    /// as in `Fixed` (what ArduSub-style mixers do).
+    Pinv,
+    /// The SQP iterated within the sample until its step is below
+    /// [`Settings::converged_step_tolerance`] (or capped), then the corrector: the reference the
+    /// one-iteration scheme approximates.
+    Converged,
+}
+
+impl Mode {
+    /// Every mode, in the order of the enum.
+    pub const ALL: [Mode; 4] = [Mode::Dynamic, Mode::Fixed, Mode::Pinv, Mode::Converged];
+
+    /// The name used in files and on the command line (kebab-case).
+    pub fn name(self) -> &'static str {
+        match self {
+            Mode::Dynamic => "dynamic",
+            Mode::Fixed => "fixed",
+            Mode::Pinv => "pinv",
+            Mode::Converged => "converged",
+        }
+    }
+}
+
+impl fmt::Display for Mode {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for Mode {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Mode::ALL
+            .into_iter()
+            .find(|m| m.name() == s)
+            .ok_or_else(|| {
+                format!("unknown mode `{s}` (expected dynamic, fixed, pinv or converged)")
+            })
+    }
+}
+
+/// Everything the allocator needs besides the robot. Defaults suit the karst robot with
+/// T200 thrusters (forces of tens of N, torques of a few N m).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Settings {
+    /// Allocation mode. Default: `dynamic`.
+    pub mode: Mode,
+    /// Sample time (s): a joint moves at most `rate_max_rad_s * dt_s` per step. Default 0.1.
+    pub dt_s: f64,
+    /// Predictor slack weight rho (1/N^2 scale): the linearised wrench equality is enforced
+    /// by the penalty `rho/2 ||s||^2`, so the predictor QP is always feasible. Default 1e6.
+    pub slack_weight: f64,
+    /// Smallest eigenvalue eps of the Schur complement `S = H_aa - 1/2 H_aF H_aF^T` the
+    /// predictor accepts (N^2/rad^2); below it the Hessian's angle block is raised until
+    /// `S = eps I` on that joint. Default 1e-3.
+    pub hessian_min_eigenvalue: f64,
+    /// Corrector thrust weight W_F (same for every thruster, 1/N scale). Default 1.
+    pub thrust_weight: f64,
+    /// Corrector wrench weights W_B for (Fx, Fy, Fz, Tx, Ty, Tz). Large values make
+    /// `A F = w` hold to about `|lambda| / (2 W_B^2)` when attainable. Default 1e5 each.
+    pub wrench_weights: [f64; 6],
+    /// Active-set iteration cap of one predictor QP. Default 50.
+    pub predictor_max_iterations: usize,
+    /// Active-set iteration cap of one corrector solve. Default 50.
+    pub corrector_max_iterations: usize,
+    /// `converged` mode: cap on SQP iterations within one sample. Default 30.
+    pub converged_max_iterations: usize,
+    /// `converged` mode: the SQP stops when the step's largest component (rad or N) is
+    /// below this. Default 1e-9.
+    pub converged_step_tolerance: f64,
+    /// `pinv` mode: damping delta (N^2, N^2 m^2 scale) in `A^T (A A^T + delta I)^-1`, which
+    /// keeps the inverse defined where A loses rank (e.g. 45/45 on karst). Default 1e-9.
+    pub pinv_damping: f64,
+    /// The status reports the predictor's slack as active when one of its components
+    /// exceeds this (N or N m). It is never exactly zero: `s = -lambda / rho`. Default 1e-3.
+    pub slack_active_threshold: f64,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Self {
+            mode: Mode::Dynamic,
+            dt_s: 0.1,
+            slack_weight: 1e6,
+            hessian_min_eigenvalue: 1e-3,
+            thrust_weight: 1.0,
+            wrench_weights: [1e5; 6],
+            predictor_max_iterations: 50,
+            corrector_max_iterations: 50,
+            converged_max_iterations: 30,
+            converged_step_tolerance: 1e-9,
+            pinv_damping: 1e-9,
+            slack_active_threshold: 1e-3,
+        }
+    }
+}
+
+impl Settings {
+    /// Checks every value: positive and finite where a scale, at least one iteration.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let positive = |name: &'static str, value: f64| {
+            if value.is_finite() && value > 0.0 {
+                Ok(())
+            } else {
+                Err(ConfigError::InvalidSetting {
+                    name,
+                    value,
+                    reason: "must be finite and positive",
+                })
+            }
+        };
+        positive("dt_s", self.dt_s)?;
+        positive("slack_weight", self.slack_weight)?;
+        positive("hessian_min_eigenvalue", self.hessian_min_eigenvalue)?;
+        positive("thrust_weight", self.thrust_weight)?;
+        for &w in &self.wrench_weights {
+            positive("wrench_weights", w)?;
+        }
+        positive("converged_step_tolerance", self.converged_step_tolerance)?;
+        positive("pinv_damping", self.pinv_damping)?;
+        positive("slack_active_threshold", self.slack_active_threshold)?;
+        let at_least_one = |name: &'static str, value: usize| {
+            if value >= 1 {
+                Ok(())
+            } else {
+                Err(ConfigError::InvalidSetting {
+                    name,
+                    value: value as f64,
+                    reason: "must be at least 1",
+                })
+            }
+        };
+        at_least_one("predictor_max_iterations", self.predictor_max_iterations)?;
+        at_least_one("corrector_max_iterations", self.corrector_max_iterations)?;
+        at_least_one("converged_max_iterations", self.converged_max_iterations)?;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_valid_and_modes_round_trip() {
+        Settings::default().validate().unwrap();
+        for mode in Mode::ALL {
+            assert_eq!(mode.name().parse::<Mode>().unwrap(), mode);
+        }
+        assert!("bogus".parse::<Mode>().is_err());
+    }
+
+    #[test]
+    fn bad_values_are_rejected() {
+        let cases: [fn(&mut Settings); 4] = [
+            |s| s.dt_s = 0.0,
+            |s| s.slack_weight = f64::NAN,
+            |s| s.wrench_weights[3] = -1.0,
+            |s| s.corrector_max_iterations = 0,
+        ];
+        for spoil in cases {
+            let mut s = Settings::default();
+            spoil(&mut s);
+            assert!(matches!(
+                s.validate(),
+                Err(ConfigError::InvalidSetting { .. })
+            ));
+        }
+    }
+}
