@@ -193,3 +193,192 @@ impl AttitudeController {
             + feedforward)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+    use proptest::prelude::*;
+    use std::f64::consts::PI;
+
+    const DT: f64 = 0.1;
+    const SUBSTEPS: usize = 20;
+
+    fn gains(feedforward: f64) -> AttitudeGains {
+        AttitudeGains {
+            kp_n_m: [4.0; 3],
+            kd_n_m_s: [3.0; 3],
+            damping_feedforward_n_m_s2: [feedforward; 3],
+        }
+    }
+
+    /// Rigid body `I w' = tau - w x (I w) - d w|w|`, `q' = q ⊗ (0, w) / 2`, by explicit
+    /// midpoint steps; the torque is held over each controller sample. Returns the attitude,
+    /// the rate and the integral of the body rate (the rotation taken, for small tilts).
+    struct Body {
+        q: UnitQuaternion<f64>,
+        w: Vector3<f64>,
+        inertia: Vector3<f64>,
+        damping: f64,
+        turned: Vector3<f64>,
+    }
+
+    impl Body {
+        fn accel(&self, w: &Vector3<f64>, tau: &Vector3<f64>) -> Vector3<f64> {
+            let iw = self.inertia.component_mul(w);
+            (tau - w.cross(&iw) - w.component_mul(&w.abs()) * self.damping)
+                .component_div(&self.inertia)
+        }
+
+        fn sample(&mut self, tau: &Vector3<f64>) {
+            let h = DT / SUBSTEPS as f64;
+            for _ in 0..SUBSTEPS {
+                let w_mid = self.w + self.accel(&self.w, tau) * (0.5 * h);
+                self.q *= UnitQuaternion::from_scaled_axis(w_mid * h);
+                self.turned += w_mid * h;
+                self.w += self.accel(&w_mid, tau) * h;
+            }
+        }
+    }
+
+    fn body(q: UnitQuaternion<f64>, damping: f64) -> Body {
+        Body {
+            q,
+            w: Vector3::zeros(),
+            inertia: Vector3::new(1.0, 1.2, 0.8),
+            damping,
+            turned: Vector3::zeros(),
+        }
+    }
+
+    fn run(ctrl: &mut AttitudeController, body: &mut Body, seconds: f64) -> f64 {
+        let mut worst_angle = 0.0f64;
+        for _ in 0..(seconds / DT).round() as usize {
+            let tau = ctrl.torque(&body.q, &body.w).unwrap();
+            body.sample(&tau);
+            ctrl.advance_reference(DT).unwrap();
+            worst_angle = worst_angle.max(ctrl.error(&body.q).angle_rad);
+        }
+        worst_angle
+    }
+
+    #[test]
+    fn converges_from_a_170_degree_error() {
+        let axis = Vector3::new(1.0, -2.0, 0.5).normalize();
+        let q_d = UnitQuaternion::from_euler_angles(0.1, 0.2, -0.4);
+        let start = q_d * UnitQuaternion::from_scaled_axis(axis * 170f64.to_radians());
+        let mut ctrl = AttitudeController::new(gains(0.0), AttitudeReference::hold(q_d)).unwrap();
+        let mut b = body(start, 0.0);
+        assert_relative_eq!(
+            ctrl.error(&b.q).angle_rad,
+            170f64.to_radians(),
+            epsilon = 1e-12
+        );
+        let worst = run(&mut ctrl, &mut b, 40.0);
+        assert!(
+            ctrl.error(&b.q).angle_rad < 1e-4,
+            "final error {}",
+            ctrl.error(&b.q).angle_rad
+        );
+        assert!(b.w.norm() < 1e-4);
+        assert!(
+            worst <= 170f64.to_radians() + 1e-9,
+            "the error never grew: {worst}"
+        );
+    }
+
+    #[test]
+    fn takes_the_short_way() {
+        // 200 deg about z is -160 deg the short way: the body must turn +160 deg, not -200.
+        for (start_deg, expected_turn_deg) in
+            [(200.0f64, 160.0f64), (170.0, -170.0), (-190.0, -170.0)]
+        {
+            let start = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), start_deg.to_radians());
+            let mut ctrl = AttitudeController::new(
+                gains(0.0),
+                AttitudeReference::hold(UnitQuaternion::identity()),
+            )
+            .unwrap();
+            let mut b = body(start, 0.0);
+            let worst = run(&mut ctrl, &mut b, 40.0);
+            assert!(
+                (b.turned.z.to_degrees() - expected_turn_deg).abs() < 1e-3,
+                "from {start_deg}: turned {}",
+                b.turned.z.to_degrees()
+            );
+            assert!(worst <= (180.0 - (180.0 - start_deg.abs()).abs()).to_radians() + 1e-9);
+        }
+    }
+
+    #[test]
+    fn tracks_the_station_keeping_rate() {
+        // The paper's observation run: rotate at (1, 1, 1) rad/s; the plant is the paper's
+        // (isotropic inertia 1 kg m^2, so no gyroscopic torque; quadratic damping d = 1, which
+        // the controller feeds forward).
+        let omega_d = Vector3::new(1.0, 1.0, 1.0);
+        let reference = AttitudeReference::rotating(UnitQuaternion::identity(), omega_d);
+        let mut ctrl = AttitudeController::new(gains(1.0), reference).unwrap();
+        let mut b = body(UnitQuaternion::from_euler_angles(0.3, 0.0, -0.2), 1.0);
+        b.inertia = Vector3::repeat(1.0);
+        run(&mut ctrl, &mut b, 30.0);
+        let err = ctrl.error(&b.q);
+        assert!(err.angle_rad < 1e-4, "attitude error {}", err.angle_rad);
+        let omega_d_body = (ctrl.reference().attitude.inverse() * b.q).inverse() * omega_d;
+        assert!((b.w - omega_d_body).norm() < 1e-4, "rate {:?}", b.w);
+        assert!((b.w - omega_d).norm() < 1e-4, "rate {:?}", b.w);
+    }
+
+    #[test]
+    fn reference_propagation_is_exact_for_a_constant_rate() {
+        let omega = Vector3::new(0.3, -0.2, 0.9);
+        let mut r = AttitudeReference::rotating(UnitQuaternion::identity(), omega);
+        for _ in 0..25 {
+            r.propagate(0.2).unwrap();
+        }
+        assert!(
+            r.attitude
+                .angle_to(&UnitQuaternion::from_scaled_axis(omega * 5.0))
+                < 1e-12
+        );
+        assert!(r.propagate(0.0).is_err());
+    }
+
+    #[test]
+    fn small_error_torque_is_a_spring_about_the_error_axis() {
+        // eps_e is half the rotation vector near zero error; the torque pushes back.
+        let small = Vector3::new(1e-4, -2e-4, 3e-4);
+        let ctrl = AttitudeController::new(
+            gains(0.0),
+            AttitudeReference::hold(UnitQuaternion::identity()),
+        )
+        .unwrap();
+        let tau = ctrl
+            .torque(&UnitQuaternion::from_scaled_axis(small), &Vector3::zeros())
+            .unwrap();
+        assert_relative_eq!(tau, -small * 2.0, epsilon = 1e-10);
+        assert!(ctrl
+            .torque(
+                &UnitQuaternion::identity(),
+                &Vector3::new(f64::NAN, 0.0, 0.0)
+            )
+            .is_err());
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(8))]
+
+        #[test]
+        fn converges_from_any_attitude(
+            axis in proptest::collection::vec(-1.0f64..1.0, 3),
+            angle in 0.0f64..PI,
+        ) {
+            let axis = Vector3::from_column_slice(&axis);
+            prop_assume!(axis.norm() > 0.1);
+            let start = UnitQuaternion::from_scaled_axis(axis.normalize() * angle);
+            let mut ctrl = AttitudeController::new(gains(0.0), AttitudeReference::hold(UnitQuaternion::identity())).unwrap();
+            let mut b = body(start, 1.0);
+            run(&mut ctrl, &mut b, 40.0);
+            prop_assert!(ctrl.error(&b.q).angle_rad < 1e-3);
+        }
+    }
+}

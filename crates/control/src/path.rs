@@ -144,3 +144,115 @@ impl Path for Waypoints {
         (0.0, self.length_m())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+
+    fn paper_ellipse() -> Ellipse {
+        Ellipse {
+            semi_axis_x_m: 60.0,
+            semi_axis_y_m: 60.0,
+            z_offset_m: 5.0,
+            z_amplitude_m: 1.0,
+            rate_rad: 0.2618,
+        }
+    }
+
+    fn central_difference(path: &dyn Path, s: f64, h: f64) -> Vector3<f64> {
+        (path.point(s + h) - path.point(s - h)) / (2.0 * h)
+    }
+
+    #[test]
+    fn ellipse_matches_the_paper_and_its_finite_differences() {
+        let e = Ellipse {
+            semi_axis_y_m: 40.0,
+            z_amplitude_m: 2.0,
+            ..paper_ellipse()
+        };
+        assert!(e.validate().is_ok());
+        assert_relative_eq!(paper_ellipse().point(0.0), Vector3::new(60.0, 0.0, 5.0));
+        // A quarter turn: w s = pi / 2.
+        let quarter = std::f64::consts::FRAC_PI_2 / 0.2618;
+        assert_relative_eq!(
+            e.point(quarter),
+            Vector3::new(0.0, 40.0, 7.0),
+            epsilon = 1e-12
+        );
+        for s in [-7.0, 0.0, 1.3, 6.0, 23.9] {
+            assert_relative_eq!(
+                e.derivative(s),
+                central_difference(&e, s, 1e-4),
+                epsilon = 1e-7
+            );
+        }
+        let bad = Ellipse {
+            rate_rad: 0.0,
+            ..paper_ellipse()
+        };
+        assert!(bad.validate().is_err());
+        let bad = Ellipse {
+            z_offset_m: f64::NAN,
+            ..paper_ellipse()
+        };
+        assert!(bad.validate().is_err());
+    }
+
+    #[test]
+    fn ellipse_parses_from_toml() {
+        let e: Ellipse = toml::from_str(
+            "semi_axis_x_m = 60.0\nsemi_axis_y_m = 60.0\nz_offset_m = 5.0\nz_amplitude_m = 1.0\nrate_rad = 0.2618\n",
+        )
+        .unwrap();
+        assert_eq!(e, paper_ellipse());
+        assert!(toml::from_str::<Ellipse>("semi_axis_x_m = 60.0").is_err());
+    }
+
+    #[test]
+    fn waypoints_run_at_unit_speed_along_the_legs() {
+        let pts = [
+            Vector3::new(0.0, 0.0, 0.0),
+            Vector3::new(3.0, 4.0, 0.0),
+            Vector3::new(3.0, 4.0, 2.0),
+        ];
+        let w = Waypoints::new(&pts).unwrap();
+        assert_eq!(w.length_m(), 7.0);
+        assert_eq!(w.parameter_range(), (0.0, 7.0));
+        assert_relative_eq!(w.point(0.0), pts[0]);
+        assert_relative_eq!(w.point(5.0), pts[1], epsilon = 1e-12);
+        assert_relative_eq!(w.point(7.0), pts[2], epsilon = 1e-12);
+        assert_relative_eq!(w.point(2.5), Vector3::new(1.5, 2.0, 0.0), epsilon = 1e-12);
+        assert_relative_eq!(w.point(6.0), Vector3::new(3.0, 4.0, 1.0), epsilon = 1e-12);
+        // A corner belongs to the leg it starts; beyond the ends the end legs extend.
+        assert_relative_eq!(w.derivative(5.0), Vector3::new(0.0, 0.0, 1.0));
+        assert_relative_eq!(
+            w.point(-1.0),
+            Vector3::new(-0.6, -0.8, 0.0),
+            epsilon = 1e-12
+        );
+        assert_relative_eq!(w.point(8.0), Vector3::new(3.0, 4.0, 3.0), epsilon = 1e-12);
+        for s in [0.5, 2.0, 4.9, 5.1, 6.5] {
+            assert_relative_eq!(
+                w.derivative(s),
+                central_difference(&w, s, 1e-5),
+                epsilon = 1e-8
+            );
+            assert_relative_eq!(w.derivative(s).norm(), 1.0, epsilon = 1e-12);
+        }
+    }
+
+    #[test]
+    fn bad_waypoints_are_errors() {
+        let a = Vector3::new(1.0, 2.0, 3.0);
+        assert_eq!(
+            Waypoints::new(&[a]),
+            Err(ControlError::TooFewWaypoints { got: 1 })
+        );
+        assert_eq!(
+            Waypoints::new(&[a, a * 2.0, a * 2.0]),
+            Err(ControlError::DegenerateLeg { leg: 1 })
+        );
+        assert!(Waypoints::new(&[a, Vector3::new(f64::NAN, 0.0, 0.0)]).is_err());
+    }
+}

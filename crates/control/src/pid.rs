@@ -111,3 +111,147 @@ impl Pid {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn gains(kp: f64, ki: f64, kd: f64) -> PidGains {
+        PidGains {
+            kp,
+            ki,
+            kd,
+            output_limit: None,
+        }
+    }
+
+    /// First-order plant `m x' = u - c x` over one sample `dt` with `u` held, exactly.
+    fn first_order(x: f64, u: f64, dt: f64) -> f64 {
+        let (m, c) = (15.0, 1.0);
+        let x_inf = u / c;
+        x_inf + (x - x_inf) * (-c * dt / m).exp()
+    }
+
+    #[test]
+    fn step_response_of_first_order_plant_has_no_steady_error() {
+        let mut pid = Pid::new(gains(30.0, 10.0, 0.0)).unwrap();
+        let (dt, setpoint) = (0.1, 1.5);
+        let mut x = 0.0;
+        for _ in 0..1000 {
+            let u = pid.update(setpoint - x, 0.0, dt, false).unwrap();
+            x = first_order(x, u, dt);
+        }
+        assert!((x - setpoint).abs() < 1e-9, "x = {x}");
+        // Reference: without the integrator the steady state is kp / (kp + c) of the setpoint.
+        let mut p_only = Pid::new(gains(30.0, 0.0, 0.0)).unwrap();
+        let mut x = 0.0;
+        for _ in 0..1000 {
+            let u = p_only.update(setpoint - x, 0.0, dt, false).unwrap();
+            x = first_order(x, u, dt);
+        }
+        assert!((x - setpoint * 30.0 / 31.0).abs() < 1e-9, "x = {x}");
+    }
+
+    /// Overshoot and the first time after which `|x - setpoint|` stays within 2 %, for a
+    /// setpoint step through an actuator that saturates at `limit`.
+    fn windup_run(protect: bool) -> (f64, f64) {
+        let (dt, setpoint, limit) = (0.1, 2.0, 3.0);
+        let mut pid = Pid::new(gains(40.0, 20.0, 0.0)).unwrap();
+        let (mut x, mut peak, mut settled_at) = (0.0f64, 0.0f64, 0.0);
+        // As from the allocator: whether the previous output could be delivered.
+        let mut saturated = false;
+        for k in 0..3000 {
+            let u = pid
+                .update(setpoint - x, 0.0, dt, protect && saturated)
+                .unwrap();
+            let applied = u.clamp(-limit, limit);
+            saturated = applied != u;
+            x = first_order(x, applied, dt);
+            peak = peak.max(x);
+            if (x - setpoint).abs() > 0.02 * setpoint {
+                settled_at = (k + 1) as f64 * dt;
+            }
+        }
+        (peak - setpoint, settled_at)
+    }
+
+    #[test]
+    fn frozen_integrator_recovers_faster_than_an_unprotected_one() {
+        let (overshoot_free, settle_free) = windup_run(false);
+        let (overshoot_aw, settle_aw) = windup_run(true);
+        assert!(
+            overshoot_aw < 0.5 * overshoot_free,
+            "{overshoot_aw} vs {overshoot_free}"
+        );
+        assert!(
+            settle_aw < 0.5 * settle_free,
+            "{settle_aw} s vs {settle_free} s"
+        );
+    }
+
+    #[test]
+    fn own_output_limit_freezes_the_integrator_only_when_pushing_further() {
+        let mut pid = Pid::new(PidGains {
+            output_limit: Some(1.0),
+            ..gains(10.0, 5.0, 0.0)
+        })
+        .unwrap();
+        for _ in 0..50 {
+            assert_eq!(pid.update(2.0, 0.0, 0.1, false).unwrap(), 1.0);
+        }
+        assert_eq!(pid.integral_term(), 0.0);
+        // Error of the other sign unwinds at once although the output is still saturated.
+        let mut pid = Pid::new(PidGains {
+            output_limit: Some(1.0),
+            ..gains(10.0, 5.0, 0.0)
+        })
+        .unwrap();
+        pid.integral = 3.0;
+        pid.update(-0.1, 0.0, 0.1, true).unwrap();
+        assert!((pid.integral_term() - (3.0 - 5.0 * 0.1 * 0.1)).abs() < 1e-15);
+    }
+
+    #[test]
+    fn no_derivative_kick_on_a_setpoint_step() {
+        let (kp, ki, kd, dt) = (2.0, 0.5, 50.0, 0.1);
+        let mut pid = Pid::new(gains(kp, ki, kd)).unwrap();
+        let measured = 0.3;
+        let before = pid.update(0.3 - measured, 0.0, dt, false).unwrap();
+        // The setpoint jumps by 1 while the measurement (and its rate) stays put.
+        let after = pid.update(1.3 - measured, 0.0, dt, false).unwrap();
+        assert!(
+            (after - before - (kp + ki * dt)).abs() < 1e-12,
+            "jump {}",
+            after - before
+        );
+        // The derivative responds to the measured rate only.
+        let moving = pid.update(1.3 - measured, 0.2, dt, false).unwrap();
+        assert!((moving - after - (ki * dt - kd * 0.2)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn bad_inputs_are_errors() {
+        assert!(Pid::new(gains(-1.0, 0.0, 0.0)).is_err());
+        assert!(Pid::new(gains(1.0, f64::NAN, 0.0)).is_err());
+        assert!(Pid::new(PidGains {
+            output_limit: Some(0.0),
+            ..gains(1.0, 0.0, 0.0)
+        })
+        .is_err());
+        let mut pid = Pid::new(gains(1.0, 1.0, 1.0)).unwrap();
+        assert!(pid.update(f64::NAN, 0.0, 0.1, false).is_err());
+        assert!(pid.update(1.0, f64::INFINITY, 0.1, false).is_err());
+        assert!(pid.update(1.0, 0.0, 0.0, false).is_err());
+        assert_eq!(pid.integral_term(), 0.0);
+    }
+
+    #[test]
+    fn gains_parse_and_reject_unknown_keys() {
+        let g: PidGains = toml::from_str("kp = 1.0\nki = 0.1\nkd = 2.0\n").unwrap();
+        assert_eq!(g.output_limit, None);
+        let g: PidGains =
+            toml::from_str("kp = 1.0\nki = 0.1\nkd = 2.0\noutput_limit = 40.0\n").unwrap();
+        assert_eq!(g.output_limit, Some(40.0));
+        assert!(toml::from_str::<PidGains>("kp = 1.0\nki = 0.1\nkd = 2.0\nkf = 1.0\n").is_err());
+    }
+}
