@@ -72,3 +72,30 @@ pub fn wrap_angle_rad(angle_rad: f64) -> f64 {
         wrapped
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+    use std::f64::consts::{PI, TAU};
+
+    #[test]
+    fn wraps_the_edges() {
+        assert_eq!(wrap_angle_rad(PI), PI);
+        assert_eq!(wrap_angle_rad(-PI), PI);
+        assert!((wrap_angle_rad(3.0 * PI) - PI).abs() < 1e-12);
+        assert_eq!(wrap_angle_rad(0.5), 0.5);
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+
+        #[test]
+        fn wrapped_angle_is_in_range_and_equivalent(a in -100.0f64..100.0) {
+            let w = wrap_angle_rad(a);
+            prop_assert!(w > -PI && w <= PI);
+            let turns = (a - w) / TAU;
+            prop_assert!((turns - turns.round()).abs() < 1e-9);
+        }
+    }
+}

@@ -166,3 +166,262 @@ impl LosGuidance {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{Ellipse, Waypoints};
+    use approx::assert_relative_eq;
+    use proptest::prelude::*;
+
+    fn settings() -> LosSettings {
+        LosSettings {
+            lookahead_m: 5.0,
+            speed_m_s: 2.0,
+            along_track_gain_per_s: 0.5,
+        }
+    }
+
+    fn north_line() -> Waypoints {
+        Waypoints::new(&[Vector3::zeros(), Vector3::new(10_000.0, 0.0, 0.0)]).unwrap()
+    }
+
+    /// A point that moves at the desired speed exactly along the desired course and
+    /// elevation (perfect heading and pitch control), by explicit Euler.
+    fn kinematic_run(
+        path: &dyn Path,
+        start: Vector3<f64>,
+        s0: f64,
+        seconds: f64,
+    ) -> Vec<LosOutput> {
+        let dt = 0.05;
+        let mut los = LosGuidance::new(settings(), s0).unwrap();
+        let mut p = start;
+        let mut log = Vec::new();
+        for _ in 0..(seconds / dt).round() as usize {
+            let out = los.update(path, &p, dt).unwrap();
+            let (chi, ups) = (out.course_rad, out.elevation_rad);
+            p += Vector3::new(ups.cos() * chi.cos(), ups.cos() * chi.sin(), -ups.sin())
+                * out.speed_m_s
+                * dt;
+            log.push(out);
+        }
+        log
+    }
+
+    #[test]
+    fn cross_and_vertical_track_errors_vanish_on_a_straight_line() {
+        let log = kinematic_run(&north_line(), Vector3::new(-3.0, 20.0, 8.0), 0.0, 120.0);
+        // Cross-track shrinks monotonically: e' = -U e / sqrt(e^2 + Delta^2) (small-h form).
+        for pair in log.windows(2) {
+            assert!(pair[1].cross_track_m.abs() < pair[0].cross_track_m.abs() + 1e-12);
+        }
+        let last = log.last().unwrap();
+        assert!(
+            last.cross_track_m.abs() < 1e-4,
+            "e = {}",
+            last.cross_track_m
+        );
+        assert!(
+            last.vertical_track_m.abs() < 1e-4,
+            "h = {}",
+            last.vertical_track_m
+        );
+        assert!(
+            last.along_track_m.abs() < 1e-3,
+            "s_e = {}",
+            last.along_track_m
+        );
+        assert_relative_eq!(last.course_rad, 0.0, epsilon = 1e-4);
+        assert_relative_eq!(last.path_parameter_rate, 2.0, epsilon = 1e-3);
+    }
+
+    #[test]
+    fn sloped_line_is_followed_too() {
+        // Descending 45 deg toward north-east: pi_v = -45 deg (nose down).
+        let path = Waypoints::new(&[
+            Vector3::zeros(),
+            Vector3::new(3000.0, 3000.0, 3000.0 * 2f64.sqrt()),
+        ])
+        .unwrap();
+        let log = kinematic_run(&path, Vector3::new(5.0, -10.0, -4.0), 0.0, 150.0);
+        let last = log.last().unwrap();
+        assert_relative_eq!(
+            last.path_azimuth_rad,
+            std::f64::consts::FRAC_PI_4,
+            epsilon = 1e-12
+        );
+        assert_relative_eq!(
+            last.path_elevation_rad,
+            -std::f64::consts::FRAC_PI_4,
+            epsilon = 1e-12
+        );
+        assert!(
+            last.cross_track_m.abs() < 1e-3 && last.vertical_track_m.abs() < 1e-3,
+            "{last:?}"
+        );
+    }
+
+    #[test]
+    fn paper_ellipse_is_followed_from_the_paper_start() {
+        let ellipse = Ellipse {
+            semi_axis_x_m: 60.0,
+            semi_axis_y_m: 60.0,
+            z_offset_m: 5.0,
+            z_amplitude_m: 1.0,
+            rate_rad: 0.2618,
+        };
+        let log = kinematic_run(&ellipse, Vector3::new(64.0, 3.0, 0.0), 0.0, 120.0);
+        // On a curve of radius 60 m the kinematic LOS point keeps a small offset only.
+        let late = &log[log.len() / 2..];
+        let worst = late
+            .iter()
+            .map(|o| o.cross_track_m.abs().max(o.vertical_track_m.abs()))
+            .fold(0.0, f64::max);
+        assert!(worst < 0.5, "worst late error {worst} m");
+        // The path point ran at about U_d / |p'| = 2 / (60 * 0.2618) per second.
+        let s_end = log.last().unwrap().path_parameter;
+        assert!(
+            (s_end - 120.0 * 2.0 / (60.0 * 0.2618)).abs() < 1.0,
+            "s = {s_end}"
+        );
+    }
+
+    #[test]
+    fn path_parameter_advances_at_speed_over_tangent_norm_on_the_path() {
+        let ellipse = Ellipse {
+            semi_axis_x_m: 60.0,
+            semi_axis_y_m: 30.0,
+            z_offset_m: 5.0,
+            z_amplitude_m: 1.0,
+            rate_rad: 0.2618,
+        };
+        let s = 1.3;
+        let mut los = LosGuidance::new(settings(), s).unwrap();
+        let out = los.update(&ellipse, &ellipse.point(s), 0.1).unwrap();
+        assert!(
+            out.along_track_m.abs() < 1e-12
+                && out.cross_track_m.abs() < 1e-12
+                && out.vertical_track_m.abs() < 1e-12
+        );
+        let rate = 2.0 / ellipse.derivative(s).norm();
+        assert_relative_eq!(out.path_parameter_rate, rate, epsilon = 1e-12);
+        assert_relative_eq!(los.parameter(), s + rate * 0.1, epsilon = 1e-12);
+        // On the path the desired direction is the tangent.
+        let t = ellipse.derivative(s).normalize();
+        let (chi, ups) = (out.course_rad, out.elevation_rad);
+        assert_relative_eq!(
+            Vector3::new(ups.cos() * chi.cos(), ups.cos() * chi.sin(), -ups.sin()),
+            t,
+            epsilon = 1e-12
+        );
+    }
+
+    #[test]
+    fn signs_follow_ned() {
+        let path = north_line();
+        let mut los = LosGuidance::new(settings(), 100.0).unwrap();
+        // To starboard (east) of a north-going path: steer to port, by atan(e / Delta).
+        let out = los
+            .update(&path, &Vector3::new(100.0, 10.0, 0.0), 0.1)
+            .unwrap();
+        assert_relative_eq!(out.cross_track_m, 10.0, epsilon = 1e-12);
+        assert_relative_eq!(out.course_rad, -(10.0f64 / 5.0).atan(), epsilon = 1e-12);
+        // Below the path (z larger): climb (positive elevation).
+        let mut los = LosGuidance::new(settings(), 100.0).unwrap();
+        let out = los
+            .update(&path, &Vector3::new(100.0, 0.0, 3.0), 0.1)
+            .unwrap();
+        assert_relative_eq!(out.vertical_track_m, 3.0, epsilon = 1e-12);
+        assert_relative_eq!(out.elevation_rad, (3.0f64 / 5.0).atan(), epsilon = 1e-12);
+        // Ahead of the path point: the point speeds up.
+        let mut los = LosGuidance::new(settings(), 100.0).unwrap();
+        let out = los
+            .update(&path, &Vector3::new(104.0, 0.0, 0.0), 0.1)
+            .unwrap();
+        assert_relative_eq!(out.along_track_m, 4.0, epsilon = 1e-12);
+        assert_relative_eq!(out.path_parameter_rate, 2.0 + 0.5 * 4.0, epsilon = 1e-12);
+        // A south-going path, robot to its port (east) side: steer west of south, which
+        // wraps to a course just above -pi.
+        let south = Waypoints::new(&[Vector3::zeros(), Vector3::new(-100.0, 0.0, 0.0)]).unwrap();
+        let mut los = LosGuidance::new(settings(), 10.0).unwrap();
+        let out = los
+            .update(&south, &Vector3::new(-10.0, 1.0, 0.0), 0.1)
+            .unwrap();
+        assert_relative_eq!(out.cross_track_m, -1.0, epsilon = 1e-12);
+        let expected = -std::f64::consts::PI + 0.2f64.atan();
+        assert_relative_eq!(out.course_rad, expected, epsilon = 1e-12);
+    }
+
+    #[test]
+    fn parameter_stays_in_range_and_bad_inputs_are_errors() {
+        let path = Waypoints::new(&[Vector3::zeros(), Vector3::new(10.0, 0.0, 0.0)]).unwrap();
+        let mut los = LosGuidance::new(settings(), 9.9).unwrap();
+        los.update(&path, &Vector3::new(20.0, 0.0, 0.0), 1.0)
+            .unwrap();
+        assert_eq!(los.parameter(), 10.0);
+        assert!(los
+            .update(&path, &Vector3::new(f64::NAN, 0.0, 0.0), 0.1)
+            .is_err());
+        assert!(los.update(&path, &Vector3::zeros(), 0.0).is_err());
+        assert!(LosGuidance::new(
+            LosSettings {
+                lookahead_m: 0.0,
+                ..settings()
+            },
+            0.0
+        )
+        .is_err());
+        assert!(LosGuidance::new(settings(), f64::NAN).is_err());
+        struct Point;
+        impl Path for Point {
+            fn point(&self, _: f64) -> Vector3<f64> {
+                Vector3::zeros()
+            }
+            fn derivative(&self, _: f64) -> Vector3<f64> {
+                Vector3::zeros()
+            }
+            fn parameter_range(&self) -> (f64, f64) {
+                (0.0, 1.0)
+            }
+        }
+        assert_eq!(
+            LosGuidance::new(settings(), 0.5)
+                .unwrap()
+                .update(&Point, &Vector3::zeros(), 0.1),
+            Err(ControlError::DegenerateTangent { parameter: 0.5 })
+        );
+    }
+
+    #[test]
+    fn settings_parse_with_defaults() {
+        let s: LosSettings = toml::from_str("lookahead_m = 8.0\n").unwrap();
+        assert_eq!(s.lookahead_m, 8.0);
+        assert_eq!(s.speed_m_s, LosSettings::default().speed_m_s);
+        assert!(toml::from_str::<LosSettings>("lookahead = 8.0\n").is_err());
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+
+        #[test]
+        fn errors_are_the_offset_in_the_path_frame(
+            s in -20.0f64..20.0,
+            offset in proptest::collection::vec(-10.0f64..10.0, 3),
+        ) {
+            // The errors are an orthonormal change of frame: same length as the offset, and
+            // the along-track component is the projection on the unit tangent.
+            let ellipse = Ellipse { semi_axis_x_m: 50.0, semi_axis_y_m: 30.0, z_offset_m: 2.0, z_amplitude_m: 4.0, rate_rad: 0.3 };
+            let d = Vector3::from_column_slice(&offset);
+            let mut los = LosGuidance::new(settings(), s).unwrap();
+            let out = los.update(&ellipse, &(ellipse.point(s) + d), 0.1).unwrap();
+            let errors = Vector3::new(out.along_track_m, out.cross_track_m, out.vertical_track_m);
+            prop_assert!((errors.norm() - d.norm()).abs() < 1e-9);
+            prop_assert!((out.along_track_m - d.dot(&ellipse.derivative(s).normalize())).abs() < 1e-9);
+            // Cross-track is horizontal: the offset along the horizontal normal to the tangent.
+            let t = ellipse.derivative(s);
+            let right = Vector3::new(-t.y, t.x, 0.0).normalize();
+            prop_assert!((out.cross_track_m - d.dot(&right)).abs() < 1e-9);
+        }
+    }
+}
