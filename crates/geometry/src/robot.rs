@@ -136,7 +136,7 @@ impl Robot {
     pub fn from_toml_str(text: &str, base_dir: &Path) -> Result<Self, GeometryError> {
         let file: RobotFile = toml::from_str(text).map_err(|e| GeometryError::Parse {
             path: PathBuf::new(),
-            message: e.to_string(),
+            message: one_line(text, &e),
         })?;
         file.build(base_dir)
     }
@@ -271,6 +271,21 @@ struct MountFile {
     hinge_axis: Option<[f64; 3]>,
     position_m: [f64; 3],
     direction: [f64; 3],
+}
+
+/// The parser's message on one line, `line L, column C: message`: toml's own `Display` is a
+/// multi-line snippet, which breaks one-line error reports.
+fn one_line(text: &str, e: &toml::de::Error) -> String {
+    let message = e.message().trim().replace('\n', "; ");
+    match e.span() {
+        Some(span) => {
+            let before = text.get(..span.start).unwrap_or(text);
+            let line = before.matches('\n').count() + 1;
+            let column = before.len() - before.rfind('\n').map_or(0, |k| k + 1) + 1;
+            format!("line {line}, column {column}: {message}")
+        }
+        None => message,
+    }
 }
 
 fn unit(thruster: &str, key: &str, v: [f64; 3]) -> Result<Unit<Vector3<f64>>, GeometryError> {

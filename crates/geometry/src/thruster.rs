@@ -121,8 +121,12 @@ pub fn parse_table(text: &str) -> Result<Vec<TableRow>, String> {
     Ok(rows)
 }
 
-/// Linear interpolation of `y(x)` through points sorted by increasing `x`, clamped at the ends.
+/// Linear interpolation of `y(x)` through points sorted by increasing `x`, clamped at the ends;
+/// NaN for a NaN `x` (which no comparison would otherwise catch).
 fn interpolate(points: impl Iterator<Item = (f64, f64)>, x: f64) -> f64 {
+    if x.is_nan() {
+        return f64::NAN;
+    }
     let mut previous: Option<(f64, f64)> = None;
     for (xi, yi) in points {
         match previous {
@@ -216,7 +220,8 @@ impl ThrusterModel {
         ]
     }
 
-    /// Thrust (N) at a pulse width (us); zero inside the dead band, saturated outside the table.
+    /// Thrust (N) at a pulse width (us); zero inside the dead band, saturated outside the table;
+    /// NaN for NaN.
     pub fn thrust_n(&self, pwm_us: f64) -> f64 {
         let [low, high] = self.dead_band_us;
         if (low..=high).contains(&pwm_us) {
@@ -226,11 +231,11 @@ impl ThrusterModel {
     }
 
     /// The thrust actually commanded for a demanded thrust: clamped to the table's range and
-    /// with the dead-zone compensation applied to thrusts too small to produce.
+    /// with the dead-zone compensation applied to thrusts too small to produce; NaN for NaN.
     pub fn compensate(&self, thrust_n: f64) -> f64 {
         let [reverse, forward] = self.smallest_thrust_n();
         let t = thrust_n.clamp(self.min_thrust_n(), self.max_thrust_n());
-        if t == 0.0 || t <= reverse || t >= forward {
+        if t.is_nan() || t == 0.0 || t <= reverse || t >= forward {
             return t;
         }
         match self.dead_zone {
@@ -241,10 +246,12 @@ impl ThrusterModel {
     }
 
     /// PWM (us) for a thrust (N): the inverse of [`ThrusterModel::thrust_n`] on each side of
-    /// the dead band, after [`ThrusterModel::compensate`]; the neutral PWM for zero.
+    /// the dead band, after [`ThrusterModel::compensate`]; the neutral PWM for zero; NaN for NaN.
     pub fn pwm_us(&self, thrust_n: f64) -> f64 {
         let t = self.compensate(thrust_n);
-        if t > 0.0 {
+        if t.is_nan() {
+            t
+        } else if t > 0.0 {
             let side = &self.rows[self.first_forward..];
             interpolate(side.iter().map(|r| (r.thrust_n, r.pwm_us)), t)
         } else if t < 0.0 {
@@ -256,7 +263,8 @@ impl ThrusterModel {
     }
 
     /// Electrical power (W) drawn at a thrust (N), interpolated in the table on the thrust's
-    /// side; between zero and the smallest tabulated thrust it rises linearly from 0 W.
+    /// side; between zero and the smallest tabulated thrust it rises linearly from 0 W; NaN for
+    /// NaN.
     pub fn power_w(&self, thrust_n: f64) -> f64 {
         let t = thrust_n.clamp(self.min_thrust_n(), self.max_thrust_n());
         let origin = (0.0, 0.0);

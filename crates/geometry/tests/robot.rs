@@ -1,0 +1,561 @@
+//! The karst robot against robot-geometry.md (golden values, Table A1 closed forms, rank), its
+//! analytic derivatives against finite differences, the BlueROV2-style layout against a hand
+//! computation, and the errors of malformed robot files.
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use nalgebra::{DMatrix, Vector3, Vector6};
+use proptest::prelude::*;
+use rauv_geometry::{GeometryError, Robot};
+
+fn scenario(rel: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../scenarios")
+        .join(rel)
+}
+
+fn karst() -> Robot {
+    Robot::from_file(scenario("robots/karst.toml")).expect("karst.toml loads")
+}
+
+fn rad(alpha_deg: [f64; 2]) -> [f64; 2] {
+    alpha_deg.map(f64::to_radians)
+}
+
+/// robot-geometry.md, "Golden values": A(60 deg, 80 deg), rows fx fy fz tx ty tz.
+const GOLDEN_A: [[f64; 7]; 6] = [
+    [
+        0.9659258263,
+        0.9659258263,
+        0.9659258263,
+        0.8191520443,
+        0.8191520443,
+        0.8191520443,
+        0.8191520443,
+    ],
+    [
+        0.2241438680,
+        0.0,
+        -0.2241438680,
+        0.5735764364,
+        0.0,
+        -0.5735764364,
+        0.0,
+    ],
+    [
+        0.1294095226,
+        -0.2588190451,
+        0.1294095226,
+        0.0,
+        -0.5735764364,
+        0.0,
+        0.5735764364,
+    ],
+    [
+        -0.0129409523,
+        -0.0129409523,
+        0.0129409523,
+        0.0286788218,
+        -0.0286788218,
+        0.0286788218,
+        -0.0286788218,
+    ],
+    [
+        -0.0871191481,
+        0.2578899265,
+        -0.0871191481,
+        -0.0409576022,
+        -0.0306515747,
+        0.0409576022,
+        0.0306515747,
+    ],
+    [
+        0.2474873734,
+        -0.0482962913,
+        -0.2474873734,
+        -0.0306515747,
+        -0.0409576022,
+        0.0306515747,
+        0.0409576022,
+    ],
+];
+
+/// robot-geometry.md, "Golden values": positions r_i at (60 deg, 80 deg), rows x y z.
+const GOLDEN_R: [[f64; 7]; 3] = [
+    [
+        0.35,
+        0.35,
+        0.35,
+        -0.3347296355,
+        -0.3347296355,
+        -0.3347296355,
+        -0.3347296355,
+    ],
+    [
+        -0.175,
+        0.05,
+        0.175,
+        -0.1969615506,
+        0.05,
+        0.1969615506,
+        -0.05,
+    ],
+    [
+        -0.0433012702,
+        0.1732050808,
+        -0.0433012702,
+        -0.05,
+        0.1969615506,
+        0.05,
+        -0.1969615506,
+    ],
+];
+
+#[test]
+fn golden_matrix_and_positions_at_60_80() {
+    let robot = karst();
+    let alpha = rad([60.0, 80.0]);
+    let a = robot.configuration_matrix(&alpha);
+    assert_eq!(a.shape(), (6, 7));
+    // The doc prints 10 decimals: rounding error <= 5e-11, so 1e-9 is a real check.
+    for (row, golden) in GOLDEN_A.iter().enumerate() {
+        for (col, &g) in golden.iter().enumerate() {
+            assert!(
+                (a[(row, col)] - g).abs() < 1e-9,
+                "A[{row}][{col}] = {} vs {g}",
+                a[(row, col)]
+            );
+        }
+    }
+    for (k, golden) in GOLDEN_R.iter().enumerate() {
+        for (i, &g) in golden.iter().enumerate() {
+            let r = robot.pose(i, &alpha).position_m[k];
+            assert!((r - g).abs() < 1e-9, "r_{}[{k}] = {r} vs {g}", i + 1);
+        }
+    }
+}
+
+/// Table A1 written out independently of the hinge model: u_i and r_i as robot-geometry.md
+/// states them, with x_F = 0.45, x_B = -0.30, rho = 0.2, d_t = 0.05, beta = 0.
+fn table_a1(i: usize, alpha_f: f64, alpha_b: f64) -> (Vector3<f64>, Vector3<f64>) {
+    let h = 3f64.sqrt() / 2.0;
+    let (n, s) = match i {
+        0 => (Vector3::new(0.0, h, 0.5), 1.0),
+        1 => (Vector3::new(0.0, 0.0, -1.0), 1.0),
+        2 => (Vector3::new(0.0, -h, 0.5), -1.0),
+        3 => (Vector3::new(0.0, 1.0, 0.0), -1.0),
+        4 => (Vector3::new(0.0, 0.0, -1.0), 1.0),
+        5 => (Vector3::new(0.0, -1.0, 0.0), -1.0),
+        6 => (Vector3::new(0.0, 0.0, 1.0), 1.0),
+        _ => unreachable!(),
+    };
+    let (x_hinge, a) = if i < 3 {
+        (0.45, alpha_f)
+    } else {
+        (-0.30, alpha_b)
+    };
+    let (rho, d_t) = (0.2, 0.05);
+    let e_x = Vector3::x();
+    let t = e_x.cross(&n);
+    let q = std::f64::consts::FRAC_PI_4;
+    let u = (a - q).cos() * e_x + (a - q).sin() * n;
+    let r = (x_hinge - rho * a.cos()) * e_x - rho * a.sin() * n + s * d_t * t;
+    (u, r)
+}
+
+fn to6(f: Vector3<f64>, t: Vector3<f64>) -> Vector6<f64> {
+    Vector6::new(f.x, f.y, f.z, t.x, t.y, t.z)
+}
+
+fn angle_deg() -> impl Strategy<Value = f64> {
+    45.0..=90.0f64
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+
+    #[test]
+    fn matches_table_a1_closed_forms(af in angle_deg(), ab in angle_deg()) {
+        let robot = karst();
+        let alpha = rad([af, ab]);
+        for i in 0..7 {
+            let (u, r) = table_a1(i, alpha[0], alpha[1]);
+            let pose = robot.pose(i, &alpha);
+            prop_assert!((pose.direction - u).amax() < 1e-12, "u_{}", i + 1);
+            prop_assert!((pose.position_m - r).amax() < 1e-12, "r_{}", i + 1);
+            let column = robot.column(i, &alpha).column;
+            prop_assert!((column - to6(u, r.cross(&u))).amax() < 1e-12, "A_{}", i + 1);
+        }
+    }
+
+    // Central differences of a function whose derivatives of every order are bounded by
+    // about |r| + 1 < 2 (sinusoids in the angle; |r| < 0.5 m, |u| = 1):
+    // first:  error <= h^2/6 |f'''| + eps |f| / h; h = 1e-5 gives ~3e-11 + ~2e-11;
+    // second: error <= h^2/12 |f''''| + 4 eps |f| / h^2; h = 1e-4 gives ~2e-9 + ~9e-8.
+    // Tolerances 1e-8 and 1e-6 sit well above those bounds and far below the derivatives'
+    // size (~0.1..1), so a wrong sign or factor fails.
+    #[test]
+    fn derivatives_match_central_differences(af in angle_deg(), ab in angle_deg()) {
+        let robot = karst();
+        let alpha = rad([af, ab]);
+        for i in 0..7 {
+            let j = robot.mounts[i].joint.expect("karst thrusters are on joints");
+            let at = |h: f64| {
+                let mut shifted = alpha;
+                shifted[j] += h;
+                robot.column(i, &shifted).column
+            };
+            let d = robot.column(i, &alpha);
+            let (h1, h2) = (1e-5, 1e-4);
+            let first = (at(h1) - at(-h1)) / (2.0 * h1);
+            let second = (at(h2) - 2.0 * at(0.0) + at(-h2)) / (h2 * h2);
+            prop_assert!((d.first - first).amax() < 1e-8, "first, thruster {}: {:?} vs {:?}",
+                i + 1, d.first, first);
+            prop_assert!((d.second - second).amax() < 1e-6, "second, thruster {}: {:?} vs {:?}",
+                i + 1, d.second, second);
+            // The other joint does not move this column.
+            let other = 1 - j;
+            let mut moved = alpha;
+            moved[other] = (moved[other] + 0.1).min(90f64.to_radians());
+            prop_assert!((robot.column(i, &moved).column - d.column).amax() < 1e-15);
+        }
+    }
+}
+
+/// Singular values of A, sorted decreasing.
+fn singular_values(a: &DMatrix<f64>) -> Vec<f64> {
+    let mut s: Vec<f64> = a
+        .clone()
+        .svd(false, false)
+        .singular_values
+        .iter()
+        .copied()
+        .collect();
+    s.sort_by(|x, y| y.total_cmp(x));
+    s
+}
+
+// Rank threshold: a singular value that is exactly zero comes out of the SVD at about
+// eps * ||A|| ~ 1e-15 (||A|| ~ 2); the smallest true one on the grid below is 3.7e-4 (measured,
+// at a 1 deg neighbour of the 45/45 corner, where it goes to zero linearly). 1e-9 sits more
+// than five orders of magnitude from both.
+const RANK_THRESHOLD: f64 = 1e-9;
+
+fn rank(a: &DMatrix<f64>) -> usize {
+    singular_values(a)
+        .iter()
+        .filter(|&&s| s > RANK_THRESHOLD)
+        .count()
+}
+
+#[test]
+fn rank_three_in_torpedo_pose() {
+    let robot = karst();
+    let a = robot.configuration_matrix(&rad([45.0, 45.0]));
+    assert_eq!(rank(&a), 3, "singular values {:?}", singular_values(&a));
+    // Surge, pitch and yaw remain: the sway, heave and roll rows are zero.
+    for row in [1, 2, 3] {
+        assert!(a.row(row).amax() < 1e-15, "row {row} is {}", a.row(row));
+    }
+}
+
+#[test]
+fn rank_six_on_the_rest_of_the_square() {
+    let robot = karst();
+    // Every degree on the edges next to the corner, every 5 deg elsewhere.
+    let mut angles: Vec<f64> = (45..=50).map(f64::from).collect();
+    angles.extend((55..=90).step_by(5).map(f64::from));
+    let mut smallest = f64::INFINITY;
+    for &af in &angles {
+        for &ab in &angles {
+            if af == 45.0 && ab == 45.0 {
+                continue;
+            }
+            let a = robot.configuration_matrix(&rad([af, ab]));
+            let s = singular_values(&a);
+            assert_eq!(rank(&a), 6, "at ({af}, {ab}) deg: {s:?}");
+            smallest = smallest.min(s[5]);
+        }
+    }
+    assert!(smallest > 1e3 * RANK_THRESHOLD, "smallest {smallest}");
+}
+
+#[test]
+fn smallest_singular_value_at_open_open() {
+    let robot = karst();
+    let s = singular_values(&robot.configuration_matrix(&rad([90.0, 90.0])));
+    // robot-geometry.md: "about 0.07".
+    assert!((0.065..0.075).contains(&s[5]), "{s:?}");
+}
+
+#[test]
+fn check_angles_rejects_bad_input() {
+    let robot = karst();
+    assert!(robot.check_angles(&rad([45.0, 90.0])).is_ok());
+    assert!(matches!(
+        robot.check_angles(&[1.0]),
+        Err(GeometryError::AngleCount {
+            expected: 2,
+            got: 1
+        })
+    ));
+    for bad in [
+        [30f64.to_radians(), 1.0],
+        [f64::NAN, 1.0],
+        [1.0, f64::INFINITY],
+    ] {
+        assert!(matches!(
+            robot.check_angles(&bad),
+            Err(GeometryError::AngleOutOfRange { .. })
+        ));
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// The BlueROV2-Heavy-style fixed layout.
+
+#[test]
+fn bluerov2_heavy_matches_hand_computation() {
+    let robot = Robot::from_file(scenario("robots/bluerov2-heavy.toml")).expect("loads");
+    assert_eq!(robot.joint_count(), 0);
+    assert_eq!(robot.thruster_count(), 8);
+    assert!(robot.mounts.iter().all(|m| m.joint.is_none()));
+    let c = std::f64::consts::FRAC_1_SQRT_2;
+    // Horizontal (x, y, z) m and (ux, uy): column (ux, uy, 0, -z uy, z ux, x uy - y ux).
+    let horizontal = [
+        ([0.156, 0.111, 0.085], [c, -c]),
+        ([0.156, -0.111, 0.085], [c, c]),
+        ([-0.156, 0.111, 0.085], [c, c]),
+        ([-0.156, -0.111, 0.085], [c, -c]),
+    ];
+    // Vertical (x, y, z) m, u = (0, 0, -1): column (0, 0, -1, -y, x, 0).
+    let vertical = [
+        [0.120, 0.218, 0.0],
+        [0.120, -0.218, 0.0],
+        [-0.120, 0.218, 0.0],
+        [-0.120, -0.218, 0.0],
+    ];
+    let mut expected = DMatrix::zeros(6, 8);
+    for (i, ([x, y, z], [ux, uy])) in horizontal.into_iter().enumerate() {
+        let col = [ux, uy, 0.0, -z * uy, z * ux, x * uy - y * ux];
+        expected.set_column(i, &Vector6::from(col));
+    }
+    for (i, [x, y, _z]) in vertical.into_iter().enumerate() {
+        expected.set_column(4 + i, &Vector6::new(0.0, 0.0, -1.0, -y, x, 0.0));
+    }
+    let a = robot.configuration_matrix(&[]);
+    assert!(
+        (&a - &expected).amax() < 1e-12,
+        "A = {a}expected {expected}"
+    );
+    assert_eq!(rank(&a), 6);
+    // Fixed thrusters have zero derivatives.
+    for i in 0..8 {
+        let d = robot.column(i, &[]);
+        assert_eq!(d.first, Vector6::zeros());
+        assert_eq!(d.second, Vector6::zeros());
+    }
+    assert!(robot.check_angles(&[]).is_ok());
+}
+
+// ---------------------------------------------------------------------------------------
+// Errors of malformed robot files.
+
+/// Writes `text` as a robot file in a fresh temp dir (with the T200 table beside it) and
+/// returns its path.
+fn write_robot(text: &str) -> PathBuf {
+    static COUNT: AtomicUsize = AtomicUsize::new(0);
+    let dir = std::env::temp_dir().join(format!(
+        "rauv-geometry-test-{}-{}",
+        std::process::id(),
+        COUNT.fetch_add(1, Ordering::Relaxed)
+    ));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::copy(scenario("thrusters/t200-16v.csv"), dir.join("t200.csv")).unwrap();
+    let path = dir.join("robot.toml");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+const MODEL: &str = r#"
+[thruster_model]
+table = "t200.csv"
+dead_band_us = [1475.0, 1525.0]
+neutral_us = 1500.0
+dead_zone = "round-to-zero"
+
+[[joints]]
+name = "j"
+min_deg = 0.0
+max_deg = 90.0
+rate_max_deg_s = 30.0
+reference_deg = 0.0
+"#;
+
+fn robot_with_thruster(thruster: &str) -> String {
+    format!("name = \"bad\"\n{MODEL}\n[[thrusters]]\nname = \"t1\"\n{thruster}\n")
+}
+
+const GOOD_THRUSTER: &str = r#"joint = "j"
+hinge_point_m = [0.0, 0.0, 0.0]
+hinge_axis = [0.0, 0.0, 1.0]
+position_m = [1.0, 0.0, 0.0]
+direction = [1.0, 0.0, 0.0]"#;
+
+/// Parses `text` both ways: from a string (the structured error) and from a file (the
+/// error that names the file).
+fn both_errors(text: &str) -> (GeometryError, GeometryError, PathBuf) {
+    let path = write_robot(text);
+    let from_str = Robot::from_toml_str(text, path.parent().unwrap()).unwrap_err();
+    let from_file = Robot::from_file(&path).unwrap_err();
+    (from_str, from_file, path)
+}
+
+fn assert_names_file(e: &GeometryError, path: &Path, words: &[&str]) {
+    let message = e.to_string();
+    assert!(message.contains(&path.display().to_string()), "{message}");
+    for w in words {
+        assert!(message.contains(w), "`{w}` not in: {message}");
+    }
+    assert!(!message.contains('\n'), "not one line: {message}");
+}
+
+#[test]
+fn good_jointed_thruster_loads() {
+    let path = write_robot(&robot_with_thruster(GOOD_THRUSTER));
+    let robot = Robot::from_file(&path).unwrap();
+    // Turning 90 deg about +z moves (1, 0, 0) to (0, 1, 0), pointing along +y.
+    let pose = robot.pose(0, &[90f64.to_radians()]);
+    assert!((pose.position_m - Vector3::y()).amax() < 1e-15);
+    assert!((pose.direction - Vector3::y()).amax() < 1e-15);
+}
+
+#[test]
+fn malformed_toml_is_a_parse_error() {
+    let (s, f, path) = both_errors("name = \"bad\nthrusters = [");
+    assert!(matches!(s, GeometryError::Parse { .. }), "{s:?}");
+    assert!(
+        matches!(&f, GeometryError::Parse { path: p, .. } if *p == path),
+        "{f:?}"
+    );
+    assert_names_file(&f, &path, &["line 1"]);
+}
+
+/// Regression: toml's `Display` is a multi-line source snippet, so a bad robot file gave a
+/// multi-line error (and a multi-line CLI message); the parse error is now one line with its
+/// line and column.
+#[test]
+fn regression_toml_parse_error_is_one_line() {
+    let text = "name = \"x\"\nthrusters = []\n[thruster_model]\ntable = 3\n";
+    let e = Robot::from_toml_str(text, Path::new(".")).unwrap_err();
+    let message = e.to_string();
+    assert!(!message.contains('\n'), "{message}");
+    assert!(message.contains("line 4, column 9"), "{message}");
+}
+
+#[test]
+fn unknown_key_is_a_parse_error_naming_it() {
+    let text = robot_with_thruster(&format!("{GOOD_THRUSTER}\nthrust_scale = 2.0"));
+    let (s, f, path) = both_errors(&text);
+    assert!(matches!(s, GeometryError::Parse { .. }), "{s:?}");
+    assert!(matches!(f, GeometryError::Parse { .. }), "{f:?}");
+    assert_names_file(&f, &path, &["thrust_scale"]);
+}
+
+#[test]
+fn unknown_joint_is_named() {
+    let text = robot_with_thruster(&GOOD_THRUSTER.replace("joint = \"j\"", "joint = \"k\""));
+    let (s, f, path) = both_errors(&text);
+    assert_eq!(
+        s,
+        GeometryError::UnknownJoint {
+            thruster: "t1".into(),
+            joint: "k".into()
+        }
+    );
+    assert_names_file(&f, &path, &["t1", "`k`"]);
+}
+
+#[test]
+fn jointed_thruster_without_hinge_keys() {
+    for key in ["hinge_point_m", "hinge_axis"] {
+        let thruster: String = GOOD_THRUSTER
+            .lines()
+            .filter(|l| !l.starts_with(key))
+            .collect::<Vec<_>>()
+            .join("\n");
+        let (s, f, path) = both_errors(&robot_with_thruster(&thruster));
+        assert_eq!(
+            s,
+            GeometryError::MissingKey {
+                thruster: "t1".into(),
+                key: key.into()
+            }
+        );
+        assert_names_file(&f, &path, &[key]);
+    }
+}
+
+#[test]
+fn zero_or_non_finite_vectors() {
+    let cases = [
+        (
+            "direction = [1.0, 0.0, 0.0]",
+            "direction = [0.0, 0.0, 0.0]",
+            "direction",
+        ),
+        (
+            "hinge_axis = [0.0, 0.0, 1.0]",
+            "hinge_axis = [0.0, 0.0, 0.0]",
+            "hinge_axis",
+        ),
+        (
+            "position_m = [1.0, 0.0, 0.0]",
+            "position_m = [nan, 0.0, 0.0]",
+            "position_m",
+        ),
+        (
+            "hinge_point_m = [0.0, 0.0, 0.0]",
+            "hinge_point_m = [inf, 0.0, 0.0]",
+            "hinge_point_m",
+        ),
+    ];
+    for (good, bad, key) in cases {
+        let (s, f, path) = both_errors(&robot_with_thruster(&GOOD_THRUSTER.replace(good, bad)));
+        assert_eq!(
+            s,
+            GeometryError::BadVector {
+                thruster: "t1".into(),
+                key: key.into()
+            }
+        );
+        assert_names_file(&f, &path, &[key]);
+    }
+}
+
+#[test]
+fn missing_file_and_missing_table_are_io_errors() {
+    let missing = std::env::temp_dir().join("rauv-geometry-test-no-such-robot.toml");
+    let e = Robot::from_file(&missing).unwrap_err();
+    assert!(
+        matches!(&e, GeometryError::Io { path, .. } if *path == missing),
+        "{e:?}"
+    );
+    let text = robot_with_thruster(GOOD_THRUSTER).replace("t200.csv", "none.csv");
+    let (_, f, _) = both_errors(&text);
+    assert!(
+        matches!(&f, GeometryError::Io { path, .. } if path.ends_with("none.csv")),
+        "{f:?}"
+    );
+}
+
+#[test]
+fn bad_joint_limits() {
+    let text = robot_with_thruster(GOOD_THRUSTER).replace("max_deg = 90.0", "max_deg = -1.0");
+    let (s, _, _) = both_errors(&text);
+    assert!(
+        matches!(s, GeometryError::InvalidJoint { ref joint, .. } if joint == "j"),
+        "{s:?}"
+    );
+}
