@@ -8,6 +8,8 @@ use clap::{Parser, Subcommand};
 use rauv_geometry::Robot;
 use serde::Serialize;
 
+mod sim;
+
 /// The shipped reference robot, relative to the workspace root.
 const DEFAULT_ROBOT: &str = "scenarios/robots/karst.toml";
 
@@ -33,12 +35,15 @@ enum Command {
         #[arg(long, allow_hyphen_values = true)]
         alpha_deg: String,
     },
+    /// Run a scenario's cases (closed loop), print the comparison, write CSV, JSON and SVG.
+    Sim(sim::SimArgs),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Matrix { robot, alpha_deg } => matrix(robot, &alpha_deg),
+        Command::Sim(args) => sim::sim(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -114,6 +114,12 @@ pub fn attitude_error(
 /// ```
 /// `sign(eta_e)` (with `sign(0) = +1`) makes the robot turn the short way: `q_e` and `-q_e`
 /// are the same rotation, and the sign picks the one with rotation angle <= pi.
+///
+/// Not included: feed-forward of the gyroscopic torque `omega x (I omega)`, which is zero
+/// for the paper's equal inertias but leaves a tracking error at high rates otherwise.
+///
+/// # Memory
+/// No heap allocation, ever.
 #[derive(Clone, Debug)]
 pub struct AttitudeController {
     gains: AttitudeGains,

@@ -81,6 +81,10 @@ pub struct LosOutput {
 /// `R_p` is the frame of a vehicle with yaw `pi_h`, pitch `pi_v` and no roll, so `e` points
 /// to starboard and `h` down; `s` then advances by explicit Euler, `s <- s + s_dot dt`,
 /// clamped to the path's parameter range.
+///
+/// # Memory
+/// [`LosGuidance::update`] does not allocate (nor do the paths' `point` and `derivative`;
+/// [`crate::Waypoints::new`] allocates its two vectors once).
 #[derive(Clone, Debug)]
 pub struct LosGuidance {
     settings: LosSettings,

@@ -42,6 +42,9 @@ impl PidGains {
 /// causes no derivative kick. Anti-windup by conditional integration: the integrator is
 /// frozen while the output is saturated (the caller's flag, or this PID's own output limit)
 /// and the error has the sign of the output, i.e. would drive it further into saturation.
+///
+/// # Memory
+/// No heap allocation, ever.
 #[derive(Clone, Debug)]
 pub struct Pid {
     gains: PidGains,
