@@ -31,9 +31,10 @@ enum Command {
         /// Robot file (TOML). Default: the shipped karst robot.
         #[arg(long)]
         robot: Option<PathBuf>,
-        /// Joint angles in degrees, comma separated (e.g. 60,80).
+        /// Joint angles in degrees, comma separated (e.g. 60,80). Required when the robot has
+        /// joints; omit it (or give "") for a robot without joints.
         #[arg(long, allow_hyphen_values = true)]
-        alpha_deg: String,
+        alpha_deg: Option<String>,
     },
     /// Run a scenario's cases (closed loop), print the comparison, write CSV, JSON and SVG.
     Sim(sim::SimArgs),
@@ -42,7 +43,7 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Matrix { robot, alpha_deg } => matrix(robot, &alpha_deg),
+        Command::Matrix { robot, alpha_deg } => matrix(robot, alpha_deg.as_deref()),
         Command::Sim(args) => sim::sim(args),
     };
     match result {
@@ -72,8 +73,10 @@ fn load_robot(given: Option<PathBuf>) -> Result<Robot> {
 
 /// Parses `count` comma-separated finite numbers given for option `name`.
 fn parse_numbers(name: &str, text: &str, count: usize) -> Result<Vec<f64>> {
+    // An empty text is an empty list (a robot without joints), not one empty number.
     let values: Vec<f64> = text
         .split(',')
+        .filter(|_| !text.trim().is_empty())
         .map(|s| {
             let s = s.trim();
             s.parse::<f64>()
@@ -92,7 +95,17 @@ fn parse_numbers(name: &str, text: &str, count: usize) -> Result<Vec<f64>> {
 }
 
 /// Joint angles given in degrees, checked against the robot's joint limits: (deg, rad).
-fn parse_angles(robot: &Robot, text: &str) -> Result<(Vec<f64>, Vec<f64>)> {
+/// `None` is allowed only for a robot without joints.
+fn parse_angles(robot: &Robot, text: Option<&str>) -> Result<(Vec<f64>, Vec<f64>)> {
+    let Some(text) = text.or((robot.joint_count() == 0).then_some("")) else {
+        let names: Vec<&str> = robot.joints.iter().map(|j| j.name.as_str()).collect();
+        bail!(
+            "--alpha-deg is required: robot `{}` has {} joints ({})",
+            robot.name,
+            names.len(),
+            names.join(", ")
+        );
+    };
     let degrees = parse_numbers("alpha-deg", text, robot.joint_count())?;
     let alpha: Vec<f64> = degrees.iter().map(|d| d.to_radians()).collect();
     robot.check_angles(&alpha).context("--alpha-deg")?;
@@ -107,7 +120,7 @@ struct MatrixReport {
     directions: Vec<[f64; 3]>,
 }
 
-fn matrix(robot: Option<PathBuf>, alpha_deg: &str) -> Result<()> {
+fn matrix(robot: Option<PathBuf>, alpha_deg: Option<&str>) -> Result<()> {
     let robot = load_robot(robot)?;
     let (degrees, alpha) = parse_angles(&robot, alpha_deg)?;
     let a = robot.configuration_matrix(&alpha);
