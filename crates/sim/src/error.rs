@@ -1,0 +1,62 @@
+//! Errors of the simulator crate.
+
+use std::path::PathBuf;
+
+/// What went wrong loading a scenario or running it.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum SimError {
+    /// A file could not be read or written.
+    #[error("{path}: {message}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The system's message.
+        message: String,
+    },
+    /// A scenario file is not valid TOML or has an unknown, missing or mistyped key (the
+    /// parser's message names the key and the line).
+    #[error("{path}: {message}")]
+    Parse {
+        /// The scenario file.
+        path: PathBuf,
+        /// The parser's message.
+        message: String,
+    },
+    /// A key of a scenario file has a value the simulator cannot use.
+    #[error("{path}: `{key}`: {reason}")]
+    Invalid {
+        /// The scenario file.
+        path: PathBuf,
+        /// Dotted key, e.g. `cases[2].alpha_deg`.
+        key: String,
+        /// What is wrong.
+        reason: String,
+    },
+    /// The robot file the scenario names is missing or invalid.
+    #[error("{path}: key `robot`: {source}")]
+    Robot {
+        /// The scenario file.
+        path: PathBuf,
+        /// The robot file's error (it names the robot file).
+        source: rauv_geometry::GeometryError,
+    },
+    /// `--case` names no case of the scenario.
+    #[error("no case named `{name}` (cases: {available})")]
+    UnknownCase {
+        /// The name asked for.
+        name: String,
+        /// The scenario's case names, comma separated.
+        available: String,
+    },
+    /// A run failed at some sample (a component reported an error).
+    #[error("case `{case}` at t = {time_s:.2} s: {message}")]
+    Run {
+        /// The case.
+        case: String,
+        /// Simulated time of the failure (s).
+        time_s: f64,
+        /// The component's error.
+        message: String,
+    },
+}

@@ -1,0 +1,150 @@
+//! Closed-loop simulation of the reconfigurable robot from scenario files.
+//!
+//! A [`Scenario`] names a robot, a plant, controller gains, a mission (LOS path following,
+//! station keeping, or legs) and a list of cases that fly the same mission with different
+//! allocation (fixed angles, the paper's dynamic scheme, pseudo-inverse, a schedule of
+//! angles). [`run_cases`] runs them in parallel; [`write_outputs`] writes what a reader of
+//! the paper wants to compare: `summary.json`, one CSV per case and SVG figures like the
+//! paper's Figures 6-11.
+//!
+//! ```no_run
+//! use std::sync::atomic::AtomicUsize;
+//! let scenario = rauv_sim::Scenario::load("scenarios/ellipse.toml").unwrap();
+//! let progress: Vec<AtomicUsize> = scenario.cases.iter().map(|_| AtomicUsize::new(0)).collect();
+//! let results: Vec<_> = rauv_sim::run_cases(&scenario, 2, &progress)
+//!     .into_iter()
+//!     .collect::<Result<_, _>>()
+//!     .unwrap();
+//! println!("{}", rauv_sim::comparison_table(&results));
+//! ```
+
+mod error;
+pub mod figures;
+pub mod log;
+pub mod mission;
+pub mod plot;
+mod run;
+pub mod scenario;
+pub mod summary;
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+pub use error::SimError;
+pub use log::Log;
+pub use run::{allocator_mode, initial_state, log_columns, run_case, run_cases, CaseResult};
+pub use scenario::{Case, CaseMode, Mission, Scenario};
+pub use summary::{CaseSummary, Summary};
+
+/// The comparison table printed by `rauv sim`: one line per case.
+pub fn comparison_table(results: &[CaseResult]) -> String {
+    let mut out = String::new();
+    let width = results
+        .iter()
+        .map(|r| r.name.len())
+        .max()
+        .unwrap_or(4)
+        .max(4);
+    let _ = writeln!(
+        out,
+        "{:<width$}  {:>12}  {:>9}  {:>9}  {:>9}  {:>13}  {:>7}  {:>9}  {:>7}",
+        "case",
+        "sum|F|^2dt",
+        "energy",
+        "err rms",
+        "err max",
+        "final alpha",
+        "sat",
+        "res rms",
+        "wall",
+    );
+    let _ = writeln!(
+        out,
+        "{:<width$}  {:>12}  {:>9}  {:>9}  {:>9}  {:>13}  {:>7}  {:>9}  {:>7}",
+        "", "(N^2 s)", "(Wh)", "(m)", "(m)", "(deg)", "(%)", "(N, N m)", "(s)",
+    );
+    for r in results {
+        let s = &r.summary;
+        let alpha = s
+            .final_alpha_deg
+            .iter()
+            .map(|a| format!("{a:.1}"))
+            .collect::<Vec<_>>()
+            .join("/");
+        let _ = writeln!(
+            out,
+            "{:<width$}  {:>12.1}  {:>9.3}  {:>9.3}  {:>9.3}  {:>13}  {:>7.1}  {:>9.3}  {:>7.2}",
+            r.name,
+            s.energy_criterion,
+            s.electrical_energy_wh,
+            s.error_rms_m,
+            s.error_max_m,
+            alpha,
+            100.0 * s.saturated_fraction,
+            s.residual_rms,
+            r.wall_time_s,
+        );
+    }
+    out
+}
+
+fn io_error(path: &Path, e: std::io::Error) -> SimError {
+    SimError::Io {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    }
+}
+
+/// Writes `summary.json`, `<case>.csv` per case and the SVG figures into `dir` (created if
+/// needed). Returns the paths written.
+pub fn write_outputs(
+    dir: &Path,
+    scenario: &Scenario,
+    results: &[CaseResult],
+) -> Result<Vec<std::path::PathBuf>, SimError> {
+    std::fs::create_dir_all(dir).map_err(|e| io_error(dir, e))?;
+    let mut written = Vec::new();
+    let summary = Summary {
+        scenario: scenario.name.clone(),
+        cases: results.iter().map(|r| r.summary.clone()).collect(),
+    };
+    let path = dir.join("summary.json");
+    let json = serde_json::to_string_pretty(&summary).map_err(|e| SimError::Io {
+        path: path.clone(),
+        message: e.to_string(),
+    })?;
+    std::fs::write(&path, json + "\n").map_err(|e| io_error(&path, e))?;
+    written.push(path);
+    for r in results {
+        let path = dir.join(format!("{}.csv", r.name));
+        r.log.write_csv(&path)?;
+        written.push(path);
+    }
+    let robot = &scenario.robot;
+    let names: Vec<String> = robot.joints.iter().map(|j| j.name.clone()).collect();
+    let [pwm_lo, pwm_hi] = robot.thruster.pwm_range_us();
+    let lo = robot
+        .joints
+        .iter()
+        .map(|j| j.min_rad)
+        .fold(f64::INFINITY, f64::min);
+    let hi = robot
+        .joints
+        .iter()
+        .map(|j| j.max_rad)
+        .fold(f64::NEG_INFINITY, f64::max);
+    let figures = figures::figures(
+        &scenario.name,
+        results,
+        &names,
+        robot.thruster_count(),
+        (pwm_lo, pwm_hi),
+        (lo.to_degrees(), hi.to_degrees()),
+    );
+    for figure in figures {
+        let path = dir.join(&figure.file_name);
+        std::fs::write(&path, figure.svg).map_err(|e| io_error(&path, e))?;
+        written.push(path);
+    }
+    Ok(written)
+}

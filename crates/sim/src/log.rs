@@ -1,0 +1,147 @@
+//! Time-series logs: named columns filled one row per control sample, written as CSV.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use crate::error::SimError;
+
+/// A table of named `f64` columns, one row per sample.
+///
+/// # Memory
+/// [`Log::with_capacity`] reserves every column; [`Log::push_row`] then does not allocate
+/// while the row count stays within that capacity.
+#[derive(Clone, Debug)]
+pub struct Log {
+    names: Vec<String>,
+    columns: Vec<Vec<f64>>,
+}
+
+impl Log {
+    /// An empty log with these column names, room for `rows` rows.
+    pub fn with_capacity(names: Vec<String>, rows: usize) -> Self {
+        let columns = names.iter().map(|_| Vec::with_capacity(rows)).collect();
+        Self { names, columns }
+    }
+
+    /// Column names, in order.
+    pub fn names(&self) -> &[String] {
+        &self.names
+    }
+
+    /// Number of rows.
+    pub fn len(&self) -> usize {
+        self.columns.first().map_or(0, Vec::len)
+    }
+
+    /// `true` when no row was pushed.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Appends one row.
+    ///
+    /// # Panics
+    /// If `row` does not have one value per column (a programming error of the caller).
+    pub fn push_row(&mut self, row: &[f64]) {
+        assert_eq!(row.len(), self.names.len(), "one value per log column");
+        for (column, &v) in self.columns.iter_mut().zip(row) {
+            column.push(v);
+        }
+    }
+
+    /// The column with this name, if any.
+    pub fn column(&self, name: &str) -> Option<&[f64]> {
+        self.names
+            .iter()
+            .position(|n| n == name)
+            .map(|k| self.columns[k].as_slice())
+    }
+
+    /// The log as CSV text: a header of column names, then one line per row.
+    pub fn to_csv(&self) -> String {
+        let mut out = String::with_capacity(self.len() * self.names.len() * 10);
+        out.push_str(&self.names.join(","));
+        out.push('\n');
+        for r in 0..self.len() {
+            for (k, column) in self.columns.iter().enumerate() {
+                if k > 0 {
+                    out.push(',');
+                }
+                // Nine significant digits: far below any physical resolution here, and
+                // shortest-form output otherwise.
+                let v = column[r];
+                let _ = write!(out, "{}", round_sig(v, 9));
+            }
+            out.push('\n');
+        }
+        out
+    }
+
+    /// Writes [`Log::to_csv`] to a file.
+    pub fn write_csv(&self, path: &Path) -> Result<(), SimError> {
+        std::fs::write(path, self.to_csv()).map_err(|e| SimError::Io {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })
+    }
+}
+
+/// `v` rounded to `digits` significant digits (non-finite and zero unchanged).
+fn round_sig(v: f64, digits: i32) -> f64 {
+    if v == 0.0 || !v.is_finite() {
+        return v;
+    }
+    let scale = 10f64.powi(digits - 1 - v.abs().log10().floor() as i32);
+    (v * scale).round() / scale
+}
+
+/// Fills a row buffer value by value in column order.
+pub struct RowWriter<'a> {
+    row: &'a mut [f64],
+    at: usize,
+}
+
+impl<'a> RowWriter<'a> {
+    /// Starts writing at the first column.
+    pub fn new(row: &'a mut [f64]) -> Self {
+        Self { row, at: 0 }
+    }
+
+    /// Writes the next values.
+    ///
+    /// # Panics
+    /// If more values are written than the row has columns.
+    pub fn put(&mut self, values: &[f64]) -> &mut Self {
+        self.row[self.at..self.at + values.len()].copy_from_slice(values);
+        self.at += values.len();
+        self
+    }
+
+    /// Number of values written so far.
+    pub fn written(&self) -> usize {
+        self.at
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn csv_has_a_header_and_one_line_per_row() {
+        let mut log = Log::with_capacity(vec!["t_s".into(), "x_m".into()], 2);
+        log.push_row(&[0.0, 1.0 / 3.0]);
+        log.push_row(&[0.1, -2.5e-7]);
+        let csv = log.to_csv();
+        let lines: Vec<&str> = csv.lines().collect();
+        assert_eq!(lines, ["t_s,x_m", "0,0.333333333", "0.1,-0.00000025"]);
+        assert_eq!(log.column("x_m").map(|c| c.len()), Some(2));
+        assert!(log.column("y_m").is_none());
+    }
+
+    #[test]
+    fn rounding_keeps_significant_digits() {
+        assert_eq!(round_sig(1234.56789, 6), 1234.57);
+        assert_eq!(round_sig(-0.000123456, 3), -0.000123);
+    }
+}

@@ -1,0 +1,300 @@
+//! The mission controllers: from the measured state to the desired body wrench.
+//!
+//! Every mission uses the same two parts on a fully actuated robot:
+//! - a force law: body-velocity PIDs (path following) or NED-position PIDs whose force is
+//!   rotated into the body (station keeping, legs), plus a damping feedforward;
+//! - the quaternion attitude and rate controller toward a desired attitude.
+//!
+//! Path following: LOS guidance gives the course `chi_d` and elevation `upsilon_d`; the
+//! desired attitude is roll 0, pitch `upsilon_d`, yaw `chi_d`, and the velocity reference is
+//! `(U_d, 0, 0)`: the robot flies nose first along the LOS vector with no sideslip, so its
+//! course is its heading. Station keeping: the position is held and the attitude reference
+//! turns at the desired body rates. Legs: the reference pose moves from one leg's end to the
+//! next at a bounded speed and yaw rate.
+
+use nalgebra::{UnitQuaternion, Vector3, Vector6};
+use rauv_control::{
+    wrap_angle_rad, AttitudeController, AttitudeReference, ControlError, LosGuidance, Pid,
+};
+use rauv_plant::State;
+
+use crate::scenario::{ControlGains, Legs, Mission};
+
+/// What a controller asks for at one sample, and how far the robot is from its reference.
+#[derive(Clone, Copy, Debug)]
+pub struct Command {
+    /// Desired body wrench (N, N m).
+    pub wrench: Vector6<f64>,
+    /// Reference position (NED, m): the LOS path point, the station, the leg reference.
+    pub reference_ned_m: Vector3<f64>,
+    /// Desired body rates (rad/s).
+    pub omega_ref_rad_s: Vector3<f64>,
+    /// Tracking error (m): cross- and vertical-track norm for path following, distance to
+    /// the reference position otherwise.
+    pub error_m: f64,
+    /// Index of the active leg (legs mission); 0 otherwise.
+    pub leg: usize,
+    /// Number of legs completed (legs mission); 0 otherwise.
+    pub legs_done: usize,
+}
+
+/// Saturation flags per body axis (fx, fy, fz, tx, ty, tz) from the previous allocation.
+pub type AxisSaturation = [bool; 6];
+
+enum Law {
+    Path {
+        path: rauv_control::Ellipse,
+        los: LosGuidance,
+        velocity: [Pid; 3],
+    },
+    Station {
+        position_ned_m: Vector3<f64>,
+        position: [Pid; 3],
+    },
+    Legs {
+        legs: Legs,
+        position: [Pid; 3],
+        /// Index of the active leg; `legs.len()` when all are done.
+        active: usize,
+        /// Where the active leg starts (NED, m) and its start yaw (rad).
+        start_ned_m: Vector3<f64>,
+        start_yaw_rad: f64,
+        /// Time spent on the active leg (s).
+        leg_time_s: f64,
+    },
+}
+
+/// The controller of a mission.
+pub struct Controller {
+    law: Law,
+    attitude: AttitudeController,
+    feedforward: Vector3<f64>,
+    dt_s: f64,
+}
+
+fn pids(gains: &Option<[rauv_control::PidGains; 3]>) -> Result<[Pid; 3], ControlError> {
+    let g = gains
+        .as_ref()
+        .expect("the scenario check requires these gains for this mission");
+    Ok([
+        Pid::new(g[0].clone())?,
+        Pid::new(g[1].clone())?,
+        Pid::new(g[2].clone())?,
+    ])
+}
+
+/// Yaw (rad) of an attitude, ZYX.
+fn yaw_of(q: &UnitQuaternion<f64>) -> f64 {
+    rauv_plant::euler_zyx_rad(q).z
+}
+
+impl Controller {
+    /// A controller for `mission` with `gains`, starting from `initial`.
+    pub fn new(
+        mission: &Mission,
+        gains: &ControlGains,
+        initial: &State,
+        dt_s: f64,
+    ) -> Result<Self, ControlError> {
+        let hold = AttitudeReference::hold(initial.attitude);
+        let (law, reference) = match mission {
+            Mission::PathFollowing(pf) => (
+                Law::Path {
+                    path: pf.ellipse.clone(),
+                    los: LosGuidance::new(pf.los.clone(), pf.initial_parameter)?,
+                    velocity: pids(&gains.velocity)?,
+                },
+                hold,
+            ),
+            Mission::StationKeeping(sk) => (
+                Law::Station {
+                    position_ned_m: Vector3::from(sk.position_ned_m),
+                    position: pids(&gains.position)?,
+                },
+                AttitudeReference::rotating(initial.attitude, Vector3::from(sk.omega_body_rad_s)),
+            ),
+            Mission::Legs(legs) => (
+                Law::Legs {
+                    legs: legs.clone(),
+                    position: pids(&gains.position)?,
+                    active: 0,
+                    start_ned_m: initial.position_ned_m,
+                    start_yaw_rad: yaw_of(&initial.attitude),
+                    leg_time_s: 0.0,
+                },
+                hold,
+            ),
+        };
+        Ok(Self {
+            law,
+            attitude: AttitudeController::new(gains.attitude.clone(), reference)?,
+            feedforward: Vector3::from(gains.damping_feedforward_n_s2_m2),
+            dt_s,
+        })
+    }
+
+    /// The desired wrench for the measured `state`; advances the guidance by one sample.
+    pub fn update(
+        &mut self,
+        state: &State,
+        saturated: &AxisSaturation,
+    ) -> Result<Command, ControlError> {
+        let dt = self.dt_s;
+        let v = state.velocity_body_m_s;
+        let ned_from_body = state.attitude;
+        let damping = |v_ref: &Vector3<f64>| {
+            self.feedforward
+                .component_mul(&v_ref.component_mul(&v_ref.abs()))
+        };
+        let (force, reference_ned_m, error_m, leg, legs_done) = match &mut self.law {
+            Law::Path {
+                path,
+                los,
+                velocity,
+            } => {
+                let out = los.update(path, &state.position_ned_m, dt)?;
+                let attitude =
+                    UnitQuaternion::from_euler_angles(0.0, out.elevation_rad, out.course_rad);
+                self.attitude
+                    .set_reference(AttitudeReference::hold(attitude))?;
+                let v_ref = Vector3::new(out.speed_m_s, 0.0, 0.0);
+                let mut force = damping(&v_ref);
+                for k in 0..3 {
+                    // Derivative on the measurement: the body acceleration is not measured,
+                    // so the loops are PI (kd = 0 in the shipped scenarios) unless asked.
+                    force[k] += velocity[k].update(v_ref[k] - v[k], 0.0, dt, saturated[k])?;
+                }
+                let error = out.cross_track_m.hypot(out.vertical_track_m);
+                (force, out.path_point_ned_m, error, 0, 0)
+            }
+            Law::Station {
+                position_ned_m,
+                position,
+            } => {
+                let force = position_force(
+                    position,
+                    state,
+                    position_ned_m,
+                    &Vector3::zeros(),
+                    saturated,
+                    dt,
+                )?;
+                let error = (*position_ned_m - state.position_ned_m).norm();
+                (force, *position_ned_m, error, 0, 0)
+            }
+            Law::Legs {
+                legs,
+                position,
+                active,
+                start_ned_m,
+                start_yaw_rad,
+                leg_time_s,
+            } => {
+                let last = legs.legs.len() - 1;
+                let (reference, velocity_ref, yaw_ref, yaw_rate_ref, arrived) = leg_reference(
+                    legs,
+                    (*active).min(last),
+                    start_ned_m,
+                    *start_yaw_rad,
+                    *leg_time_s,
+                );
+                let error = (reference - state.position_ned_m).norm();
+                let yaw_error = wrap_angle_rad(yaw_ref - yaw_of(&ned_from_body));
+                let accepted = arrived
+                    && error < legs.acceptance_m
+                    && yaw_error.abs() < legs.acceptance_deg.to_radians();
+                if accepted && *active <= last {
+                    let done = &legs.legs[*active];
+                    *start_ned_m = Vector3::from(done.to_ned_m);
+                    *start_yaw_rad = done.yaw_deg.to_radians();
+                    *active += 1;
+                    *leg_time_s = 0.0;
+                } else {
+                    *leg_time_s += dt;
+                }
+                let attitude = UnitQuaternion::from_euler_angles(0.0, 0.0, yaw_ref);
+                self.attitude.set_reference(AttitudeReference::rotating(
+                    attitude,
+                    Vector3::new(0.0, 0.0, yaw_rate_ref),
+                ))?;
+                let force =
+                    position_force(position, state, &reference, &velocity_ref, saturated, dt)?;
+                let feed = damping(&(ned_from_body.inverse() * velocity_ref));
+                (force + feed, reference, error, (*active).min(last), *active)
+            }
+        };
+        let torque = self
+            .attitude
+            .torque(&ned_from_body, &state.omega_body_rad_s)?;
+        let reference = self.attitude.reference();
+        let desired_from_body = reference.attitude.inverse() * ned_from_body;
+        let omega_ref_rad_s = desired_from_body.inverse() * reference.omega_rad_s;
+        if matches!(self.law, Law::Station { .. }) {
+            // The reference turns at the desired rate: next sample's attitude.
+            self.attitude.advance_reference(dt)?;
+        }
+        Ok(Command {
+            wrench: Vector6::new(force.x, force.y, force.z, torque.x, torque.y, torque.z),
+            reference_ned_m,
+            omega_ref_rad_s,
+            error_m,
+            leg,
+            legs_done,
+        })
+    }
+}
+
+/// NED-position PIDs, force rotated into the body. The derivative acts on the measured
+/// velocity relative to the reference velocity (no kick: the reference velocity is bounded).
+/// An axis counts as saturated when the residual rotated to NED is (any body axis is).
+fn position_force(
+    pids: &mut [Pid; 3],
+    state: &State,
+    reference_ned_m: &Vector3<f64>,
+    velocity_ref_ned_m_s: &Vector3<f64>,
+    saturated: &AxisSaturation,
+    dt: f64,
+) -> Result<Vector3<f64>, ControlError> {
+    let error = reference_ned_m - state.position_ned_m;
+    let rate = state.velocity_ned_m_s() - velocity_ref_ned_m_s;
+    let any_force_saturated = saturated[..3].iter().any(|s| *s);
+    let mut force_ned = Vector3::zeros();
+    for k in 0..3 {
+        force_ned[k] = pids[k].update(error[k], rate[k], dt, any_force_saturated)?;
+    }
+    Ok(state.attitude.inverse() * force_ned)
+}
+
+/// The reference of leg `index` after `t` s on it: position, NED velocity, yaw, yaw rate,
+/// and whether the reference has reached the leg's end.
+fn leg_reference(
+    legs: &Legs,
+    index: usize,
+    start: &Vector3<f64>,
+    start_yaw: f64,
+    t: f64,
+) -> (Vector3<f64>, Vector3<f64>, f64, f64, bool) {
+    let leg = &legs.legs[index];
+    let end = Vector3::from(leg.to_ned_m);
+    let span = end - start;
+    let length = span.norm();
+    let travelled = (legs.speed_m_s * t).min(length);
+    let (position, velocity) = if length > 0.0 && travelled < length {
+        (
+            start + span * (travelled / length),
+            span * (legs.speed_m_s / length),
+        )
+    } else {
+        (end, Vector3::zeros())
+    };
+    let turn = wrap_angle_rad(leg.yaw_deg.to_radians() - start_yaw);
+    let rate = legs.yaw_rate_deg_s.to_radians();
+    let turned = (rate * t).min(turn.abs());
+    let (yaw, yaw_rate) = if turned < turn.abs() {
+        (start_yaw + turned * turn.signum(), rate * turn.signum())
+    } else {
+        (start_yaw + turn, 0.0)
+    };
+    let arrived = travelled >= length && turned >= turn.abs();
+    (position, velocity, wrap_angle_rad(yaw), yaw_rate, arrived)
+}

@@ -1,0 +1,578 @@
+//! A small SVG plotting module: line charts with nice ticks, labels, legends, grids of charts,
+//! and an axonometric 3-D view. Hand-written SVG, no fonts or external crates needed.
+
+use std::fmt::Write;
+
+/// Colours of successive series (colour-blind-safe palette, Okabe and Ito 2008).
+pub const PALETTE: [&str; 8] = [
+    "#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#000000", "#F0E442",
+];
+
+/// Font stack of every text element.
+const FONT: &str = "DejaVu Sans, Helvetica, Arial, sans-serif";
+/// Tick label font size (px).
+const TICK_FONT_PX: f64 = 12.0;
+/// Axis label font size (px).
+const LABEL_FONT_PX: f64 = 13.0;
+/// Title font size (px).
+const TITLE_FONT_PX: f64 = 14.0;
+/// Margins of a chart's plot area inside its cell: left, right, top, bottom (px).
+const MARGIN_PX: [f64; 4] = [64.0, 16.0, 28.0, 44.0];
+/// Wanted number of tick intervals on an axis.
+const TICK_TARGET: usize = 6;
+
+/// One polyline.
+#[derive(Clone, Debug)]
+pub struct Series {
+    /// Legend text; empty for no legend entry.
+    pub label: String,
+    /// Points (x, y); non-finite points break the line.
+    pub points: Vec<(f64, f64)>,
+    /// SVG colour.
+    pub color: String,
+    /// Dashed stroke (references, paths).
+    pub dashed: bool,
+}
+
+impl Series {
+    /// A solid series in a palette colour.
+    pub fn new(label: impl Into<String>, points: Vec<(f64, f64)>, index: usize) -> Self {
+        Self {
+            label: label.into(),
+            points,
+            color: PALETTE[index % PALETTE.len()].to_string(),
+            dashed: false,
+        }
+    }
+
+    /// The same series, dashed.
+    pub fn dashed(mut self) -> Self {
+        self.dashed = true;
+        self
+    }
+
+    /// The same series in another colour.
+    pub fn color(mut self, color: &str) -> Self {
+        self.color = color.to_string();
+        self
+    }
+}
+
+/// A 2-D line chart.
+#[derive(Clone, Debug, Default)]
+pub struct Chart {
+    /// Title above the plot area.
+    pub title: String,
+    /// x-axis label, with unit.
+    pub x_label: String,
+    /// y-axis label, with unit.
+    pub y_label: String,
+    /// The lines.
+    pub series: Vec<Series>,
+    /// Same scale on both axes (maps, trajectories).
+    pub equal_aspect: bool,
+    /// Fixed y range instead of the data's.
+    pub y_range: Option<(f64, f64)>,
+    /// Show y increasing downward (depth).
+    pub y_down: bool,
+}
+
+/// Nice tick positions covering `[lo, hi]` (1-2-5 steps), and the rounded range they span.
+pub fn nice_ticks(lo: f64, hi: f64, target: usize) -> (Vec<f64>, f64, f64) {
+    let (lo, hi) = if hi - lo > f64::EPSILON * hi.abs().max(1.0) {
+        (lo, hi)
+    } else {
+        let pad = lo.abs().max(1.0) * 0.5;
+        (lo - pad, hi + pad)
+    };
+    let raw = (hi - lo) / target.max(1) as f64;
+    let magnitude = 10f64.powf(raw.log10().floor());
+    let step = [1.0, 2.0, 2.5, 5.0, 10.0]
+        .iter()
+        .map(|m| m * magnitude)
+        .find(|s| *s >= raw)
+        .unwrap_or(10.0 * magnitude);
+    let first = (lo / step).floor();
+    let last = (hi / step).ceil();
+    let ticks: Vec<f64> = (0..=((last - first) as usize))
+        .map(|k| (first + k as f64) * step)
+        .map(|t| if t.abs() < step * 1e-9 { 0.0 } else { t })
+        .collect();
+    (ticks, first * step, last * step)
+}
+
+/// Tick label without spurious digits.
+fn tick_label(value: f64, step: f64) -> String {
+    let decimals = if step >= 1.0 {
+        0
+    } else {
+        (-step.log10().floor()) as usize
+            + usize::from((step / 10f64.powf(step.log10().floor()) - 2.5).abs() < 1e-9)
+    };
+    format!("{value:.decimals$}")
+}
+
+/// Escapes text for SVG.
+fn escape(text: &str) -> String {
+    text.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+}
+
+/// The finite range of a set of values, if any.
+fn range(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
+    values
+        .filter(|v| v.is_finite())
+        .fold(None, |acc, v| match acc {
+            None => Some((v, v)),
+            Some((lo, hi)) => Some((lo.min(v), hi.max(v))),
+        })
+}
+
+/// Appends a polyline, breaking it at non-finite points.
+fn polyline(
+    svg: &mut String,
+    points: impl Iterator<Item = Option<(f64, f64)>>,
+    color: &str,
+    dashed: bool,
+) {
+    let dash = if dashed {
+        " stroke-dasharray=\"6 4\""
+    } else {
+        ""
+    };
+    let mut run = String::new();
+    let flush = |run: &mut String, svg: &mut String| {
+        if run.matches(' ').count() >= 2 {
+            let _ = writeln!(
+                svg,
+                "<polyline fill=\"none\" stroke=\"{color}\" stroke-width=\"1.6\" stroke-linejoin=\"round\"{dash} points=\"{}\"/>",
+                run.trim_end()
+            );
+        }
+        run.clear();
+    };
+    for point in points {
+        match point {
+            Some((x, y)) => {
+                let _ = write!(run, "{x:.1},{y:.1} ");
+            }
+            None => flush(&mut run, svg),
+        }
+    }
+    flush(&mut run, svg);
+}
+
+/// Text element.
+fn text(svg: &mut String, x: f64, y: f64, size: f64, anchor: &str, extra: &str, content: &str) {
+    let _ = writeln!(
+        svg,
+        "<text x=\"{x:.1}\" y=\"{y:.1}\" font-family=\"{FONT}\" font-size=\"{size}\" text-anchor=\"{anchor}\"{extra}>{}</text>",
+        escape(content)
+    );
+}
+
+impl Chart {
+    /// Draws the chart into the cell with top-left corner (x0, y0) and the given size (px).
+    fn draw(&self, svg: &mut String, x0: f64, y0: f64, width: f64, height: f64) {
+        let [ml, mr, mt, mb] = MARGIN_PX;
+        let (mut px0, mut py0) = (x0 + ml, y0 + mt);
+        let (mut pw, mut ph) = (width - ml - mr, height - mt - mb);
+        let points = || self.series.iter().flat_map(|s| s.points.iter());
+        let (xlo, xhi) = range(points().map(|p| p.0)).unwrap_or((0.0, 1.0));
+        let (ylo, yhi) = self
+            .y_range
+            .or_else(|| range(points().map(|p| p.1)))
+            .unwrap_or((0.0, 1.0));
+        let (mut xt, mut xa, mut xb) = nice_ticks(xlo, xhi, TICK_TARGET);
+        let (mut yt, mut ya, mut yb) = nice_ticks(ylo, yhi, TICK_TARGET);
+        if self.equal_aspect {
+            // Widen the narrower range so one metre is the same length on both axes.
+            let scale = ((xb - xa) / pw).max((yb - ya) / ph);
+            let (cx, cy) = ((xa + xb) / 2.0, (ya + yb) / 2.0);
+            let (hx, hy) = (scale * pw / 2.0, scale * ph / 2.0);
+            (xt, xa, xb) = nice_ticks(cx - hx, cx + hx, TICK_TARGET);
+            (yt, ya, yb) = nice_ticks(cy - hy, cy + hy, TICK_TARGET);
+            let scale = ((xb - xa) / pw).max((yb - ya) / ph);
+            let (npw, nph) = ((xb - xa) / scale, (yb - ya) / scale);
+            px0 += (pw - npw) / 2.0;
+            py0 += (ph - nph) / 2.0;
+            pw = npw;
+            ph = nph;
+        }
+        let sx = |x: f64| px0 + (x - xa) / (xb - xa) * pw;
+        let sy = |y: f64| {
+            let f = (y - ya) / (yb - ya);
+            if self.y_down {
+                py0 + f * ph
+            } else {
+                py0 + ph - f * ph
+            }
+        };
+        // Grid and ticks.
+        let xstep = xt.get(1).map_or(1.0, |t| t - xt[0]);
+        let ystep = yt.get(1).map_or(1.0, |t| t - yt[0]);
+        for &t in &xt {
+            let x = sx(t);
+            let _ = writeln!(svg, "<line x1=\"{x:.1}\" y1=\"{py0:.1}\" x2=\"{x:.1}\" y2=\"{:.1}\" stroke=\"#e0e0e0\"/>", py0 + ph);
+            text(
+                svg,
+                x,
+                py0 + ph + 16.0,
+                TICK_FONT_PX,
+                "middle",
+                "",
+                &tick_label(t, xstep),
+            );
+        }
+        for &t in &yt {
+            let y = sy(t);
+            let _ = writeln!(svg, "<line x1=\"{px0:.1}\" y1=\"{y:.1}\" x2=\"{:.1}\" y2=\"{y:.1}\" stroke=\"#e0e0e0\"/>", px0 + pw);
+            text(
+                svg,
+                px0 - 6.0,
+                y + 4.0,
+                TICK_FONT_PX,
+                "end",
+                "",
+                &tick_label(t, ystep),
+            );
+        }
+        let _ = writeln!(svg, "<rect x=\"{px0:.1}\" y=\"{py0:.1}\" width=\"{pw:.1}\" height=\"{ph:.1}\" fill=\"none\" stroke=\"#333\"/>");
+        // Data, clipped to the plot area.
+        let clip = format!("clip{}", svg.len());
+        let _ = writeln!(svg, "<clipPath id=\"{clip}\"><rect x=\"{px0:.1}\" y=\"{py0:.1}\" width=\"{pw:.1}\" height=\"{ph:.1}\"/></clipPath><g clip-path=\"url(#{clip})\">");
+        for s in &self.series {
+            let pts = s
+                .points
+                .iter()
+                .map(|&(x, y)| (x.is_finite() && y.is_finite()).then(|| (sx(x), sy(y))));
+            polyline(svg, pts, &s.color, s.dashed);
+        }
+        let _ = writeln!(svg, "</g>");
+        // Labels.
+        text(
+            svg,
+            px0 + pw / 2.0,
+            y0 + height - 8.0,
+            LABEL_FONT_PX,
+            "middle",
+            "",
+            &self.x_label,
+        );
+        let (lx, ly) = (x0 + 16.0, py0 + ph / 2.0);
+        text(
+            svg,
+            lx,
+            ly,
+            LABEL_FONT_PX,
+            "middle",
+            &format!(" transform=\"rotate(-90 {lx:.1} {ly:.1})\""),
+            &self.y_label,
+        );
+        text(
+            svg,
+            px0 + pw / 2.0,
+            y0 + 18.0,
+            TITLE_FONT_PX,
+            "middle",
+            " font-weight=\"bold\"",
+            &self.title,
+        );
+        legend(svg, &self.series, px0 + pw - 8.0, py0 + 8.0);
+    }
+}
+
+/// A legend box anchored at its top-right corner.
+fn legend(svg: &mut String, series: &[Series], right: f64, top: f64) {
+    let entries: Vec<&Series> = series.iter().filter(|s| !s.label.is_empty()).collect();
+    if entries.is_empty() {
+        return;
+    }
+    let longest = entries
+        .iter()
+        .map(|s| s.label.chars().count())
+        .max()
+        .unwrap_or(0);
+    let (row, width) = (17.0, 34.0 + longest as f64 * TICK_FONT_PX * 0.6);
+    let left = right - width;
+    let _ = writeln!(
+        svg,
+        "<rect x=\"{left:.1}\" y=\"{top:.1}\" width=\"{width:.1}\" height=\"{:.1}\" fill=\"white\" fill-opacity=\"0.85\" stroke=\"#999\"/>",
+        row * entries.len() as f64 + 6.0
+    );
+    for (k, s) in entries.iter().enumerate() {
+        let y = top + 12.0 + row * k as f64;
+        let dash = if s.dashed {
+            " stroke-dasharray=\"6 4\""
+        } else {
+            ""
+        };
+        let _ = writeln!(
+            svg,
+            "<line x1=\"{:.1}\" y1=\"{y:.1}\" x2=\"{:.1}\" y2=\"{y:.1}\" stroke=\"{}\" stroke-width=\"2\"{dash}/>",
+            left + 5.0,
+            left + 25.0,
+            s.color
+        );
+        text(
+            svg,
+            left + 29.0,
+            y + 4.0,
+            TICK_FONT_PX,
+            "start",
+            "",
+            &s.label,
+        );
+    }
+}
+
+/// Wraps drawn content into an SVG document.
+fn document(width: f64, height: f64, title: &str, body: &str) -> String {
+    let mut svg = format!(
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{width:.0}\" height=\"{height:.0}\" viewBox=\"0 0 {width:.0} {height:.0}\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n"
+    );
+    let top = if title.is_empty() {
+        0.0
+    } else {
+        text(
+            &mut svg,
+            width / 2.0,
+            22.0,
+            TITLE_FONT_PX + 2.0,
+            "middle",
+            " font-weight=\"bold\"",
+            title,
+        );
+        FIGURE_TITLE_PX
+    };
+    let _ = writeln!(
+        svg,
+        "<g transform=\"translate(0 {top})\">\n{body}</g>\n</svg>"
+    );
+    svg
+}
+
+/// Height taken by a figure title (px).
+const FIGURE_TITLE_PX: f64 = 32.0;
+
+/// Renders charts on a grid of `columns` columns, each cell `cell` = (width, height) px.
+pub fn grid(title: &str, charts: &[Chart], columns: usize, cell: (f64, f64)) -> String {
+    let columns = columns.max(1);
+    let rows = charts.len().div_ceil(columns);
+    let mut body = String::new();
+    for (k, chart) in charts.iter().enumerate() {
+        let (c, r) = (k % columns, k / columns);
+        chart.draw(
+            &mut body,
+            c as f64 * cell.0,
+            r as f64 * cell.1,
+            cell.0,
+            cell.1,
+        );
+    }
+    let top = if title.is_empty() {
+        0.0
+    } else {
+        FIGURE_TITLE_PX
+    };
+    document(
+        columns as f64 * cell.0,
+        rows as f64 * cell.1 + top,
+        title,
+        &body,
+    )
+}
+
+/// A 3-D line in space: points (x, y, z).
+#[derive(Clone, Debug)]
+pub struct Series3 {
+    /// Legend text.
+    pub label: String,
+    /// Points (x, y, z).
+    pub points: Vec<[f64; 3]>,
+    /// SVG colour.
+    pub color: String,
+    /// Dashed stroke.
+    pub dashed: bool,
+}
+
+/// An axonometric view of 3-D lines inside their labelled bounding box. Axis `k` of the data
+/// is drawn with direction `AXES_2D[k]`; `labels` are the three axis labels; `flip_z` draws
+/// larger z lower (NED depth).
+pub fn view_3d(
+    title: &str,
+    series: &[Series3],
+    labels: [&str; 3],
+    flip_z: bool,
+    size: (f64, f64),
+) -> String {
+    let all = || series.iter().flat_map(|s| s.points.iter());
+    let mut lo = [0.0; 3];
+    let mut hi = [1.0; 3];
+    let mut ticks: [Vec<f64>; 3] = Default::default();
+    for k in 0..3 {
+        let (a, b) = range(all().map(|p| p[k])).unwrap_or((0.0, 1.0));
+        let (t, a, b) = nice_ticks(a, b, 4);
+        (ticks[k], lo[k], hi[k]) = (t, a, b);
+    }
+    // Unit directions on the page of the three axes (y of the page grows downward).
+    let (c30, s30) = (30f64.to_radians().cos(), 30f64.to_radians().sin());
+    let zsign = if flip_z { 1.0 } else { -1.0 };
+    let dirs = [(c30, s30), (-c30, s30), (0.0, zsign)];
+    // Normalised coordinates so the box keeps the data's horizontal aspect; z gets a third of
+    // the horizontal size whatever its range, so a shallow path stays visible.
+    let horiz = (hi[0] - lo[0]).max(hi[1] - lo[1]);
+    let scale_k = [1.0 / horiz, 1.0 / horiz, 0.35 / (hi[2] - lo[2])];
+    let raw = |p: [f64; 3]| {
+        let n: Vec<f64> = (0..3).map(|k| (p[k] - lo[k]) * scale_k[k]).collect();
+        (
+            n[0] * dirs[0].0 + n[1] * dirs[1].0 + n[2] * dirs[2].0,
+            n[0] * dirs[0].1 + n[1] * dirs[1].1 + n[2] * dirs[2].1,
+        )
+    };
+    let corners: Vec<(f64, f64)> = (0..8)
+        .map(|m| raw([0, 1, 2].map(|k| if m >> k & 1 == 1 { hi[k] } else { lo[k] })))
+        .collect();
+    let (bx0, bx1) = range(corners.iter().map(|c| c.0)).unwrap_or((0.0, 1.0));
+    let (by0, by1) = range(corners.iter().map(|c| c.1)).unwrap_or((0.0, 1.0));
+    let margin = 70.0;
+    let s = ((size.0 - 2.0 * margin) / (bx1 - bx0)).min((size.1 - 2.0 * margin) / (by1 - by0));
+    let ox = margin + ((size.0 - 2.0 * margin) - s * (bx1 - bx0)) / 2.0 - s * bx0;
+    let oy = margin + ((size.1 - 2.0 * margin) - s * (by1 - by0)) / 2.0 - s * by0;
+    let page = |p: [f64; 3]| {
+        let (x, y) = raw(p);
+        (ox + s * x, oy + s * y)
+    };
+    let mut body = String::new();
+    // The three back faces' edges from the far corner, and ticks along three front edges.
+    let corner = |m: usize| [0, 1, 2].map(|k| if m >> k & 1 == 1 { hi[k] } else { lo[k] });
+    // The hidden corner is the one farthest from the viewer: low x, low y, deepest/back z.
+    let back = if flip_z { 0b100 } else { 0b000 };
+    for m in 0..8usize {
+        for k in 0..3 {
+            let n = m ^ (1 << k);
+            if n > m {
+                let (a, b) = (page(corner(m)), page(corner(n)));
+                let near_back = m == back || n == back;
+                let color = if near_back { "#bbb" } else { "#666" };
+                let _ = writeln!(body, "<line x1=\"{:.1}\" y1=\"{:.1}\" x2=\"{:.1}\" y2=\"{:.1}\" stroke=\"{color}\"/>", a.0, a.1, b.0, b.1);
+            }
+        }
+    }
+    // Ticks: x along the edge at y = hi, z front; y along x = hi; z along the x = hi, y = lo edge.
+    let zfront = if flip_z { lo[2] } else { hi[2] };
+    let zfront = if flip_z { hi[2] } else { zfront };
+    let base: [[f64; 3]; 3] = [
+        [lo[0], hi[1], zfront],
+        [hi[0], lo[1], zfront],
+        [hi[0], lo[1], lo[2]],
+    ];
+    let offset = [(0.0, 18.0), (0.0, 18.0), (10.0, 4.0)];
+    for k in 0..3 {
+        let step = ticks[k].get(1).map_or(1.0, |t| t - ticks[k][0]);
+        for &t in &ticks[k] {
+            let mut p = base[k];
+            p[k] = t;
+            let (x, y) = page(p);
+            let _ = writeln!(
+                body,
+                "<circle cx=\"{x:.1}\" cy=\"{y:.1}\" r=\"1.5\" fill=\"#333\"/>"
+            );
+            let anchor = if k == 2 { "start" } else { "middle" };
+            text(
+                &mut body,
+                x + offset[k].0,
+                y + offset[k].1,
+                TICK_FONT_PX,
+                anchor,
+                "",
+                &tick_label(t, step),
+            );
+        }
+        let mut mid = base[k];
+        mid[k] = (lo[k] + hi[k]) / 2.0;
+        let (x, y) = page(mid);
+        let shift = [(18.0, 40.0), (-18.0, 40.0), (56.0, 0.0)];
+        text(
+            &mut body,
+            x + shift[k].0,
+            y + shift[k].1,
+            LABEL_FONT_PX,
+            "middle",
+            "",
+            labels[k],
+        );
+    }
+    for sr in series {
+        let pts = sr
+            .points
+            .iter()
+            .map(|&p| p.iter().all(|v| v.is_finite()).then(|| page(p)));
+        polyline(&mut body, pts, &sr.color, sr.dashed);
+    }
+    let flat: Vec<Series> = series
+        .iter()
+        .map(|s| Series {
+            label: s.label.clone(),
+            points: vec![],
+            color: s.color.clone(),
+            dashed: s.dashed,
+        })
+        .collect();
+    legend(&mut body, &flat, size.0 - 10.0, 10.0);
+    document(
+        size.0,
+        size.1
+            + if title.is_empty() {
+                0.0
+            } else {
+                FIGURE_TITLE_PX
+            },
+        title,
+        &body,
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn nice_ticks_cover_the_range_in_round_steps() {
+        let (ticks, lo, hi) = nice_ticks(-63.2, 61.7, 6);
+        assert!(lo <= -63.2 && hi >= 61.7);
+        let step = ticks[1] - ticks[0];
+        assert_eq!(step, 20.0);
+        assert!(ticks.iter().all(|t| (t / step).fract().abs() < 1e-12));
+        let (ticks, _, _) = nice_ticks(1500.0, 1500.0, 6);
+        assert!(ticks.len() >= 2, "a flat series still gets an axis");
+    }
+
+    #[test]
+    fn tick_labels_have_just_enough_digits() {
+        assert_eq!(tick_label(0.25, 0.25), "0.25");
+        assert_eq!(tick_label(0.4, 0.2), "0.2".replace('2', "4"));
+        assert_eq!(tick_label(1200.0, 200.0), "1200");
+    }
+
+    #[test]
+    fn svg_is_well_formed_and_breaks_lines_at_nan() {
+        let chart = Chart {
+            title: "t <1>".into(),
+            x_label: "time (s)".into(),
+            y_label: "PWM (us)".into(),
+            series: vec![Series::new(
+                "a",
+                vec![(0.0, 1.0), (1.0, f64::NAN), (2.0, 3.0), (3.0, 4.0)],
+                0,
+            )],
+            ..Chart::default()
+        };
+        let svg = grid("", &[chart], 1, (400.0, 300.0));
+        assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
+        assert!(svg.contains("t &lt;1&gt;"));
+        // The NaN splits the series: the lone first point draws nothing, the rest one line.
+        assert_eq!(svg.matches("<polyline").count(), 1);
+    }
+}

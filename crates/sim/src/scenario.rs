@@ -1,0 +1,615 @@
+//! Scenario files: the mission, the robot, the plant, the gains and the cases to compare.
+//!
+//! A scenario is TOML (see `docs/scenarios.md` for every key). Paths in it are relative to
+//! the scenario file. Every table rejects unknown keys; every value is checked by
+//! [`Scenario::load`], and errors name the file and the key.
+
+use std::path::{Path, PathBuf};
+
+use rauv_allocator::Settings as AllocatorSettings;
+use rauv_control::{AttitudeGains, Ellipse, LosSettings, PidGains};
+use rauv_geometry::Robot;
+use rauv_plant::{PlantParams, WrenchPulse};
+use serde::{Deserialize, Serialize};
+
+use crate::error::SimError;
+
+/// The file as written: every section of a scenario.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScenarioFile {
+    /// One line saying what the scenario shows.
+    #[serde(default)]
+    pub description: String,
+    /// Robot file, relative to the scenario file.
+    pub robot: PathBuf,
+    /// Simulated time (s), > 0.
+    pub duration_s: f64,
+    /// Control and allocation sample (s), > 0. Default 0.1 (the paper's).
+    #[serde(default = "default_dt_s")]
+    pub dt_s: f64,
+    /// RK4 steps of the plant per control sample, >= 1. Default 10.
+    #[serde(default = "default_plant_substeps")]
+    pub plant_substeps: usize,
+    /// Rigid-body parameters and ocean current (default: the paper's robot in still water).
+    #[serde(default)]
+    pub plant: PlantParams,
+    /// Initial state of the robot.
+    #[serde(default)]
+    pub initial: Initial,
+    /// Allocator settings shared by every case; each case sets the mode, the scenario sets
+    /// `dt_s` (so neither key may appear here).
+    #[serde(default)]
+    pub allocator: AllocatorSettings,
+    /// Controller gains.
+    pub control: ControlGains,
+    /// Anti-windup thresholds.
+    #[serde(default)]
+    pub anti_windup: AntiWindup,
+    /// Path following with line-of-sight guidance (the ellipse mission).
+    pub path_following: Option<PathFollowing>,
+    /// Hold a position while turning at given body rates (the observation mission).
+    pub station_keeping: Option<StationKeeping>,
+    /// A sequence of legs, each ending at a pose (the pool mission).
+    pub legs: Option<Legs>,
+    /// Body wrench pulses added to the plant's input over given time intervals (a physical
+    /// disturbance: the controller sees only its effect on the motion).
+    #[serde(default)]
+    pub disturbances: Vec<WrenchPulse>,
+    /// Body wrench pulses added to the controller's desired wrench before allocation (what
+    /// the paper injects at 23.4-27.6 s and 46.8-46.9 s: the allocator must deliver them).
+    #[serde(default)]
+    pub controller_disturbances: Vec<WrenchPulse>,
+    /// How the summary's error statistics are taken.
+    #[serde(default)]
+    pub metrics: Metrics,
+    /// The runs to compare: same mission, different allocation.
+    pub cases: Vec<CaseSpec>,
+}
+
+fn default_dt_s() -> f64 {
+    0.1
+}
+
+fn default_plant_substeps() -> usize {
+    10
+}
+
+/// Initial state. Default: at rest at the NED origin, level, heading north.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Initial {
+    /// Position in NED (m).
+    pub position_ned_m: [f64; 3],
+    /// Attitude as ZYX Euler angles (roll, pitch, yaw) (deg).
+    pub euler_deg: [f64; 3],
+    /// Linear velocity in the body frame (u, v, w) (m/s).
+    pub velocity_body_m_s: [f64; 3],
+    /// Angular velocity in the body frame (p, q, r) (rad/s).
+    pub omega_body_rad_s: [f64; 3],
+}
+
+/// Gains of the controllers. Each PID's output is a force (N) or a torque (N m).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ControlGains {
+    /// Body-velocity PIDs on (u, v, w), error in m/s (path following).
+    pub velocity: Option<[PidGains; 3]>,
+    /// NED-position PIDs on (north, east, down), error in m (station keeping, legs).
+    pub position: Option<[PidGains; 3]>,
+    /// Quaternion attitude and rate controller (every mission).
+    pub attitude: AttitudeGains,
+    /// Feedforward of the quadratic damping at the reference velocity, `d v_ref |v_ref|`,
+    /// per body axis (N s^2/m^2), >= 0, so the PIDs only correct errors. Default 0 (none).
+    #[serde(default)]
+    pub damping_feedforward_n_s2_m2: [f64; 3],
+}
+
+/// When an axis counts as saturated for the PIDs' anti-windup: the allocator's residual
+/// (desired minus achieved wrench) on it exceeds the threshold.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct AntiWindup {
+    /// Force residual threshold (N), >= 0. Default 0.05.
+    pub force_n: f64,
+    /// Torque residual threshold (N m), >= 0. Default 0.005.
+    pub torque_n_m: f64,
+}
+
+impl Default for AntiWindup {
+    fn default() -> Self {
+        Self {
+            force_n: 0.05,
+            torque_n_m: 0.005,
+        }
+    }
+}
+
+/// Path following: the path, the speed along it and the LOS guidance law.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PathFollowing {
+    /// The path: the paper's spatial ellipse, eqs. (17)-(19).
+    pub ellipse: Ellipse,
+    /// Path parameter the guidance starts from. Default 0.
+    #[serde(default)]
+    pub initial_parameter: f64,
+    /// LOS guidance: lookahead, desired speed U_d, along-track gain.
+    #[serde(default)]
+    pub los: LosSettings,
+}
+
+/// Station keeping: hold a position while turning at constant body rates.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StationKeeping {
+    /// Position to hold, NED (m).
+    pub position_ned_m: [f64; 3],
+    /// Body angular velocity to follow (p, q, r) (rad/s).
+    pub omega_body_rad_s: [f64; 3],
+}
+
+/// A mission of legs. The reference pose moves from the end of one leg to the next at a
+/// bounded speed and yaw rate; a leg is done when the robot is within the acceptance radius
+/// and heading error of its end.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Legs {
+    /// Speed of the reference position along a leg (m/s), > 0.
+    pub speed_m_s: f64,
+    /// Turning rate of the reference yaw (deg/s), > 0.
+    pub yaw_rate_deg_s: f64,
+    /// Position acceptance radius (m), > 0.
+    pub acceptance_m: f64,
+    /// Yaw acceptance (deg), > 0.
+    pub acceptance_deg: f64,
+    /// The legs, in order; the first starts at the initial position and yaw.
+    pub legs: Vec<Leg>,
+}
+
+/// One leg: where it ends.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Leg {
+    /// Name used by schedules, logs and plots (e.g. `A-B`).
+    pub name: String,
+    /// End position, NED (m).
+    pub to_ned_m: [f64; 3],
+    /// End yaw (deg).
+    pub yaw_deg: f64,
+}
+
+/// Error statistics of the summary.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Metrics {
+    /// Samples before this time (s) are left out of the error RMS and max (the approach or
+    /// the dive to the station). Default 0.
+    pub settle_s: f64,
+}
+
+impl Default for Metrics {
+    fn default() -> Self {
+        Self { settle_s: 0.0 }
+    }
+}
+
+/// How a case allocates.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum CaseMode {
+    /// Angles held at `alpha_deg`; thrusts by the corrector.
+    Fixed,
+    /// The paper's predictor-corrector, from `alpha_deg`.
+    Dynamic,
+    /// Pseudo-inverse with clipping at `alpha_deg`.
+    Pinv,
+    /// SQP iterated to convergence every sample, from `alpha_deg`.
+    Converged,
+    /// Fixed angles that change on a schedule; the joints move at their rate limit.
+    Scheduled,
+}
+
+/// One run of the mission.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CaseSpec {
+    /// Name in tables, files and legends (e.g. `fixed-70`); letters, digits, `-` and `_`.
+    pub name: String,
+    /// Allocation mode.
+    pub mode: CaseMode,
+    /// Initial joint angles (deg); the held angles of `fixed` and `pinv`.
+    pub alpha_deg: Vec<f64>,
+    /// Target angles over time (`scheduled` only).
+    #[serde(default)]
+    pub schedule: Vec<ScheduleEntry>,
+}
+
+/// From a time or from the start of a leg on, the joints go to `alpha_deg`.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScheduleEntry {
+    /// Start time (s).
+    pub from_s: Option<f64>,
+    /// Start of the leg with this name.
+    pub from_leg: Option<String>,
+    /// Target angles (deg).
+    pub alpha_deg: Vec<f64>,
+}
+
+/// When a schedule entry starts.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Trigger {
+    /// At this time (s).
+    Time(f64),
+    /// When this leg (index into the legs) starts.
+    Leg(usize),
+}
+
+/// A checked case, angles in radians.
+#[derive(Clone, Debug)]
+pub struct Case {
+    /// Name.
+    pub name: String,
+    /// Mode.
+    pub mode: CaseMode,
+    /// Initial angles (rad).
+    pub alpha_rad: Vec<f64>,
+    /// Schedule (`scheduled` only): trigger and target angles (rad), in file order.
+    pub schedule: Vec<(Trigger, Vec<f64>)>,
+}
+
+/// The mission the scenario defines (exactly one per file).
+#[derive(Clone, Debug)]
+pub enum Mission {
+    /// `[path_following]`.
+    PathFollowing(PathFollowing),
+    /// `[station_keeping]`.
+    StationKeeping(StationKeeping),
+    /// `[legs]`.
+    Legs(Legs),
+}
+
+/// A loaded and checked scenario.
+#[derive(Clone, Debug)]
+pub struct Scenario {
+    /// Name: the file's stem.
+    pub name: String,
+    /// The file it came from.
+    pub path: PathBuf,
+    /// The file's contents.
+    pub file: ScenarioFile,
+    /// The robot it names.
+    pub robot: Robot,
+    /// Allocator settings (mode set per case at run time).
+    pub allocator: AllocatorSettings,
+    /// The mission.
+    pub mission: Mission,
+    /// The checked cases.
+    pub cases: Vec<Case>,
+}
+
+impl Scenario {
+    /// Reads, parses and checks a scenario file and the robot file it names.
+    pub fn load(path: impl AsRef<Path>) -> Result<Self, SimError> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|e| SimError::Io {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
+        Self::from_toml_str(&text, path)
+    }
+
+    /// Parses and checks scenario text; `path` names it in errors and resolves the robot
+    /// file.
+    pub fn from_toml_str(text: &str, path: &Path) -> Result<Self, SimError> {
+        let file: ScenarioFile = toml::from_str(text).map_err(|e| SimError::Parse {
+            path: path.to_path_buf(),
+            message: e.to_string().trim_end().to_string(),
+        })?;
+        let invalid = |key: &str, reason: String| SimError::Invalid {
+            path: path.to_path_buf(),
+            key: key.to_string(),
+            reason,
+        };
+        let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+        let robot = Robot::from_file(dir.join(&file.robot)).map_err(|source| SimError::Robot {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        positive("duration_s", file.duration_s).map_err(|r| invalid("duration_s", r))?;
+        positive("dt_s", file.dt_s).map_err(|r| invalid("dt_s", r))?;
+        if file.plant_substeps == 0 {
+            return Err(invalid("plant_substeps", "must be >= 1".into()));
+        }
+        file.plant
+            .validate()
+            .map_err(|e| invalid("plant", e.to_string()))?;
+        let init = &file.initial;
+        for (key, v) in [
+            ("initial.position_ned_m", &init.position_ned_m),
+            ("initial.euler_deg", &init.euler_deg),
+            ("initial.velocity_body_m_s", &init.velocity_body_m_s),
+            ("initial.omega_body_rad_s", &init.omega_body_rad_s),
+        ] {
+            if !v.iter().all(|x| x.is_finite()) {
+                return Err(invalid(key, "must be finite".into()));
+            }
+        }
+        // The allocator's own settings have defaults for these keys, so look at the raw text.
+        let raw: toml::Table = toml::from_str(text).unwrap_or_default();
+        let given = raw.get("allocator").and_then(toml::Value::as_table);
+        for key in ["mode", "dt_s"] {
+            if given.is_some_and(|t| t.contains_key(key)) {
+                return Err(invalid(
+                    &format!("allocator.{key}"),
+                    "set by the case (`mode`) and the scenario (`dt_s`), not here".into(),
+                ));
+            }
+        }
+        let mut allocator = file.allocator.clone();
+        allocator.dt_s = file.dt_s;
+        let aw = &file.anti_windup;
+        for (key, v) in [
+            ("anti_windup.force_n", aw.force_n),
+            ("anti_windup.torque_n_m", aw.torque_n_m),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(invalid(key, format!("{v} must be finite and >= 0")));
+            }
+        }
+        if !(file.metrics.settle_s.is_finite() && file.metrics.settle_s >= 0.0) {
+            return Err(invalid(
+                "metrics.settle_s",
+                "must be finite and >= 0".into(),
+            ));
+        }
+        for (key, pulses) in [
+            ("disturbances", &file.disturbances),
+            ("controller_disturbances", &file.controller_disturbances),
+        ] {
+            for (k, pulse) in pulses.iter().enumerate() {
+                pulse
+                    .validate()
+                    .map_err(|e| invalid(&format!("{key}[{k}]"), e.to_string()))?;
+            }
+        }
+        allocator
+            .validate()
+            .map_err(|e| invalid("allocator", e.to_string()))?;
+        let mission = mission(&file).map_err(|(key, reason)| invalid(&key, reason))?;
+        control_fits(&file.control, &mission).map_err(|(key, reason)| invalid(&key, reason))?;
+        if file.cases.is_empty() {
+            return Err(invalid("cases", "at least one case is needed".into()));
+        }
+        let mut cases = Vec::with_capacity(file.cases.len());
+        for (k, spec) in file.cases.iter().enumerate() {
+            let case = check_case(spec, &robot, &mission)
+                .map_err(|(key, reason)| invalid(&format!("cases[{k}].{key}"), reason))?;
+            if cases.iter().any(|c: &Case| c.name == case.name) {
+                return Err(invalid(
+                    &format!("cases[{k}].name"),
+                    format!("`{}` is used twice", case.name),
+                ));
+            }
+            cases.push(case);
+        }
+        let name = path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "scenario".into());
+        Ok(Self {
+            name,
+            path: path.to_path_buf(),
+            file,
+            robot,
+            allocator,
+            mission,
+            cases,
+        })
+    }
+
+    /// Number of control samples of a run.
+    pub fn steps(&self) -> usize {
+        (self.file.duration_s / self.file.dt_s).round() as usize
+    }
+
+    /// Keeps only the case named `name`.
+    pub fn select_case(&mut self, name: &str) -> Result<(), SimError> {
+        if !self.cases.iter().any(|c| c.name == name) {
+            return Err(SimError::UnknownCase {
+                name: name.to_string(),
+                available: self
+                    .cases
+                    .iter()
+                    .map(|c| c.name.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            });
+        }
+        self.cases.retain(|c| c.name == name);
+        Ok(())
+    }
+
+    /// Replaces the duration (s), e.g. for a short check run.
+    pub fn set_duration_s(&mut self, duration_s: f64) -> Result<(), SimError> {
+        positive("duration_s", duration_s).map_err(|reason| SimError::Invalid {
+            path: self.path.clone(),
+            key: "--duration-s".into(),
+            reason,
+        })?;
+        self.file.duration_s = duration_s;
+        Ok(())
+    }
+}
+
+fn positive(_key: &str, v: f64) -> Result<(), String> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(format!("{v} must be finite and > 0"))
+    }
+}
+
+type KeyError = (String, String);
+
+fn key_err(key: &str, reason: impl Into<String>) -> KeyError {
+    (key.to_string(), reason.into())
+}
+
+/// Picks the one mission section and checks it.
+fn mission(file: &ScenarioFile) -> Result<Mission, KeyError> {
+    let given = [
+        file.path_following.is_some(),
+        file.station_keeping.is_some(),
+        file.legs.is_some(),
+    ];
+    if given.iter().filter(|g| **g).count() != 1 {
+        return Err(key_err(
+            "path_following | station_keeping | legs",
+            "exactly one mission section is needed",
+        ));
+    }
+    if let Some(pf) = &file.path_following {
+        if !pf.initial_parameter.is_finite() {
+            return Err(key_err(
+                "path_following.initial_parameter",
+                "must be finite",
+            ));
+        }
+        pf.ellipse
+            .validate()
+            .map_err(|e| key_err("path_following.ellipse", e.to_string()))?;
+        pf.los
+            .validate()
+            .map_err(|e| key_err("path_following.los", e.to_string()))?;
+        return Ok(Mission::PathFollowing(pf.clone()));
+    }
+    if let Some(sk) = &file.station_keeping {
+        for (key, v) in [
+            ("station_keeping.position_ned_m", &sk.position_ned_m),
+            ("station_keeping.omega_body_rad_s", &sk.omega_body_rad_s),
+        ] {
+            if !v.iter().all(|x| x.is_finite()) {
+                return Err(key_err(key, "must be finite"));
+            }
+        }
+        return Ok(Mission::StationKeeping(sk.clone()));
+    }
+    let legs = file.legs.as_ref().expect("one mission section is given");
+    for (key, v) in [
+        ("legs.speed_m_s", legs.speed_m_s),
+        ("legs.yaw_rate_deg_s", legs.yaw_rate_deg_s),
+        ("legs.acceptance_m", legs.acceptance_m),
+        ("legs.acceptance_deg", legs.acceptance_deg),
+    ] {
+        positive("", v).map_err(|r| key_err(key, r))?;
+    }
+    if legs.legs.is_empty() {
+        return Err(key_err("legs.legs", "at least one leg is needed"));
+    }
+    for (k, leg) in legs.legs.iter().enumerate() {
+        if !(leg.to_ned_m.iter().all(|x| x.is_finite()) && leg.yaw_deg.is_finite()) {
+            return Err(key_err(&format!("legs.legs[{k}]"), "must be finite"));
+        }
+        if legs.legs[..k].iter().any(|l| l.name == leg.name) {
+            return Err(key_err(
+                &format!("legs.legs[{k}].name"),
+                format!("`{}` is used twice", leg.name),
+            ));
+        }
+    }
+    Ok(Mission::Legs(legs.clone()))
+}
+
+/// The mission's controllers need their gains.
+fn control_fits(control: &ControlGains, mission: &Mission) -> Result<(), KeyError> {
+    let (needed, key) = match mission {
+        Mission::PathFollowing(_) => (control.velocity.as_ref(), "control.velocity"),
+        _ => (control.position.as_ref(), "control.position"),
+    };
+    let gains = needed.ok_or_else(|| key_err(key, "this mission needs these gains"))?;
+    for (k, g) in gains.iter().enumerate() {
+        g.validate()
+            .map_err(|e| key_err(&format!("{key}[{k}]"), e.to_string()))?;
+    }
+    if !control
+        .damping_feedforward_n_s2_m2
+        .iter()
+        .all(|d| d.is_finite() && *d >= 0.0)
+    {
+        return Err(key_err(
+            "control.damping_feedforward_n_s2_m2",
+            "must be finite and >= 0",
+        ));
+    }
+    control
+        .attitude
+        .validate()
+        .map_err(|e| key_err("control.attitude", e.to_string()))?;
+    Ok(())
+}
+
+/// Angles in degrees -> radians, checked against the robot's joints.
+fn angles(robot: &Robot, key: &str, deg: &[f64]) -> Result<Vec<f64>, KeyError> {
+    let rad: Vec<f64> = deg.iter().map(|d| d.to_radians()).collect();
+    robot
+        .check_angles(&rad)
+        .map_err(|e| key_err(key, e.to_string()))?;
+    Ok(rad)
+}
+
+fn check_case(spec: &CaseSpec, robot: &Robot, mission: &Mission) -> Result<Case, KeyError> {
+    let name_ok = !spec.name.is_empty()
+        && spec
+            .name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_');
+    if !name_ok {
+        return Err(key_err(
+            "name",
+            format!("`{}`: use letters, digits, `-` and `_`", spec.name),
+        ));
+    }
+    let alpha_rad = angles(robot, "alpha_deg", &spec.alpha_deg)?;
+    let scheduled = spec.mode == CaseMode::Scheduled;
+    if scheduled == spec.schedule.is_empty() {
+        return Err(key_err(
+            "schedule",
+            "a `scheduled` case needs a schedule, and only it may have one",
+        ));
+    }
+    let mut schedule = Vec::with_capacity(spec.schedule.len());
+    for (k, entry) in spec.schedule.iter().enumerate() {
+        let key = format!("schedule[{k}]");
+        let trigger = match (&entry.from_s, &entry.from_leg) {
+            (Some(t), None) if t.is_finite() && *t >= 0.0 => Trigger::Time(*t),
+            (Some(_), None) => return Err(key_err(&format!("{key}.from_s"), "must be >= 0")),
+            (None, Some(leg)) => {
+                let Mission::Legs(legs) = mission else {
+                    return Err(key_err(
+                        &format!("{key}.from_leg"),
+                        "only a `[legs]` mission has legs",
+                    ));
+                };
+                let index = legs
+                    .legs
+                    .iter()
+                    .position(|l| &l.name == leg)
+                    .ok_or_else(|| {
+                        key_err(&format!("{key}.from_leg"), format!("no leg named `{leg}`"))
+                    })?;
+                Trigger::Leg(index)
+            }
+            _ => return Err(key_err(&key, "give exactly one of `from_s` and `from_leg`")),
+        };
+        let target = angles(robot, &format!("{key}.alpha_deg"), &entry.alpha_deg)?;
+        schedule.push((trigger, target));
+    }
+    Ok(Case {
+        name: spec.name.clone(),
+        mode: spec.mode,
+        alpha_rad,
+        schedule,
+    })
+}

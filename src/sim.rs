@@ -1,0 +1,98 @@
+//! `rauv sim`: run a scenario's cases, print the comparison table, write logs and plots.
+
+use std::io::{IsTerminal, Write};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::time::Duration;
+
+use anyhow::{Context, Result};
+use rauv_sim::{comparison_table, run_cases, write_outputs, Scenario};
+
+/// How often the progress line is redrawn.
+const PROGRESS_PERIOD: Duration = Duration::from_millis(200);
+
+/// Options of `rauv sim`.
+#[derive(clap::Args)]
+pub struct SimArgs {
+    /// A shipped scenario name (`ellipse`, `station-keep`, `pool`: scenarios/NAME.toml) or
+    /// a scenario file.
+    pub scenario: String,
+    /// Output directory. Default: out/NAME/.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Run only the case with this name.
+    #[arg(long)]
+    pub case: Option<String>,
+    /// Replace the scenario's duration (s), e.g. for a quick check.
+    #[arg(long)]
+    pub duration_s: Option<f64>,
+}
+
+/// The scenario file of a name or path: an existing file as given, else
+/// scenarios/NAME.toml beside the working directory, else beside the workspace.
+fn scenario_path(given: &str) -> PathBuf {
+    let as_given = PathBuf::from(given);
+    if as_given.is_file() || given.ends_with(".toml") {
+        return as_given;
+    }
+    let relative = Path::new("scenarios").join(format!("{given}.toml"));
+    if relative.is_file() {
+        relative
+    } else {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join(relative)
+    }
+}
+
+/// Runs `rauv sim`.
+pub fn sim(args: SimArgs) -> Result<()> {
+    let path = scenario_path(&args.scenario);
+    let mut scenario = Scenario::load(&path)?;
+    if let Some(name) = &args.case {
+        scenario.select_case(name)?;
+    }
+    if let Some(duration_s) = args.duration_s {
+        scenario.set_duration_s(duration_s)?;
+    }
+    let out = args
+        .out
+        .unwrap_or_else(|| Path::new("out").join(&scenario.name));
+    let threads = std::thread::available_parallelism().map_or(1, usize::from);
+    let progress: Vec<AtomicUsize> = scenario.cases.iter().map(|_| AtomicUsize::new(0)).collect();
+    let finished = AtomicBool::new(false);
+    let results = std::thread::scope(|scope| {
+        if std::io::stderr().is_terminal() {
+            scope.spawn(|| show_progress(&scenario, &progress, &finished));
+        }
+        let results = run_cases(&scenario, threads, &progress);
+        finished.store(true, Ordering::Relaxed);
+        results
+    });
+    let results = results.into_iter().collect::<Result<Vec<_>, _>>()?;
+    print!("{}", comparison_table(&results));
+    write_outputs(&out, &scenario, &results)
+        .with_context(|| format!("writing the outputs to {}", out.display()))?;
+    println!("outputs in {}", out.display());
+    Ok(())
+}
+
+/// Redraws one stderr line with each case's percentage until `finished`, then clears it.
+fn show_progress(scenario: &Scenario, progress: &[AtomicUsize], finished: &AtomicBool) {
+    let steps = scenario.steps().max(1);
+    let mut stderr = std::io::stderr();
+    while !finished.load(Ordering::Relaxed) {
+        let line: Vec<String> = scenario
+            .cases
+            .iter()
+            .zip(progress)
+            .map(|(case, done)| {
+                let percent = 100 * done.load(Ordering::Relaxed) / steps;
+                format!("{} {percent:>3}%", case.name)
+            })
+            .collect();
+        let _ = write!(stderr, "\r\x1b[2K{}: {}", scenario.name, line.join("  "));
+        let _ = stderr.flush();
+        std::thread::sleep(PROGRESS_PERIOD);
+    }
+    let _ = write!(stderr, "\r\x1b[2K");
+    let _ = stderr.flush();
+}
