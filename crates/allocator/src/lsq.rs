@@ -150,8 +150,8 @@ pub struct BoxLsq {
     qr: Vec<f64>,
     /// `2 / (v^T v)` of each reflector.
     tau: Vec<f64>,
-    /// Diagonal of `R`.
-    rdiag: Vec<f64>,
+    /// Reciprocal of the diagonal of `R` (non-zero by the rank decision).
+    rdiag_inv: Vec<f64>,
     /// Norm of each column of `M`.
     colnorm: Vec<f64>,
     /// `b - M x`.
@@ -193,7 +193,7 @@ impl BoxLsq {
             n_basic: 0,
             qr: vec![0.0; max_rows * max_cols],
             tau: vec![0.0; max_cols],
-            rdiag: vec![0.0; max_cols],
+            rdiag_inv: vec![0.0; max_cols],
             colnorm: vec![0.0; max_cols],
             resid: vec![0.0; max_rows],
             work: vec![0.0; max_rows],
@@ -409,7 +409,7 @@ impl BoxLsq {
                 let tail = s * s - col[k] * col[k];
                 col[k] -= alpha;
                 self.tau[k] = 2.0 / (col[k] * col[k] + tail);
-                self.rdiag[k] = alpha;
+                self.rdiag_inv[k] = 1.0 / alpha;
                 self.basic_var[k] = var;
                 k += 1;
             }
@@ -429,7 +429,7 @@ impl BoxLsq {
             for j in i + 1..self.n_basic {
                 acc -= self.qr[j * rows + i] * self.step[j];
             }
-            self.step[i] = acc / self.rdiag[i];
+            self.step[i] = acc * self.rdiag_inv[i];
         }
     }
 }
@@ -442,8 +442,25 @@ fn reflect(v: &[f64], tau: f64, k: usize, y: &mut [f64]) {
     }
 }
 
+/// `a . b` over the shorter length, with four partial sums so that the additions do not
+/// wait on each other (the vectors here are 6..22 long; this is the solver's inner loop).
 fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let mut acc = [0.0; 4];
+    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
+    let tail: f64 = ca
+        .remainder()
+        .iter()
+        .zip(cb.remainder())
+        .map(|(x, y)| x * y)
+        .sum();
+    for (x, y) in ca.zip(cb) {
+        for l in 0..4 {
+            acc[l] += x[l] * y[l];
+        }
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
 
 fn norm(a: &[f64]) -> f64 {
