@@ -348,7 +348,14 @@ impl Allocator {
             for (f, d) in self.iterate_forces.iter_mut().zip(&step[nj..]) {
                 *f = (*f + d).clamp(f_min, f_max);
             }
-            self.lambda_new = *self.predictor.multipliers();
+            // Project onto the ball ||lambda|| <= limit: see Settings::multiplier_limit.
+            let lambda = *self.predictor.multipliers();
+            let norm = lambda.norm();
+            self.lambda_new = if norm > s.multiplier_limit {
+                lambda * (s.multiplier_limit / norm)
+            } else {
+                lambda
+            };
             small_step = step.iter().all(|d| d.abs() < s.converged_step_tolerance);
             if small_step {
                 break;

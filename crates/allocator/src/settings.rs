@@ -78,6 +78,14 @@ pub struct Settings {
     /// predictor accepts (N^2/rad^2); below it the Hessian's angle block is raised until
     /// `S = eps I` on that joint. Default 1e-3.
     pub hessian_min_eigenvalue: f64,
+    /// Largest norm of the multipliers carried to the next SQP step (N scale). Where the
+    /// linearised wrench equality cannot be met, the QP's multipliers are `-rho s`, of
+    /// order rho; in the Hessian they would make the coupling `-lambda^T a_i'` of order rho
+    /// and the convexification shift of order rho^2, freezing the angles exactly when they
+    /// must move. Projecting onto this ball gives the multipliers of the exact penalty
+    /// `limit * ||A F - w||`. It must exceed the multipliers of attainable optima (then
+    /// the Hessian stays exact). Default 1e3.
+    pub multiplier_limit: f64,
     /// Corrector thrust weight W_F (same for every thruster, 1/N scale). Default 1.
     pub thrust_weight: f64,
     /// Corrector wrench weights W_B for (Fx, Fy, Fz, Tx, Ty, Tz). Large values make
@@ -107,6 +115,7 @@ impl Default for Settings {
             dt_s: 0.1,
             slack_weight: 1e6,
             hessian_min_eigenvalue: 1e-3,
+            multiplier_limit: 1e3,
             thrust_weight: 1.0,
             wrench_weights: [1e5; 6],
             predictor_max_iterations: 50,
@@ -136,6 +145,7 @@ impl Settings {
         positive("dt_s", self.dt_s)?;
         positive("slack_weight", self.slack_weight)?;
         positive("hessian_min_eigenvalue", self.hessian_min_eigenvalue)?;
+        positive("multiplier_limit", self.multiplier_limit)?;
         positive("thrust_weight", self.thrust_weight)?;
         for &w in &self.wrench_weights {
             positive("wrench_weights", w)?;
