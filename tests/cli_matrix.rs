@@ -191,6 +191,7 @@ fn bad_robot_files() {
         "--alpha-deg",
         "60,80",
     ]));
+    std::fs::remove_dir_all(good.parent().unwrap()).unwrap();
 }
 
 #[test]

@@ -409,6 +409,7 @@ fn both_errors(text: &str) -> (GeometryError, GeometryError, PathBuf) {
     let path = write_robot(text);
     let from_str = Robot::from_toml_str(text, path.parent().unwrap()).unwrap_err();
     let from_file = Robot::from_file(&path).unwrap_err();
+    std::fs::remove_dir_all(path.parent().unwrap()).unwrap();
     (from_str, from_file, path)
 }
 
@@ -425,6 +426,7 @@ fn assert_names_file(e: &GeometryError, path: &Path, words: &[&str]) {
 fn good_jointed_thruster_loads() {
     let path = write_robot(&robot_with_thruster(GOOD_THRUSTER));
     let robot = Robot::from_file(&path).unwrap();
+    std::fs::remove_dir_all(path.parent().unwrap()).unwrap();
     // Turning 90 deg about +z moves (1, 0, 0) to (0, 1, 0), pointing along +y.
     let pose = robot.pose(0, &[90f64.to_radians()]);
     assert!((pose.position_m - Vector3::y()).amax() < 1e-15);

@@ -285,6 +285,7 @@ fn malformed_table_through_a_robot_file_names_it() {
     let path = dir.join("robot.toml");
     std::fs::write(&path, robot).unwrap();
     let e = Robot::from_file(&path).unwrap_err();
+    std::fs::remove_dir_all(&dir).unwrap();
     assert!(
         matches!(&e, GeometryError::Table { path: p, .. } if *p == table),
         "{e:?}"
