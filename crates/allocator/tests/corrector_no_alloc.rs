@@ -1,0 +1,90 @@
+//! `BoxLsq::solve` and `Corrector::solve` do not touch the heap (counted by a global
+//! allocator; the only test in this binary, so no other thread allocates meanwhile).
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use rauv_allocator::corrector::Corrector;
+use rauv_allocator::lsq::{BoxLsq, LsqProblem};
+use rauv_geometry::Robot;
+
+struct Counting;
+
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+// Safety: forwards to the system allocator unchanged, only counting calls.
+#[allow(unsafe_code)]
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+#[test]
+fn solves_do_not_allocate() {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../scenarios/robots/karst.toml"
+    );
+    let robot = Robot::from_file(path).expect("karst robot loads");
+    let n = robot.thruster_count();
+    let (lo, hi) = (
+        vec![robot.thruster.min_thrust_n(); n],
+        vec![robot.thruster.max_thrust_n(); n],
+    );
+    // Matrices at a few angles, and wrenches from small to far beyond the attainable set,
+    // so that bounds are added and released during the counted solves.
+    let matrices: Vec<Vec<f64>> = [[45.0f64, 45.0], [70.0, 60.0], [90.0, 90.0]]
+        .iter()
+        .map(|deg| {
+            let alpha = [deg[0].to_radians(), deg[1].to_radians()];
+            robot.configuration_matrix(&alpha).as_slice().to_vec()
+        })
+        .collect();
+    let wrenches = [
+        [1.0, 0.0, 0.5, 0.0, 0.1, 0.0],
+        [400.0, -300.0, 250.0, 40.0, -60.0, 30.0],
+        [-80.0, 20.0, -10.0, 5.0, 0.0, -3.0],
+    ];
+    let mut corrector = Corrector::new(n, &vec![1.0; n], &[1e5; 6]);
+    let mut forces = vec![0.0; n];
+    let mut lsq = BoxLsq::new(6, n);
+    let mut x = vec![0.0; n];
+
+    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    let mut saturated = 0;
+    for a in &matrices {
+        for w in &wrenches {
+            let out = corrector.solve(a, w, &lo, &hi, &mut forces, 100);
+            assert!(out.converged);
+            saturated += usize::from(out.iterations > 1);
+            corrector.forget_active_set();
+            // The bare solver on the unweighted 6 x n problem.
+            let p = LsqProblem {
+                rows: 6,
+                cols: n,
+                m: a,
+                b: w,
+                lo: &lo,
+                hi: &hi,
+            };
+            assert!(lsq.solve(&p, &mut x, 100).converged);
+            assert_eq!(lsq.gradient().len(), n);
+        }
+    }
+    let after = ALLOCATIONS.load(Ordering::SeqCst);
+    assert_eq!(
+        after - before,
+        0,
+        "solves allocated {} times",
+        after - before
+    );
+    assert!(saturated > 0, "some solve must change the active set");
+}
