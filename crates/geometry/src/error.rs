@@ -74,7 +74,10 @@ pub enum GeometryError {
         got: usize,
     },
     /// A joint angle is non-finite or outside its limits.
-    #[error("joint `{joint}`: angle {value_deg} deg is outside [{min_deg}, {max_deg}] deg")]
+    #[error(
+        "joint `{joint}`: angle {} deg is outside [{}, {}] deg",
+        readable(*value_deg), readable(*min_deg), readable(*max_deg)
+    )]
     AngleOutOfRange {
         /// The joint.
         joint: String,
@@ -85,6 +88,12 @@ pub enum GeometryError {
         /// Upper limit (deg).
         max_deg: f64,
     },
+}
+
+/// Degrees converted from radians, rounded to 1e-9 so that 30 deg prints as 30, not as
+/// 29.999999999999996.
+fn readable(deg: f64) -> f64 {
+    (deg * 1e9).round() / 1e9
 }
 
 impl GeometryError {
