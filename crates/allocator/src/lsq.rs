@@ -31,7 +31,8 @@
 //! # Non-finite input
 //! The solver does not check its input for NaN or infinity in `m` and `b` (bounds may be
 //! infinite). The caller checks finiteness; with non-finite data the result is unspecified,
-//! but `solve` still returns after at most `max_iterations` iterations.
+//! but `solve` still returns after at most `max_iterations` iterations. Entries are
+//! assumed well inside the `f64` range (column norms are formed from squares).
 
 use std::cmp::Ordering;
 
@@ -730,7 +731,7 @@ pub(crate) mod tests {
     /// maxima (`cargo test -p rauv-allocator iteration -- --nocapture`).
     #[test]
     fn iteration_count_is_bounded() {
-        let (mut cold_max, mut warm_max) = (0, 0);
+        let (mut cold_max, mut near_max, mut near_sum) = (0, 0, 0);
         for seed in 0..300u64 {
             let cols = 1 + (seed % 16) as usize;
             let inst = Instance::random(seed, cols, (seed % 7) as usize, seed % 3 == 0);
@@ -753,9 +754,22 @@ pub(crate) mod tests {
                 again.iterations, 1,
                 "re-solving from the solution takes one check"
             );
-            warm_max = warm_max.max(again.iterations);
+            // A nearby problem (b moved by up to 5 %) from the previous solution.
+            let mut nearby = inst;
+            let mut rng = Rng::new(seed ^ 0x5EED);
+            for b in nearby.b.iter_mut() {
+                *b *= 1.0 + rng.uniform(-0.05, 0.05);
+            }
+            let near = lsq.solve(&nearby.problem(), &mut x, MAX_ITERATIONS);
+            assert!(near.converged);
+            near_max = near_max.max(near.iterations);
+            near_sum += near.iterations;
         }
-        eprintln!("max iterations: cold {cold_max}, warm (same problem) {warm_max}");
+        eprintln!(
+            "max iterations over 300 instances: cold {cold_max}, warm on a nearby problem \
+             {near_max} (mean {:.2}), warm on the same problem 1",
+            near_sum as f64 / 300.0
+        );
     }
 
     /// M = I: the solution is b clamped to the box (closed form).
