@@ -11,7 +11,7 @@
 //! - [`lsq`]: a warm-started active-set solver for box-constrained linear least squares
 //!   (QR on the free columns, no heap allocation per solve).
 //! - [`corrector`]: eq. (15) as such a problem.
-//! - [`reference`]: the same problem through Clarabel, for tests and benchmarks.
+//! - [`reference`](mod@reference): the same problem through Clarabel, for tests and benchmarks.
 
 pub mod corrector;
 pub mod lsq;
