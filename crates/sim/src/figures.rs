@@ -136,13 +136,16 @@ pub fn figures(
         });
     }
     for axis in ["p", "q", "r"] {
-        let mut series = vec![Series::new(
-            "reference",
-            xy(first, "t_s", &format!("{axis}_ref_rad_s")),
-            0,
-        )
-        .color(REFERENCE_COLOR)
-        .dashed()];
+        // A rate reference is drawn only where the mission sets one (station keeping, turns).
+        let reference = xy(first, "t_s", &format!("{axis}_ref_rad_s"));
+        let mut series = Vec::new();
+        if reference.iter().any(|p| p.1 != 0.0) {
+            series.push(
+                Series::new("reference", reference, 0)
+                    .color(REFERENCE_COLOR)
+                    .dashed(),
+            );
+        }
         series.extend(series_over_time(results, &format!("{axis}_rad_s")));
         states.push(Chart {
             title: format!("angular rate {axis}"),

@@ -186,6 +186,22 @@ impl Chart {
             .unwrap_or((0.0, 1.0));
         let (mut xt, mut xa, mut xb) = nice_ticks(xlo, xhi, TICK_TARGET);
         let (mut yt, mut ya, mut yb) = nice_ticks(ylo, yhi, TICK_TARGET);
+        let inside = |ticks: Vec<f64>, lo: f64, hi: f64| {
+            let eps = 1e-9 * (hi - lo);
+            ticks
+                .into_iter()
+                .filter(|t| *t >= lo - eps && *t <= hi + eps)
+                .collect::<Vec<f64>>()
+        };
+        if !self.equal_aspect && xhi > xlo {
+            // Time axes end where the data ends.
+            (xa, xb) = (xlo, xhi);
+            xt = inside(xt, xa, xb);
+        }
+        if let Some((lo, hi)) = self.y_range.filter(|(lo, hi)| hi > lo) {
+            (ya, yb) = (lo, hi);
+            yt = inside(yt, ya, yb);
+        }
         if self.equal_aspect {
             // Widen the narrower range so one metre is the same length on both axes.
             let scale = ((xb - xa) / pw).max((yb - ya) / ph);
@@ -254,13 +270,13 @@ impl Chart {
         text(
             svg,
             px0 + pw / 2.0,
-            y0 + height - 8.0,
+            py0 + ph + 36.0,
             LABEL_FONT_PX,
             "middle",
             "",
             &self.x_label,
         );
-        let (lx, ly) = (x0 + 16.0, py0 + ph / 2.0);
+        let (lx, ly) = (px0 - 48.0, py0 + ph / 2.0);
         text(
             svg,
             lx,
@@ -279,27 +295,59 @@ impl Chart {
             " font-weight=\"bold\"",
             &self.title,
         );
-        legend(svg, &self.series, px0 + pw - 8.0, py0 + 8.0);
+        // The legend goes in the corner of the plot area that hides the fewest data points.
+        let (lw, lh) = legend_size(&self.series);
+        let corners = [
+            (px0 + pw - 8.0 - lw, py0 + 8.0),
+            (px0 + 8.0, py0 + 8.0),
+            (px0 + pw - 8.0 - lw, py0 + ph - 8.0 - lh),
+            (px0 + 8.0, py0 + ph - 8.0 - lh),
+        ];
+        let hidden = |&(left, top): &(f64, f64)| {
+            points()
+                .filter(|&&(x, y)| {
+                    let (px, py) = (sx(x), sy(y));
+                    px >= left && px <= left + lw && py >= top && py <= top + lh
+                })
+                .count()
+        };
+        let best = corners
+            .iter()
+            .min_by_key(|c| hidden(c))
+            .copied()
+            .unwrap_or(corners[0]);
+        legend(svg, &self.series, best.0, best.1);
     }
 }
 
-/// A legend box anchored at its top-right corner.
-fn legend(svg: &mut String, series: &[Series], right: f64, top: f64) {
+/// Width and height of the legend box of these series (px); zero when no series has a label.
+fn legend_size(series: &[Series]) -> (f64, f64) {
+    let entries = series.iter().filter(|s| !s.label.is_empty());
+    let count = entries.clone().count();
+    let longest = entries.map(|s| s.label.chars().count()).max().unwrap_or(0);
+    if count == 0 {
+        return (0.0, 0.0);
+    }
+    (
+        34.0 + longest as f64 * TICK_FONT_PX * 0.6,
+        LEGEND_ROW_PX * count as f64 + 6.0,
+    )
+}
+
+/// Height of one legend entry (px).
+const LEGEND_ROW_PX: f64 = 17.0;
+
+/// A legend box with its top-left corner at (left, top).
+fn legend(svg: &mut String, series: &[Series], left: f64, top: f64) {
     let entries: Vec<&Series> = series.iter().filter(|s| !s.label.is_empty()).collect();
     if entries.is_empty() {
         return;
     }
-    let longest = entries
-        .iter()
-        .map(|s| s.label.chars().count())
-        .max()
-        .unwrap_or(0);
-    let (row, width) = (17.0, 34.0 + longest as f64 * TICK_FONT_PX * 0.6);
-    let left = right - width;
+    let (width, height) = legend_size(series);
+    let row = LEGEND_ROW_PX;
     let _ = writeln!(
         svg,
-        "<rect x=\"{left:.1}\" y=\"{top:.1}\" width=\"{width:.1}\" height=\"{:.1}\" fill=\"white\" fill-opacity=\"0.85\" stroke=\"#999\"/>",
-        row * entries.len() as f64 + 6.0
+        "<rect x=\"{left:.1}\" y=\"{top:.1}\" width=\"{width:.1}\" height=\"{height:.1}\" fill=\"white\" fill-opacity=\"0.85\" stroke=\"#999\"/>"
     );
     for (k, s) in entries.iter().enumerate() {
         let y = top + 12.0 + row * k as f64;
@@ -412,9 +460,20 @@ pub fn view_3d(
     let mut hi = [1.0; 3];
     let mut ticks: [Vec<f64>; 3] = Default::default();
     for k in 0..3 {
+        // The box hugs the data (with a small margin); the ticks are the round values in it.
         let (a, b) = range(all().map(|p| p[k])).unwrap_or((0.0, 1.0));
-        let (t, a, b) = nice_ticks(a, b, 4);
-        (ticks[k], lo[k], hi[k]) = (t, a, b);
+        let (a, b) = if b - a > 1e-9 {
+            (a, b)
+        } else {
+            (a - 0.5, b + 0.5)
+        };
+        let pad = 0.03 * (b - a);
+        (lo[k], hi[k]) = (a - pad, b + pad);
+        let (t, _, _) = nice_ticks(lo[k], hi[k], 5);
+        ticks[k] = t
+            .into_iter()
+            .filter(|t| *t >= lo[k] && *t <= hi[k])
+            .collect();
     }
     // Unit directions on the page of the three axes (y of the page grows downward).
     let (c30, s30) = (30f64.to_radians().cos(), 30f64.to_radians().sin());
@@ -436,7 +495,7 @@ pub fn view_3d(
         .collect();
     let (bx0, bx1) = range(corners.iter().map(|c| c.0)).unwrap_or((0.0, 1.0));
     let (by0, by1) = range(corners.iter().map(|c| c.1)).unwrap_or((0.0, 1.0));
-    let margin = 70.0;
+    let margin = 90.0;
     let s = ((size.0 - 2.0 * margin) / (bx1 - bx0)).min((size.1 - 2.0 * margin) / (by1 - by0));
     let ox = margin + ((size.0 - 2.0 * margin) - s * (bx1 - bx0)) / 2.0 - s * bx0;
     let oy = margin + ((size.1 - 2.0 * margin) - s * (by1 - by0)) / 2.0 - s * by0;
@@ -493,13 +552,13 @@ pub fn view_3d(
         let mut mid = base[k];
         mid[k] = (lo[k] + hi[k]) / 2.0;
         let (x, y) = page(mid);
-        let shift = [(18.0, 40.0), (-18.0, 40.0), (56.0, 0.0)];
+        let shift = [(-36.0, 44.0), (36.0, 44.0), (44.0, 4.0)];
         text(
             &mut body,
             x + shift[k].0,
             y + shift[k].1,
             LABEL_FONT_PX,
-            "middle",
+            if k == 2 { "start" } else { "middle" },
             "",
             labels[k],
         );
@@ -520,7 +579,8 @@ pub fn view_3d(
             dashed: s.dashed,
         })
         .collect();
-    legend(&mut body, &flat, size.0 - 10.0, 10.0);
+    let (lw, _) = legend_size(&flat);
+    legend(&mut body, &flat, size.0 - 10.0 - lw, 10.0);
     document(
         size.0,
         size.1
@@ -543,7 +603,7 @@ mod tests {
         let (ticks, lo, hi) = nice_ticks(-63.2, 61.7, 6);
         assert!(lo <= -63.2 && hi >= 61.7);
         let step = ticks[1] - ticks[0];
-        assert_eq!(step, 20.0);
+        assert_eq!(step, 25.0, "124.9 over ~6 intervals: the 2.5 step");
         assert!(ticks.iter().all(|t| (t / step).fract().abs() < 1e-12));
         let (ticks, _, _) = nice_ticks(1500.0, 1500.0, 6);
         assert!(ticks.len() >= 2, "a flat series still gets an axis");

@@ -200,9 +200,9 @@ pub fn run_case(
         for (t, &pwm) in thrust.iter_mut().zip(&alloc.pwm_us) {
             *t = robot.thruster.thrust_n(pwm);
         }
-        for axis in 0..6 {
+        for (axis, (flag, r)) in saturated.iter_mut().zip(alloc.residual.iter()).enumerate() {
             let threshold = if axis < 3 { aw.force_n } else { aw.torque_n_m };
-            saturated[axis] = alloc.residual[axis].abs() > threshold;
+            *flag = r.abs() > threshold;
         }
         let force_sq: f64 = alloc.forces_n.iter().map(|f| f * f).sum();
         energy += force_sq * dt;
