@@ -68,11 +68,18 @@ pub fn sim(args: SimArgs) -> Result<()> {
         results
     });
     let results = results.into_iter().collect::<Result<Vec<_>, _>>()?;
-    print!("{}", comparison_table(&results));
     write_outputs(&out, &scenario, &results)
         .with_context(|| format!("writing the outputs to {}", out.display()))?;
-    println!("outputs in {}", out.display());
-    Ok(())
+    let report = format!(
+        "{}outputs in {}\n",
+        comparison_table(&results),
+        out.display()
+    );
+    match std::io::stdout().lock().write_all(report.as_bytes()) {
+        // A closed pipe (`rauv sim ellipse | head`) is not an error of the run.
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => Err(e.into()),
+        _ => Ok(()),
+    }
 }
 
 /// Redraws one stderr line with each case's percentage until `finished`, then clears it.

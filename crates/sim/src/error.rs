@@ -34,12 +34,12 @@ pub enum SimError {
         reason: String,
     },
     /// The robot file the scenario names is missing or invalid.
-    #[error("{path}: key `robot`: {source}")]
+    #[error("{path}: key `robot`: {error}")]
     Robot {
         /// The scenario file.
         path: PathBuf,
         /// The robot file's error (it names the robot file).
-        source: rauv_geometry::GeometryError,
+        error: rauv_geometry::GeometryError,
     },
     /// `--case` names no case of the scenario.
     #[error("no case named `{name}` (cases: {available})")]

@@ -305,7 +305,7 @@ impl Scenario {
     pub fn from_toml_str(text: &str, path: &Path) -> Result<Self, SimError> {
         let file: ScenarioFile = toml::from_str(text).map_err(|e| SimError::Parse {
             path: path.to_path_buf(),
-            message: e.to_string().trim_end().to_string(),
+            message: one_line(text, &e),
         })?;
         let invalid = |key: &str, reason: String| SimError::Invalid {
             path: path.to_path_buf(),
@@ -313,9 +313,9 @@ impl Scenario {
             reason,
         };
         let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
-        let robot = Robot::from_file(dir.join(&file.robot)).map_err(|source| SimError::Robot {
+        let robot = Robot::from_file(dir.join(&file.robot)).map_err(|error| SimError::Robot {
             path: path.to_path_buf(),
-            source,
+            error,
         })?;
         positive("duration_s", file.duration_s).map_err(|r| invalid("duration_s", r))?;
         positive("dt_s", file.dt_s).map_err(|r| invalid("dt_s", r))?;
@@ -440,6 +440,21 @@ impl Scenario {
         })?;
         self.file.duration_s = duration_s;
         Ok(())
+    }
+}
+
+/// The parser's message as `line L, column C: message` (toml's `Display` spans several
+/// lines with a source snippet; error reports here are one line).
+fn one_line(text: &str, e: &toml::de::Error) -> String {
+    let message = e.message().trim().replace('\n', "; ");
+    match e.span() {
+        Some(span) => {
+            let before = text.get(..span.start).unwrap_or(text);
+            let line = before.matches('\n').count() + 1;
+            let column = before.len() - before.rfind('\n').map_or(0, |k| k + 1) + 1;
+            format!("line {line}, column {column}: {message}")
+        }
+        None => message,
     }
 }
 

@@ -1,0 +1,213 @@
+//! End-to-end tests of `rauv sim`: the files it writes, `summary.json`'s exact shape, and
+//! clear errors (never a panic) for bad scenario files and options.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use serde_json::Value;
+
+fn rauv(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_rauv"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("runs rauv")
+}
+
+/// A fresh directory under the target dir, removed when dropped.
+struct TempDir(PathBuf);
+
+impl TempDir {
+    fn new(name: &str) -> Self {
+        let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).expect("creates the temp dir");
+        Self(dir)
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+fn stderr(output: &Output) -> String {
+    String::from_utf8_lossy(&output.stderr).into_owned()
+}
+
+/// The shipped ellipse scenario with `edit` applied, written next to a copy of the robot
+/// files so that relative paths still resolve.
+fn edited_scenario(dir: &Path, edit: impl Fn(String) -> String) -> PathBuf {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(root.join("scenarios/ellipse.toml")).expect("reads");
+    let robot = root.join("scenarios/robots/karst.toml");
+    let text = text.replace(
+        "robot = \"robots/karst.toml\"",
+        &format!("robot = {:?}", robot.display().to_string()),
+    );
+    let path = dir.join("edited.toml");
+    std::fs::write(&path, edit(text)).expect("writes");
+    path
+}
+
+fn fails_clearly(output: &Output, needles: &[&str]) {
+    let err = stderr(output);
+    assert!(!output.status.success(), "must fail; stderr: {err}");
+    assert!(!err.contains("panicked"), "no panic: {err}");
+    for needle in needles {
+        assert!(err.contains(needle), "stderr names `{needle}`: {err}");
+    }
+}
+
+#[test]
+fn writes_the_table_summary_csv_and_figures() {
+    let dir = TempDir::new("sim-cli-outputs");
+    let out = dir.0.to_string_lossy().into_owned();
+    let output = rauv(&["sim", "ellipse", "--duration-s", "5", "--out", &out]);
+    assert!(output.status.success(), "stderr: {}", stderr(&output));
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    for case in ["fixed-70", "fixed-90", "dynamic"] {
+        assert!(stdout.contains(case), "table lists {case}: {stdout}");
+        let csv = std::fs::read_to_string(dir.0.join(format!("{case}.csv"))).expect("csv");
+        let mut lines = csv.lines();
+        let header: Vec<&str> = lines.next().expect("header").split(',').collect();
+        for column in [
+            "t_s",
+            "x_m",
+            "pwm_7_us",
+            "alpha_2_deg",
+            "energy_criterion_n2_s",
+        ] {
+            assert!(header.contains(&column), "{column} in the CSV header");
+        }
+        // 5 s at 0.1 s: 50 samples, every row as wide as the header.
+        let rows: Vec<&str> = lines.collect();
+        assert_eq!(rows.len(), 50);
+        assert!(rows.iter().all(|r| r.split(',').count() == header.len()));
+    }
+    for figure in [
+        "trajectory-3d",
+        "trajectory-top",
+        "energy",
+        "angles",
+        "pwm-dynamic",
+    ] {
+        let svg = std::fs::read_to_string(dir.0.join(format!("{figure}.svg"))).expect("svg");
+        assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
+    }
+    let summary: Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.0.join("summary.json")).expect("summary"),
+    )
+    .expect("JSON");
+    let top: Vec<&String> = summary.as_object().expect("object").keys().collect();
+    assert_eq!(top, ["cases", "scenario"]);
+    assert_eq!(summary["scenario"], "ellipse");
+    let cases = summary["cases"].as_array().expect("cases");
+    assert_eq!(cases.len(), 3);
+    let mut keys: Vec<&String> = cases[0].as_object().expect("case").keys().collect();
+    keys.sort();
+    assert_eq!(
+        keys,
+        [
+            "electrical_energy_wh",
+            "energy_criterion",
+            "error_max_m",
+            "error_rms_m",
+            "final_alpha_deg",
+            "name",
+            "residual_rms",
+            "saturated_fraction",
+            "steps"
+        ]
+    );
+    assert_eq!(cases[0]["name"], "fixed-70");
+    assert_eq!(cases[0]["steps"], 50);
+    assert_eq!(
+        cases[0]["final_alpha_deg"].as_array().map(Vec::len),
+        Some(2)
+    );
+}
+
+#[test]
+fn one_case_by_name_and_an_unknown_case_is_an_error() {
+    let dir = TempDir::new("sim-cli-case");
+    let out = dir.0.to_string_lossy().into_owned();
+    let ok = rauv(&[
+        "sim",
+        "pool",
+        "--case",
+        "scheduled",
+        "--duration-s",
+        "2",
+        "--out",
+        &out,
+    ]);
+    assert!(ok.status.success(), "stderr: {}", stderr(&ok));
+    assert!(dir.0.join("scheduled.csv").exists() && !dir.0.join("dynamic.csv").exists());
+    let bad = rauv(&["sim", "pool", "--case", "nope", "--out", &out]);
+    fails_clearly(&bad, &["nope", "scheduled", "dynamic"]);
+}
+
+#[test]
+fn unknown_key_names_the_file_and_the_key() {
+    let dir = TempDir::new("sim-cli-unknown-key");
+    let path = edited_scenario(&dir.0, |t| {
+        t.replace("plant_substeps = 10", "plant_substep = 10")
+    });
+    let output = rauv(&["sim", path.to_str().expect("utf-8"), "--out", "unused"]);
+    fails_clearly(&output, &["edited.toml", "plant_substep"]);
+}
+
+#[test]
+fn unknown_key_in_a_nested_table_names_it() {
+    let dir = TempDir::new("sim-cli-nested-key");
+    let path = edited_scenario(&dir.0, |t| {
+        t.replace("lookahead_m = 5.0", "look_ahead_m = 5.0")
+    });
+    let output = rauv(&["sim", path.to_str().expect("utf-8")]);
+    fails_clearly(&output, &["edited.toml", "look_ahead_m"]);
+}
+
+#[test]
+fn bad_values_name_the_key() {
+    let dir = TempDir::new("sim-cli-bad-values");
+    let cases: [(&str, &str, &str); 5] = [
+        ("dt_s = 0.1", "dt_s = -0.1", "dt_s"),
+        (
+            "alpha_deg = [70.0, 70.0]",
+            "alpha_deg = [30.0, 70.0]",
+            "cases[0].alpha_deg",
+        ),
+        ("mode = \"fixed\"", "mode = \"fastest\"", "fastest"),
+        ("speed_m_s = 2.0", "speed_m_s = nan", "path_following.los"),
+        (
+            "[allocator]",
+            "[allocator]\nmode = \"pinv\"",
+            "allocator.mode",
+        ),
+    ];
+    for (from, to, key) in cases {
+        let path = edited_scenario(&dir.0, |t| t.replacen(from, to, 1));
+        let output = rauv(&["sim", path.to_str().expect("utf-8")]);
+        fails_clearly(&output, &["edited.toml", key]);
+    }
+}
+
+#[test]
+fn missing_robot_file_names_both_files_and_the_key() {
+    let dir = TempDir::new("sim-cli-missing-robot");
+    let path = edited_scenario(&dir.0, |t| {
+        let start = t.find("robot = ").expect("robot key");
+        let end = start + t[start..].find('\n').expect("line end");
+        format!("{}robot = \"no-such-robot.toml\"{}", &t[..start], &t[end..])
+    });
+    let output = rauv(&["sim", path.to_str().expect("utf-8")]);
+    fails_clearly(&output, &["edited.toml", "robot", "no-such-robot.toml"]);
+}
+
+#[test]
+fn missing_scenario_file_is_an_error() {
+    let output = rauv(&["sim", "no-such-scenario"]);
+    fails_clearly(&output, &["no-such-scenario"]);
+}

@@ -1,0 +1,128 @@
+//! The paper's path-following mission (section 4.2) end to end: every case follows the
+//! ellipse after the approach, and the energy-like criterion orders the configurations as
+//! the paper's Figure 9 does (see docs/results.md for what our robot does and does not
+//! reproduce).
+
+use std::path::Path;
+use std::sync::atomic::AtomicUsize;
+
+use rauv_sim::{run_cases, CaseResult, Scenario};
+
+fn run(scenario: &Scenario) -> Vec<CaseResult> {
+    let progress: Vec<AtomicUsize> = scenario.cases.iter().map(|_| AtomicUsize::new(0)).collect();
+    run_cases(scenario, 2, &progress)
+        .into_iter()
+        .collect::<Result<_, _>>()
+        .expect("every case runs")
+}
+
+fn ellipse() -> Scenario {
+    Scenario::load(Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/ellipse.toml"))
+        .expect("the shipped scenario loads")
+}
+
+fn case<'a>(results: &'a [CaseResult], name: &str) -> &'a CaseResult {
+    results
+        .iter()
+        .find(|r| r.name == name)
+        .unwrap_or_else(|| panic!("case {name}"))
+}
+
+/// Energy criterion accumulated from `from_s` to the end (N^2 s).
+fn energy_after(result: &CaseResult, from_s: f64) -> f64 {
+    let t = result.log.column("t_s").expect("time");
+    let e = result.log.column("energy_criterion_n2_s").expect("energy");
+    let k = t
+        .iter()
+        .position(|&t| t >= from_s)
+        .expect("the run is longer");
+    e[e.len() - 1] - e[k]
+}
+
+/// Cross-track bound after the approach. In steady turning at yaw rate r = U/R the attitude
+/// loop (tau = -kp eps - kd omega, no rate feedforward) holds a heading lag
+/// psi_e = 2 kd r / kp, which LOS cancels with the cross-track offset e = Delta tan(psi_e):
+/// with Delta = 5 m, kd = 4, kp = 8, U = 2 m/s, R = 60 m, e = 0.167 m. The bound adds half
+/// of that for the depth oscillation of the path and the turn-in transient.
+const CROSS_TRACK_BOUND_M: f64 = 0.25;
+
+#[test]
+fn every_case_follows_the_path_after_the_approach() {
+    let scenario = ellipse();
+    let settle_s = scenario.file.metrics.settle_s;
+    for r in run(&scenario) {
+        let t = r.log.column("t_s").expect("time");
+        let err = r.log.column("error_m").expect("error");
+        let worst = t
+            .iter()
+            .zip(err)
+            .filter(|(t, _)| **t >= settle_s)
+            .map(|(_, e)| *e)
+            .fold(0.0, f64::max);
+        assert!(
+            worst < CROSS_TRACK_BOUND_M,
+            "{}: cross/vertical-track error {worst} m after {settle_s} s",
+            r.name
+        );
+        // The summary reports the same statistic.
+        assert!((r.summary.error_max_m - worst).abs() < 1e-12);
+        // And the robot really went round: a third of a lap at least (the path point moved
+        // through more than 2 pi / 3 of the ellipse's phase).
+        let y = r.log.column("y_m").expect("y");
+        assert!(
+            y.iter().copied().fold(f64::INFINITY, f64::min) < -50.0,
+            "{}",
+            r.name
+        );
+    }
+}
+
+#[test]
+fn fixed_70_costs_less_than_fixed_90() {
+    let results = run(&ellipse());
+    let (f70, f90) = (case(&results, "fixed-70"), case(&results, "fixed-90"));
+    assert!(
+        f70.summary.energy_criterion < f90.summary.energy_criterion,
+        "fixed-70 {} vs fixed-90 {}",
+        f70.summary.energy_criterion,
+        f90.summary.energy_criterion
+    );
+}
+
+/// Figure 9's ordering of the slopes: once on the path, the dynamic configuration spends
+/// less per second than 70/70, which spends less than 90/90. (Over the whole run, with the
+/// approach from the singular 45/45 start, our dynamic case does not beat 70/70:
+/// docs/results.md.)
+#[test]
+fn on_the_path_dynamic_spends_least_then_fixed_70_then_fixed_90() {
+    let scenario = ellipse();
+    let settle_s = scenario.file.metrics.settle_s;
+    let results = run(&scenario);
+    let rate = |name| energy_after(case(&results, name), settle_s);
+    let (dynamic, f70, f90) = (rate("dynamic"), rate("fixed-70"), rate("fixed-90"));
+    assert!(
+        dynamic < f70 && f70 < f90,
+        "energy after {settle_s} s: dynamic {dynamic}, fixed-70 {f70}, fixed-90 {f90}"
+    );
+}
+
+/// The dynamic scheme started at 70/70 does better than holding 70/70: the predictor only
+/// moves the joints downhill from where it starts.
+#[test]
+fn dynamic_from_70_beats_fixed_70() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/ellipse.toml");
+    let text = std::fs::read_to_string(&path).expect("reads")
+        + "\n[[cases]]\nname = \"dynamic-from-70\"\nmode = \"dynamic\"\nalpha_deg = [70.0, 70.0]\n";
+    let scenario = Scenario::from_toml_str(&text, &path).expect("loads");
+    let results = run(&scenario);
+    let (d70, f70) = (
+        case(&results, "dynamic-from-70"),
+        case(&results, "fixed-70"),
+    );
+    assert!(
+        d70.summary.energy_criterion < f70.summary.energy_criterion,
+        "dynamic from 70/70 {} vs fixed-70 {}",
+        d70.summary.energy_criterion,
+        f70.summary.energy_criterion
+    );
+}

@@ -1,0 +1,57 @@
+//! The pool mission (section 5) end to end: the scheduled case flies the four legs at the
+//! paper's angles.
+
+use std::path::Path;
+use std::sync::atomic::AtomicUsize;
+
+use rauv_sim::{run_case, Mission, Scenario};
+
+#[test]
+fn scheduled_case_completes_the_four_legs_at_the_scheduled_angles() {
+    let scenario =
+        Scenario::load(Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/pool.toml"))
+            .expect("the shipped scenario loads");
+    let Mission::Legs(legs) = &scenario.mission else {
+        panic!("a legs mission");
+    };
+    let case = scenario
+        .cases
+        .iter()
+        .find(|c| c.name == "scheduled")
+        .expect("scheduled case");
+    let r = run_case(&scenario, case, &AtomicUsize::new(0)).expect("runs");
+    assert_eq!(r.legs_completed, 4);
+    assert_eq!(legs.legs.len(), 4);
+    // It ends at D.
+    let last = r.log.len() - 1;
+    let end = legs.legs[3].to_ned_m;
+    for (k, c) in ["x_m", "y_m", "z_m"].iter().enumerate() {
+        let v = r.log.column(c).expect("position")[last];
+        assert!((v - end[k]).abs() < legs.acceptance_m, "{c} = {v}");
+    }
+    // Each leg was flown at its configuration once the joints got there: on the leg's
+    // samples after the joint travel time (40 deg at 30 deg/s < 2 s), the angles are the
+    // scheduled ones.
+    let leg = r.log.column("leg").expect("leg");
+    let t = r.log.column("t_s").expect("time");
+    let a1 = r.log.column("alpha_1_deg").expect("alpha_F");
+    let a2 = r.log.column("alpha_2_deg").expect("alpha_B");
+    let expected = [[45.0, 45.0], [85.0, 45.0], [85.0, 85.0], [85.0, 85.0]];
+    for (index, want) in expected.iter().enumerate() {
+        let start = t[leg
+            .iter()
+            .position(|&l| l == index as f64)
+            .expect("leg flown")];
+        for k in 0..r.log.len() {
+            if leg[k] == index as f64 && t[k] > start + 2.0 {
+                assert!(
+                    (a1[k] - want[0]).abs() < 1e-6 && (a2[k] - want[1]).abs() < 1e-6,
+                    "leg {index} at {} s: {}/{}",
+                    t[k],
+                    a1[k],
+                    a2[k]
+                );
+            }
+        }
+    }
+}
