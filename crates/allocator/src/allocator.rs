@@ -320,6 +320,7 @@ impl Allocator {
                 thrust_box_n: self.thrust_box_n,
                 slack_weight: s.slack_weight,
                 min_eigenvalue: s.hessian_min_eigenvalue,
+                multiplier_limit: s.multiplier_limit,
             };
             self.predictor.build(&self.robot, &at);
             status.convexified |= self.predictor.convexified();

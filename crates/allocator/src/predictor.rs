@@ -15,18 +15,41 @@
 //! The QP `min 1/2 dx^T H dx + g^T dx + rho/2 ||s||^2` over the step box, with `s`
 //! eliminated, is `min 1/2 dx^T H dx + g^T dx + rho/2 ||B dx - r||^2`.
 //!
-//! **Convexification.** Because `H_FF = 2 I`, `H` is positive definite iff the Schur
-//! complement `S = H_aa - 1/2 H_aF H_aF^T` is. Each thruster moves with one joint at most,
-//! so the rows of `H_aF` have disjoint supports and `S` is diagonal: its eigenvalues are its
-//! diagonal entries `S_j`. Where `S_j < eps` the predictor raises `H_{alpha_j alpha_j}` by
-//! `eps - S_j`, the least increase making `S >= eps I`; elsewhere the Hessian is exact.
+//! **Convexification.** The QP's Hessian is `T = H + rho B^T B`; it is convex iff the
+//! Schur complement of its (always positive definite) thrust block,
+//! `S = T_aa - T_aF T_FF^-1 T_Fa` (J x J), is positive semidefinite. Where the smallest
+//! eigenvalue of `S` is below `eps`, `H_aa` is raised by `(eps - lambda_min(S)) I`, the
+//! least multiple of the identity making `S >= eps I`; otherwise the Hessian is exact. (The
+//! Schur complement of `H` alone, `H_aa - 1/2 H_aF H_aF^T`, is negative at many strict
+//! local minima, where only the Hessian on the constraints' null space is positive, and
+//! raising it there would break Theorem 1; `rho B^T B` supplies that curvature off the
+//! null space.)
 //!
-//! **Least-squares form.** With `R = [[sqrt(S), 0], [H_Fa / sqrt 2, sqrt 2 I]]` (square,
-//! block lower triangular) `R^T R = H`, and with `c = (H_aF F_k / sqrt(S), -sqrt 2 F_k)`
-//! `R^T c = -g`, so `||R dx - c||^2 = dx^T H dx + 2 g^T dx + ||c||^2`. Hence the QP is
-//! `min ||M dx - b||^2` with `M = [R; sqrt(rho) B]`, `b = [c; sqrt(rho) r]` (twice the QP
-//! objective plus a constant), solved by [`BoxLsq`] warm-started from the previous active
-//! set.
+//! **Least-squares form.** `T = L L^T` by Cholesky with the thrusts ordered first (so the
+//! factor's trailing J x J block is the Cholesky factor of `S`, computed on the way);
+//! with `q = g - rho B^T r` and `L c = -q`, `||L^T dx - c||^2 = dx^T T dx + 2 q^T dx +
+//! ||c||^2`, twice the QP objective up to a constant. So the QP is `min ||M dx - b||^2`
+//! with `M = L^T` (columns in the `dx` order above), `b = c`, solved by [`BoxLsq`]
+//! warm-started from the previous active set.
+//!
+//! **Slack weight.** Where `w` is far from attainable at the current angles (45/45 on karst
+//! asked for heave) a large fixed rho makes the model value nothing but the residual, and
+//! `lambda = rho r` huge; the step then rushes toward the nearest configuration that
+//! attains `w`, often a poor corner (90/45), and with uncapped multipliers the iteration
+//! overflows. So the weight used is `rho_k = min(rho, lambda_max / ||r||)`: the squared
+//! penalty scaled to the exact penalty `lambda_max ||A F - w||` with the same slope at the
+//! current residual. When `w` is met to `lambda_max / rho` (always near a solution) it is
+//! rho itself. The allocator also projects the carried multipliers onto
+//! `||lambda|| <= lambda_max`.
+//!
+//! **Negative curvature.** Where the exact QP is nonconvex in the angles, the convexified
+//! step can stall at a saddle: at 45/45 the first-order effect of a joint on the wrench
+//! vanishes for symmetric thrusts, and only the bilinear term `-lambda^T a_i' dalpha dF_i`
+//! shows that turning a joint while redistributing thrust reaches the missing wrench.
+//! Then two more steps are tried, the angle step along the eigenvector of the smallest
+//! eigenvalue of the exact `S` (either sign, scaled to the step box and clipped to it)
+//! with the thrust step re-optimised (convex for fixed angles), and the step with the
+//! lowest exact QP objective is kept.
 //!
 //! **Multipliers.** The QP's Lagrangian, with the NLP's sign convention, has the term
 //! `-lambda^T (B dx - s - r)`; stationarity in `s` gives `lambda_{k+1} = -rho s =
@@ -74,6 +97,9 @@ pub struct Linearisation<'a> {
     pub slack_weight: f64,
     /// Smallest accepted eigenvalue eps of the Schur complement.
     pub min_eigenvalue: f64,
+    /// Largest multiplier norm the slack may imply: the slack weight used is
+    /// `min(rho, limit / ||r||)` (see the module docs).
+    pub multiplier_limit: f64,
 }
 
 /// One SQP step's QP, built in preallocated buffers, and its solution.
@@ -83,26 +109,41 @@ pub struct Predictor {
     thrusters: usize,
     /// Joint of each thruster.
     joint_of: Vec<Option<usize>>,
-    /// `A_k`, column-major 6 x n.
-    a: Vec<f64>,
     /// `B = [J_alpha, A_k]`, column-major 6 x (J + n).
     b_mat: Vec<f64>,
     /// `r = w - A_k F_k`.
     r: Vector6<f64>,
     /// `-lambda^T a_i'` per thruster (the nonzero entry of column i of `H_aF`).
     h_af: Vec<f64>,
-    /// Diagonal of the (possibly raised) `H_aa`.
+    /// Diagonal of the exact `H_aa`.
     h_aa: Vec<f64>,
-    /// Schur complement diagonal after convexification.
+    /// The shift added to `H_aa`'s diagonal (0 when the Hessian is exact).
+    shift: f64,
+    /// `T = H + rho B^T B` with thrusts first, overwritten by its Cholesky factor `L`
+    /// (lower triangle), column-major dim x dim.
+    t: Vec<f64>,
+    /// `q = g - rho B^T r` in the same order, then `c = -L^-1 q`.
+    q: Vec<f64>,
+    /// Schur complement `S` (after the shift), column-major J x J.
     schur: Vec<f64>,
+    /// Scratch for the eigenvalue solve, J x J, and its eigenvectors.
+    eig: Vec<f64>,
+    eigvec: Vec<f64>,
+    /// Smallest eigenvalue of the exact Schur complement, and its unit eigenvector.
+    curvature: f64,
+    direction: Vec<f64>,
+    /// Bounds, step and solver of the negative-curvature candidates.
+    cand_lo: Vec<f64>,
+    cand_hi: Vec<f64>,
+    cand_step: Vec<f64>,
+    cand_lsq: BoxLsq,
+    curvature_step: bool,
     /// `F_k`, for the gradient.
     forces: Vec<f64>,
     rho: f64,
     convexified: bool,
-    /// `M = [R; sqrt(rho) B]`, column-major (dim + 6) x dim.
+    /// `M = L^T` with columns in the `dx` order, column-major dim x dim.
     m: Vec<f64>,
-    /// `b = [c; sqrt(rho) r]`.
-    rhs: Vec<f64>,
     lo: Vec<f64>,
     hi: Vec<f64>,
     /// The step dx.
@@ -121,22 +162,32 @@ impl Predictor {
             joints,
             thrusters,
             joint_of: robot.mounts.iter().map(|m| m.joint).collect(),
-            a: vec![0.0; WRENCH * thrusters],
             b_mat: vec![0.0; WRENCH * dim],
             r: Vector6::zeros(),
             h_af: vec![0.0; thrusters],
             h_aa: vec![0.0; joints],
-            schur: vec![0.0; joints],
+            shift: 0.0,
+            t: vec![0.0; dim * dim],
+            q: vec![0.0; dim],
+            schur: vec![0.0; joints * joints],
+            eig: vec![0.0; joints * joints],
+            eigvec: vec![0.0; joints * joints],
+            curvature: 0.0,
+            direction: vec![0.0; joints],
+            cand_lo: vec![0.0; dim],
+            cand_hi: vec![0.0; dim],
+            cand_step: vec![0.0; dim],
+            cand_lsq: BoxLsq::new(dim, dim),
+            curvature_step: false,
             forces: vec![0.0; thrusters],
             rho: 1.0,
             convexified: false,
-            m: vec![0.0; (dim + WRENCH) * dim],
-            rhs: vec![0.0; dim + WRENCH],
+            m: vec![0.0; dim * dim],
             lo: vec![0.0; dim],
             hi: vec![0.0; dim],
             step: vec![0.0; dim],
             multipliers: Vector6::zeros(),
-            lsq: BoxLsq::new(dim + WRENCH, dim),
+            lsq: BoxLsq::new(dim, dim),
         }
     }
 
@@ -152,7 +203,6 @@ impl Predictor {
     /// If a slice length does not match the robot this predictor was made for.
     pub fn build(&mut self, robot: &Robot, at: &Linearisation) {
         let (nj, n) = (self.joints, self.thrusters);
-        let dim = nj + n;
         assert_eq!(at.alpha_rad.len(), nj, "one angle per joint");
         assert_eq!(at.forces_n.len(), n, "one thrust per thruster");
         let lambda = at.multipliers;
@@ -165,7 +215,6 @@ impl Predictor {
             let col = robot.column(i, at.alpha_rad);
             let f = at.forces_n[i];
             achieved += col.column * f;
-            self.a[i * WRENCH..(i + 1) * WRENCH].copy_from_slice(col.column.as_slice());
             self.b_mat[(nj + i) * WRENCH..(nj + i + 1) * WRENCH]
                 .copy_from_slice(col.column.as_slice());
             self.h_af[i] = 0.0;
@@ -178,53 +227,13 @@ impl Predictor {
             }
         }
         self.r = at.wrench - achieved;
-
-        // Schur complement (diagonal) and the least increase of H_aa making it >= eps.
-        self.schur.copy_from_slice(&self.h_aa);
-        for i in 0..n {
-            if let Some(j) = self.joint_of[i] {
-                self.schur[j] -= 0.5 * self.h_af[i] * self.h_af[i];
-            }
-        }
-        self.convexified = false;
-        for j in 0..nj {
-            if self.schur[j] < at.min_eigenvalue {
-                self.h_aa[j] += at.min_eigenvalue - self.schur[j];
-                self.schur[j] = at.min_eigenvalue;
-                self.convexified = true;
-            }
+        // Exact-penalty cap: a unit of unattained wrench is worth at most `limit`.
+        let norm = self.r.norm();
+        if norm * self.rho > at.multiplier_limit {
+            self.rho = at.multiplier_limit / norm;
         }
 
-        // M = [R; sqrt(rho) B], b = [c; sqrt(rho) r].
-        let rows = dim + WRENCH;
-        let sqrt2 = std::f64::consts::SQRT_2;
-        let sqrt_rho = at.slack_weight.sqrt();
-        self.m.fill(0.0);
-        for j in 0..nj {
-            self.m[j * rows + j] = self.schur[j].sqrt();
-            self.rhs[j] = 0.0;
-        }
-        for i in 0..n {
-            let col = nj + i;
-            self.m[col * rows + col] = sqrt2;
-            self.rhs[col] = -sqrt2 * at.forces_n[i];
-            if let Some(j) = self.joint_of[i] {
-                self.m[j * rows + col] = self.h_af[i] / sqrt2;
-                self.rhs[j] += self.h_af[i] * at.forces_n[i];
-            }
-        }
-        for j in 0..nj {
-            self.rhs[j] /= self.schur[j].sqrt();
-        }
-        for c in 0..dim {
-            for row in 0..WRENCH {
-                self.m[c * rows + dim + row] = sqrt_rho * self.b_mat[c * WRENCH + row];
-            }
-        }
-        for row in 0..WRENCH {
-            self.rhs[dim + row] = sqrt_rho * self.r[row];
-        }
-
+        self.factor(at.min_eigenvalue);
         // Step box: the given angle box; thrusts stay in their box.
         let [f_min, f_max] = at.thrust_box_n;
         for j in 0..nj {
@@ -237,22 +246,201 @@ impl Predictor {
         }
     }
 
+    /// Index in `dx` of position `k` of the factorisation order (thrusts, then angles).
+    fn external(&self, k: usize) -> usize {
+        if k < self.thrusters {
+            self.joints + k
+        } else {
+            k - self.thrusters
+        }
+    }
+
+    /// Exact Hessian entry `H[a, b]` in `dx` indices, before any shift.
+    fn exact_hessian(&self, a: usize, b: usize) -> f64 {
+        let nj = self.joints;
+        match (a < nj, b < nj) {
+            (true, true) if a == b => self.h_aa[a],
+            (true, true) => 0.0,
+            (false, false) if a == b => 2.0,
+            (false, false) => 0.0,
+            (true, false) if self.joint_of[b - nj] == Some(a) => self.h_af[b - nj],
+            (false, true) if self.joint_of[a - nj] == Some(b) => self.h_af[a - nj],
+            _ => 0.0,
+        }
+    }
+
+    /// Forms `T` and `q`, factors `T` (convexifying its Schur complement on the way) and
+    /// writes `M = L^T`, `b = -L^-1 q`.
+    fn factor(&mut self, min_eigenvalue: f64) {
+        let (nj, n) = (self.joints, self.thrusters);
+        let dim = nj + n;
+        for c in 0..dim {
+            let ec = self.external(c);
+            let bc = &self.b_mat[ec * WRENCH..(ec + 1) * WRENCH];
+            for r in c..dim {
+                let er = self.external(r);
+                let br = &self.b_mat[er * WRENCH..(er + 1) * WRENCH];
+                let btb: f64 = bc.iter().zip(br).map(|(x, y)| x * y).sum();
+                self.t[c * dim + r] = self.exact_hessian(er, ec) + self.rho * btb;
+            }
+            let g = if ec >= nj {
+                2.0 * self.forces[ec - nj]
+            } else {
+                0.0
+            };
+            let btr: f64 = bc.iter().zip(self.r.iter()).map(|(x, y)| x * y).sum();
+            self.q[c] = g - self.rho * btr;
+        }
+        // Right-looking Cholesky of the thrust block (2 I + rho A^T A: positive definite);
+        // it leaves the Schur complement S in the trailing block.
+        cholesky_columns(&mut self.t, dim, 0, n);
+        for j in 0..nj {
+            for i in 0..nj {
+                self.schur[j * nj + i] = self.t[(n + i.min(j)) * dim + n + i.max(j)];
+            }
+        }
+        self.eig.copy_from_slice(&self.schur);
+        let smallest = smallest_eigenpair(&mut self.eig, &mut self.eigvec, nj);
+        self.curvature = smallest;
+        let lowest = (0..nj)
+            .min_by(|&x, &y| self.eig[x * nj + x].total_cmp(&self.eig[y * nj + y]))
+            .unwrap_or(0);
+        for j in 0..nj {
+            self.direction[j] = self.eigvec[lowest * nj + j];
+        }
+        self.shift = 0.0;
+        self.convexified = smallest < min_eigenvalue;
+        if self.convexified {
+            self.shift = min_eigenvalue - smallest;
+            for j in 0..nj {
+                self.t[(n + j) * dim + n + j] += self.shift;
+                self.schur[j * nj + j] += self.shift;
+            }
+        }
+        cholesky_columns(&mut self.t, dim, n, dim);
+        // c = -L^-1 q by forward substitution, in place.
+        for k in 0..dim {
+            let mut v = -self.q[k];
+            for p in 0..k {
+                v -= self.t[p * dim + k] * self.q[p];
+            }
+            self.q[k] = v / self.t[k * dim + k];
+        }
+        // M = L^T: row k of M is column k of L; columns mapped to the dx order.
+        self.m.fill(0.0);
+        for c in 0..dim {
+            let ec = self.external(c);
+            for k in 0..=c {
+                self.m[ec * dim + k] = self.t[k * dim + c];
+            }
+        }
+    }
+
     /// Solves the built QP with the dense active-set solver, from `dx = 0` and the previous
     /// active set, then sets the multipliers. Allocates nothing.
     pub fn solve(&mut self, max_iterations: usize) -> LsqOutcome {
         let dim = self.dim();
         self.step.fill(0.0);
         let problem = LsqProblem {
-            rows: dim + WRENCH,
+            rows: dim,
             cols: dim,
             m: &self.m,
-            b: &self.rhs,
+            b: &self.q,
             lo: &self.lo,
             hi: &self.hi,
         };
-        let outcome = self.lsq.solve(&problem, &mut self.step, max_iterations);
+        let mut outcome = self.lsq.solve(&problem, &mut self.step, max_iterations);
+        self.curvature_step = false;
+        if self.curvature < 0.0 {
+            let extra = self.try_curvature_steps(max_iterations);
+            outcome.iterations += extra.iterations;
+            outcome.converged &= extra.converged;
+        }
         self.update_multipliers();
         outcome
+    }
+
+    /// Where the exact QP is nonconvex in the angles, the convexified step can stall at a
+    /// saddle (e.g. 45/45 on karst asked for heave, where the first-order effect of a joint
+    /// is nil). Try an angle step along the negative-curvature direction, both signs, as
+    /// long as the box allows, with the thrust step re-optimised (convex for fixed angles),
+    /// and keep whichever of the three steps has the lowest exact QP objective.
+    fn try_curvature_steps(&mut self, max_iterations: usize) -> LsqOutcome {
+        let (nj, dim) = (self.joints, self.dim());
+        let mut best = self.exact_objective(&self.step);
+        let mut outcome = LsqOutcome {
+            iterations: 0,
+            converged: true,
+        };
+        // Scale the direction so its largest component spans the widest angle range, then
+        // clip to the box: at a corner of the box only the feasible part of it remains.
+        let widest = (0..nj).map(|j| self.hi[j] - self.lo[j]).fold(0.0, f64::max);
+        let largest = self.direction.iter().fold(0.0, |m: f64, v| m.max(v.abs()));
+        if !(widest > 0.0 && largest > 0.0) {
+            return outcome;
+        }
+        for sign in [1.0, -1.0] {
+            self.cand_lo.copy_from_slice(&self.lo);
+            self.cand_hi.copy_from_slice(&self.hi);
+            self.cand_step.copy_from_slice(&self.step);
+            let mut moves = false;
+            for j in 0..nj {
+                let d = (sign * self.direction[j] * widest / largest).clamp(self.lo[j], self.hi[j]);
+                moves |= d != 0.0;
+                self.cand_lo[j] = d;
+                self.cand_hi[j] = d;
+            }
+            if !moves {
+                continue;
+            }
+            let problem = LsqProblem {
+                rows: dim,
+                cols: dim,
+                m: &self.m,
+                b: &self.q,
+                lo: &self.cand_lo,
+                hi: &self.cand_hi,
+            };
+            let o = self
+                .cand_lsq
+                .solve(&problem, &mut self.cand_step, max_iterations);
+            outcome.iterations += o.iterations;
+            outcome.converged &= o.converged;
+            let value = self.exact_objective(&self.cand_step);
+            if value < best {
+                best = value;
+                self.step.copy_from_slice(&self.cand_step);
+                self.curvature_step = true;
+            }
+        }
+        outcome
+    }
+
+    /// `1/2 dx^T H dx + g^T dx + rho/2 ||B dx - r||^2` with the exact Hessian.
+    fn exact_objective(&self, dx: &[f64]) -> f64 {
+        let nj = self.joints;
+        let mut quad: f64 = self.h_aa.iter().zip(dx).map(|(h, d)| h * d * d).sum();
+        let mut linear = 0.0;
+        for i in 0..self.thrusters {
+            let df = dx[nj + i];
+            quad += 2.0 * df * df;
+            if let Some(j) = self.joint_of[i] {
+                quad += 2.0 * self.h_af[i] * dx[j] * df;
+            }
+            linear += 2.0 * self.forces[i] * df;
+        }
+        let mut s = -self.r;
+        for (c, &d) in dx.iter().enumerate() {
+            for row in 0..WRENCH {
+                s[row] += self.b_mat[c * WRENCH + row] * d;
+            }
+        }
+        0.5 * quad + linear + 0.5 * self.rho * s.norm_squared()
+    }
+
+    /// Whether the last solve took a negative-curvature step instead of the convexified one.
+    pub fn took_curvature_step(&self) -> bool {
+        self.curvature_step
     }
 
     /// Solves the built QP in its original form (variables `dx` and the slack `s`, the
@@ -381,9 +569,20 @@ impl Predictor {
         self.convexified
     }
 
-    /// Diagonal of the Schur complement `S` of the Hessian used (after convexification).
+    /// The Schur complement `S` of the QP's Hessian used (after convexification), J x J
+    /// column-major.
     pub fn schur_complement(&self) -> &[f64] {
         &self.schur
+    }
+
+    /// How much the Hessian's angle block was raised (`0` when it is exact).
+    pub fn hessian_shift(&self) -> f64 {
+        self.shift
+    }
+
+    /// `B = [J_alpha, A_k]` of the last build, column-major 6 x dim.
+    pub fn constraint_jacobian(&self) -> &[f64] {
+        &self.b_mat
     }
 
     /// `r = w - A_k F_k` of the last build.
@@ -397,7 +596,7 @@ impl Predictor {
         let (nj, n) = (self.joints, self.thrusters);
         let mut h = DMatrix::zeros(nj + n, nj + n);
         for j in 0..nj {
-            h[(j, j)] = self.h_aa[j];
+            h[(j, j)] = self.h_aa[j] + self.shift;
         }
         for i in 0..n {
             h[(nj + i, nj + i)] = 2.0;
@@ -412,5 +611,119 @@ impl Predictor {
     /// Forgets the active set, so the next solve starts cold.
     pub fn forget_active_set(&mut self) {
         self.lsq.forget_active_set();
+    }
+}
+
+/// Right-looking Cholesky on columns `from..to` of the lower triangle of the symmetric
+/// `dim x dim` matrix `a` (column-major), updating the trailing block. The pivots must be
+/// positive (the callers guarantee it).
+fn cholesky_columns(a: &mut [f64], dim: usize, from: usize, to: usize) {
+    for k in from..to {
+        let pivot = a[k * dim + k].sqrt();
+        a[k * dim + k] = pivot;
+        for i in k + 1..dim {
+            a[k * dim + i] /= pivot;
+        }
+        for j in k + 1..dim {
+            let ljk = a[k * dim + j];
+            for i in j..dim {
+                a[j * dim + i] -= a[k * dim + i] * ljk;
+            }
+        }
+    }
+}
+
+/// Eigenvalues of the symmetric `n x n` matrix `a` (column-major) by cyclic Jacobi
+/// rotations: on return `a` is diagonal (the eigenvalues) and `v`'s columns are the unit
+/// eigenvectors. Returns the smallest eigenvalue. `n` is the joint count: tiny.
+fn smallest_eigenpair(a: &mut [f64], v: &mut [f64], n: usize) -> f64 {
+    // Jacobi converges quadratically; this many sweeps is far beyond what n <= 10 needs.
+    const MAX_SWEEPS: usize = 50;
+    v.fill(0.0);
+    for i in 0..n {
+        v[i * n + i] = 1.0;
+    }
+    for _ in 0..MAX_SWEEPS {
+        let mut off = 0.0;
+        let mut diag = 0.0;
+        for j in 0..n {
+            for i in 0..n {
+                let x = a[j * n + i] * a[j * n + i];
+                if i == j {
+                    diag += x;
+                } else {
+                    off += x;
+                }
+            }
+        }
+        if off <= f64::EPSILON * f64::EPSILON * diag || off == 0.0 {
+            break;
+        }
+        for p in 0..n {
+            for q in p + 1..n {
+                let apq = a[q * n + p];
+                if apq == 0.0 {
+                    continue;
+                }
+                let theta = (a[q * n + q] - a[p * n + p]) / (2.0 * apq);
+                let t = if theta == 0.0 {
+                    1.0
+                } else {
+                    theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt())
+                };
+                let c = 1.0 / (t * t + 1.0).sqrt();
+                let s = t * c;
+                // A <- G^T A G and V <- V G for the rotation G in the (p, q) plane.
+                for m in [&mut *a, &mut *v] {
+                    for k in 0..n {
+                        let (xp, xq) = (m[p * n + k], m[q * n + k]);
+                        m[p * n + k] = c * xp - s * xq;
+                        m[q * n + k] = s * xp + c * xq;
+                    }
+                }
+                for k in 0..n {
+                    let (xp, xq) = (a[k * n + p], a[k * n + q]);
+                    a[k * n + p] = c * xp - s * xq;
+                    a[k * n + q] = s * xp + c * xq;
+                }
+            }
+        }
+    }
+    (0..n).map(|i| a[i * n + i]).fold(f64::INFINITY, f64::min)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn jacobi_finds_the_smallest_eigenvalue() {
+        // [[2, 1], [1, 2]]: eigenvalues 1 and 3.
+        let (mut a, mut v) = ([2.0, 1.0, 1.0, 2.0], [0.0; 4]);
+        assert!((smallest_eigenpair(&mut a, &mut v, 2) - 1.0).abs() < 1e-14);
+        // The eigenvector of 1 is (1, -1)/sqrt 2, in the column whose diagonal is 1.
+        let k = if a[0] < a[3] { 0 } else { 1 };
+        assert!((v[2 * k] + v[2 * k + 1]).abs() < 1e-14);
+        // A 3x3 with eigenvalues -1, 2, 4 (Q diag Q^T with a rotation Q).
+        let q = nalgebra::Rotation3::from_euler_angles(0.3, -0.7, 1.1).into_inner();
+        let m = q
+            * nalgebra::Matrix3::from_diagonal(&nalgebra::Vector3::new(2.0, -1.0, 4.0))
+            * q.transpose();
+        let mut a: Vec<f64> = m.as_slice().to_vec();
+        let mut v = [0.0; 9];
+        assert!((smallest_eigenpair(&mut a, &mut v, 3) + 1.0).abs() < 1e-12);
+        let vm = nalgebra::Matrix3::from_column_slice(&v);
+        let d = nalgebra::Matrix3::from_column_slice(&a);
+        assert!((vm * d * vm.transpose() - m).norm() < 1e-12);
+    }
+
+    #[test]
+    fn cholesky_columns_factors() {
+        let m = nalgebra::Matrix3::new(4.0, 2.0, 0.6, 2.0, 5.0, 1.0, 0.6, 1.0, 3.0);
+        let mut a: Vec<f64> = m.as_slice().to_vec();
+        cholesky_columns(&mut a, 3, 0, 1);
+        cholesky_columns(&mut a, 3, 1, 3);
+        let l = nalgebra::Matrix3::from_column_slice(&a).lower_triangle();
+        assert!((l * l.transpose() - m).norm() < 1e-12);
     }
 }

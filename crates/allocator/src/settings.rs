@@ -78,13 +78,13 @@ pub struct Settings {
     /// predictor accepts (N^2/rad^2); below it the Hessian's angle block is raised until
     /// `S = eps I` on that joint. Default 1e-3.
     pub hessian_min_eigenvalue: f64,
-    /// Largest norm of the multipliers carried to the next SQP step (N scale). Where the
-    /// linearised wrench equality cannot be met, the QP's multipliers are `-rho s`, of
-    /// order rho; in the Hessian they would make the coupling `-lambda^T a_i'` of order rho
-    /// and the convexification shift of order rho^2, freezing the angles exactly when they
-    /// must move. Projecting onto this ball gives the multipliers of the exact penalty
-    /// `limit * ||A F - w||`. It must exceed the multipliers of attainable optima (then
-    /// the Hessian stays exact). Default 1e3.
+    /// lambda_max (N scale): the most a unit of unattained wrench is worth. The predictor's
+    /// slack weight is `min(slack_weight, lambda_max / ||r||)` for the residual `r` of the
+    /// linearisation point, and the carried multipliers are projected onto
+    /// `||lambda|| <= lambda_max`: without it, far from attainable wrenches (e.g. heave at
+    /// 45/45) give multipliers of order rho and the step rushes to poor corners or
+    /// overflows. It must exceed the multipliers of the optima that matter (then near them
+    /// the QP is exact): on karst they are tens of N. Default 100.
     pub multiplier_limit: f64,
     /// Corrector thrust weight W_F (same for every thruster, 1/N scale). Default 1.
     pub thrust_weight: f64,
@@ -115,7 +115,7 @@ impl Default for Settings {
             dt_s: 0.1,
             slack_weight: 1e6,
             hessian_min_eigenvalue: 1e-3,
-            multiplier_limit: 1e3,
+            multiplier_limit: 100.0,
             thrust_weight: 1.0,
             wrench_weights: [1e5; 6],
             predictor_max_iterations: 50,
