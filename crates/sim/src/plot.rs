@@ -141,27 +141,38 @@ fn polyline(
     } else {
         ""
     };
-    let mut run = String::new();
-    let flush = |run: &mut String, svg: &mut String| {
-        if run.matches(' ').count() >= 2 {
+    let mut run: Vec<(f64, f64)> = Vec::new();
+    let flush = |run: &mut Vec<(f64, f64)>, svg: &mut String| {
+        if run.len() >= 2 {
+            // Points closer than MIN_STEP_PX to the last one kept add nothing visible.
+            let mut text = String::new();
+            let mut last: Option<(f64, f64)> = None;
+            for (k, &(x, y)) in run.iter().enumerate() {
+                let far = last.is_none_or(|(lx, ly)| (x - lx).hypot(y - ly) >= MIN_STEP_PX);
+                if far || k == run.len() - 1 {
+                    let _ = write!(text, "{x:.1},{y:.1} ");
+                    last = Some((x, y));
+                }
+            }
             let _ = writeln!(
                 svg,
                 "<polyline fill=\"none\" stroke=\"{color}\" stroke-width=\"1.6\" stroke-linejoin=\"round\"{dash} points=\"{}\"/>",
-                run.trim_end()
+                text.trim_end()
             );
         }
         run.clear();
     };
     for point in points {
         match point {
-            Some((x, y)) => {
-                let _ = write!(run, "{x:.1},{y:.1} ");
-            }
+            Some(p) => run.push(p),
             None => flush(&mut run, svg),
         }
     }
     flush(&mut run, svg);
 }
+
+/// Smallest distance between kept polyline vertices (px).
+const MIN_STEP_PX: f64 = 0.5;
 
 /// Text element.
 fn text(svg: &mut String, x: f64, y: f64, size: f64, anchor: &str, extra: &str, content: &str) {
