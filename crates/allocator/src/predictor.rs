@@ -416,8 +416,9 @@ impl Predictor {
         outcome
     }
 
-    /// `1/2 dx^T H dx + g^T dx + rho/2 ||B dx - r||^2` with the exact Hessian.
-    fn exact_objective(&self, dx: &[f64]) -> f64 {
+    /// The QP objective with the exact Hessian at a step `dx`:
+    /// `1/2 dx^T H dx + g^T dx + rho/2 ||B dx - r||^2`.
+    pub fn exact_objective(&self, dx: &[f64]) -> f64 {
         let nj = self.joints;
         let mut quad: f64 = self.h_aa.iter().zip(dx).map(|(h, d)| h * d * d).sum();
         let mut linear = 0.0;
