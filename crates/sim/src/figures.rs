@@ -43,6 +43,10 @@ fn series_over_time(results: &[CaseResult], name: &str) -> Vec<Series> {
 
 /// Every figure of a scenario run. `thrusters` and `joints` are the robot's counts;
 /// `joint_names` label the angle plots; `pwm_range` bounds the PWM axes (us).
+///
+/// # Panics
+/// If a log lacks a column of [`crate::log_columns`] (logs made by [`crate::run_case`]
+/// have them all).
 pub fn figures(
     scenario: &str,
     results: &[CaseResult],

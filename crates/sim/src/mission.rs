@@ -72,10 +72,28 @@ pub struct Controller {
     dt_s: f64,
 }
 
-fn pids(gains: &Option<[rauv_control::PidGains; 3]>) -> Result<[Pid; 3], ControlError> {
+/// What keeps a controller from being built.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ControllerError {
+    /// The mission needs gains the scenario does not give.
+    #[error("the mission needs `{key}`")]
+    MissingGains {
+        /// The scenario key.
+        key: &'static str,
+    },
+    /// A gain or setting is invalid.
+    #[error(transparent)]
+    Control(#[from] ControlError),
+}
+
+fn pids(
+    gains: &Option<[rauv_control::PidGains; 3]>,
+    key: &'static str,
+) -> Result<[Pid; 3], ControllerError> {
     let g = gains
         .as_ref()
-        .expect("the scenario check requires these gains for this mission");
+        .ok_or(ControllerError::MissingGains { key })?;
     Ok([
         Pid::new(g[0].clone())?,
         Pid::new(g[1].clone())?,
@@ -95,28 +113,29 @@ impl Controller {
         gains: &ControlGains,
         initial: &State,
         dt_s: f64,
-    ) -> Result<Self, ControlError> {
+    ) -> Result<Self, ControllerError> {
         let hold = AttitudeReference::hold(initial.attitude);
         let (law, reference) = match mission {
             Mission::PathFollowing(pf) => (
                 Law::Path {
                     path: pf.ellipse.clone(),
-                    los: LosGuidance::new(pf.los.clone(), pf.initial_parameter)?,
-                    velocity: pids(&gains.velocity)?,
+                    los: LosGuidance::new(pf.los.clone(), pf.initial_parameter)
+                        .map_err(ControllerError::from)?,
+                    velocity: pids(&gains.velocity, "control.velocity")?,
                 },
                 hold,
             ),
             Mission::StationKeeping(sk) => (
                 Law::Station {
                     position_ned_m: Vector3::from(sk.position_ned_m),
-                    position: pids(&gains.position)?,
+                    position: pids(&gains.position, "control.position")?,
                 },
                 AttitudeReference::rotating(initial.attitude, Vector3::from(sk.omega_body_rad_s)),
             ),
             Mission::Legs(legs) => (
                 Law::Legs {
                     legs: legs.clone(),
-                    position: pids(&gains.position)?,
+                    position: pids(&gains.position, "control.position")?,
                     active: 0,
                     start_ned_m: initial.position_ned_m,
                     start_yaw_rad: yaw_of(&initial.attitude),

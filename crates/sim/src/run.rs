@@ -276,6 +276,9 @@ pub fn run_case(
 
 /// Runs every case of the scenario, at most `threads` at a time (each case on one thread).
 /// `progress[c]` counts the samples done by case `c`; results come in case order.
+///
+/// # Panics
+/// If `progress` does not hold one counter per case, or a simulation thread panics.
 pub fn run_cases(
     scenario: &Scenario,
     threads: usize,

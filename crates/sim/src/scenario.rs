@@ -317,8 +317,8 @@ impl Scenario {
             path: path.to_path_buf(),
             error,
         })?;
-        positive("duration_s", file.duration_s).map_err(|r| invalid("duration_s", r))?;
-        positive("dt_s", file.dt_s).map_err(|r| invalid("dt_s", r))?;
+        positive(file.duration_s).map_err(|r| invalid("duration_s", r))?;
+        positive(file.dt_s).map_err(|r| invalid("dt_s", r))?;
         if file.plant_substeps == 0 {
             return Err(invalid("plant_substeps", "must be >= 1".into()));
         }
@@ -433,7 +433,7 @@ impl Scenario {
 
     /// Replaces the duration (s), e.g. for a short check run.
     pub fn set_duration_s(&mut self, duration_s: f64) -> Result<(), SimError> {
-        positive("duration_s", duration_s).map_err(|reason| SimError::Invalid {
+        positive(duration_s).map_err(|reason| SimError::Invalid {
             path: self.path.clone(),
             key: "--duration-s".into(),
             reason,
@@ -458,7 +458,8 @@ fn one_line(text: &str, e: &toml::de::Error) -> String {
     }
 }
 
-fn positive(_key: &str, v: f64) -> Result<(), String> {
+/// `Ok` for a finite positive value, else the reason.
+fn positive(v: f64) -> Result<(), String> {
     if v.is_finite() && v > 0.0 {
         Ok(())
     } else {
@@ -518,7 +519,7 @@ fn mission(file: &ScenarioFile) -> Result<Mission, KeyError> {
         ("legs.acceptance_m", legs.acceptance_m),
         ("legs.acceptance_deg", legs.acceptance_deg),
     ] {
-        positive("", v).map_err(|r| key_err(key, r))?;
+        positive(v).map_err(|r| key_err(key, r))?;
     }
     if legs.legs.is_empty() {
         return Err(key_err("legs.legs", "at least one leg is needed"));
