@@ -98,7 +98,11 @@ fn show_progress(scenario: &Scenario, progress: &[AtomicUsize], finished: &Atomi
             .collect();
         let _ = write!(stderr, "\r\x1b[2K{}: {}", scenario.name, line.join("  "));
         let _ = stderr.flush();
-        std::thread::sleep(PROGRESS_PERIOD);
+        // Sleep in short slices so the line is cleared soon after the runs end.
+        let started = std::time::Instant::now();
+        while started.elapsed() < PROGRESS_PERIOD && !finished.load(Ordering::Relaxed) {
+            std::thread::sleep(PROGRESS_PERIOD / 20);
+        }
     }
     let _ = write!(stderr, "\r\x1b[2K");
     let _ = stderr.flush();
