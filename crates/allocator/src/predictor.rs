@@ -60,22 +60,14 @@
 //! allocate nothing. [`Predictor::solve_with_clarabel`] and [`Predictor::hessian`] allocate
 //! (tests and benchmarks only).
 
-use clarabel::algebra::CscMatrix;
-use clarabel::solver::{
-    DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
-};
 use nalgebra::{DMatrix, Vector6};
 use rauv_geometry::Robot;
 
 use crate::lsq::{BoxLsq, LsqOutcome, LsqProblem};
+use crate::reference;
 
 /// Rows of a wrench.
 const WRENCH: usize = 6;
-/// Clarabel's tolerance for the reference path (its default is 1e-8).
-const CLARABEL_TOLERANCE: f64 = 1e-12;
-/// Clarabel's iteration limit for the reference path.
-const CLARABEL_MAX_ITERATIONS: u32 = 500;
-
 /// Where the SQP step is taken from and what it aims at.
 #[derive(Clone, Copy, Debug)]
 pub struct Linearisation<'a> {
@@ -444,99 +436,50 @@ impl Predictor {
         self.curvature_step
     }
 
-    /// Solves the built QP in its original form (variables `dx` and the slack `s`, the
-    /// equality `B dx - s = r`, objective `1/2 dx^T H dx + g^T dx + rho/2 ||s||^2`) with
-    /// Clarabel, then sets the step and multipliers as [`Predictor::solve`] does. The
-    /// reference for tests and benchmarks: it allocates and is far slower.
+    /// Solves the built QP with Clarabel, then sets the step and multipliers as
+    /// [`Predictor::solve`] does: the reference for tests and benchmarks (it allocates and
+    /// is far slower; no negative-curvature steps). Independent of the dense path's
+    /// factorisation: `T = H + rho B^T B` and `q = g - rho B^T r` are formed here from the
+    /// Hessian blocks, B and r, factored by nalgebra's Cholesky `T = L L^T`, and
+    /// `min ||L^T dx + L^-1 q||^2` over the step box goes to
+    /// [`reference::solve_with_clarabel`], whose interior-point method needs this
+    /// least-squares form: on `1/2 dx^T T dx + q^T dx` directly its relative gap criterion
+    /// stops far from the optimum, the objective being of order `rho ||r||^2`.
     ///
     /// # Errors
-    /// Clarabel's status when it does not report `Solved` or `AlmostSolved`, or its setup
-    /// error.
+    /// When `T` is not positive definite (it always is after convexification) or Clarabel
+    /// fails.
     pub fn solve_with_clarabel(&mut self) -> Result<(), String> {
         let dim = self.dim();
-        let n_var = dim + WRENCH;
-        let h = self.hessian();
-        // P = blockdiag(H, rho I), upper triangle.
-        let (mut pi, mut pj, mut pv) = (Vec::new(), Vec::new(), Vec::new());
-        for c in 0..dim {
-            for row in 0..=c {
-                if h[(row, c)] != 0.0 {
-                    pi.push(row);
-                    pj.push(c);
-                    pv.push(h[(row, c)]);
-                }
-            }
-        }
-        for k in 0..WRENCH {
-            pi.push(dim + k);
-            pj.push(dim + k);
-            pv.push(self.rho);
-        }
-        let p_mat = CscMatrix::new_from_triplets(n_var, n_var, pi, pj, pv);
-        let mut q = vec![0.0; n_var];
+        let b = DMatrix::from_column_slice(WRENCH, dim, &self.b_mat);
+        let t = self.hessian() + self.rho * b.transpose() * &b;
+        let mut q = -self.rho * b.transpose() * self.r;
         for i in 0..self.thrusters {
-            q[self.joints + i] = 2.0 * self.forces[i];
+            q[self.joints + i] += 2.0 * self.forces[i];
         }
-        // Zero cone B dx - s = r, pinned step variables; then the box as a nonnegative cone.
-        let (mut ai, mut aj, mut av, mut rhs) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-        for row in 0..WRENCH {
-            for c in 0..dim {
-                let v = self.b_mat[c * WRENCH + row];
-                if v != 0.0 {
-                    ai.push(row);
-                    aj.push(c);
-                    av.push(v);
-                }
-            }
-            ai.push(row);
-            aj.push(dim + row);
-            av.push(-1.0);
-            rhs.push(self.r[row]);
+        let l = t
+            .cholesky()
+            .ok_or("the QP Hessian is not positive definite")?
+            .l();
+        let c = -l
+            .solve_lower_triangular(&q)
+            .ok_or("singular Cholesky factor")?;
+        let m = l.transpose();
+        let problem = LsqProblem {
+            rows: dim,
+            cols: dim,
+            m: m.as_slice(),
+            b: c.as_slice(),
+            lo: &self.lo,
+            hi: &self.hi,
+        };
+        let x = reference::solve_with_clarabel(&problem)?;
+        // Clip to the box: an interior-point solution may sit a hair outside.
+        for (k, xk) in x.iter().enumerate() {
+            self.step[k] = xk.clamp(self.lo[k], self.hi[k]);
         }
-        for c in (0..dim).filter(|&c| self.lo[c] == self.hi[c]) {
-            ai.push(rhs.len());
-            aj.push(c);
-            av.push(1.0);
-            rhs.push(self.lo[c]);
-        }
-        let n_zero = rhs.len();
-        for c in (0..dim).filter(|&c| self.lo[c] != self.hi[c]) {
-            for (sign, bound) in [(1.0, self.hi[c]), (-1.0, -self.lo[c])] {
-                ai.push(rhs.len());
-                aj.push(c);
-                av.push(sign);
-                rhs.push(bound);
-            }
-        }
-        let n_nonneg = rhs.len() - n_zero;
-        let a_mat = CscMatrix::new_from_triplets(rhs.len(), n_var, ai, aj, av);
-        let mut cones = vec![SupportedConeT::ZeroConeT(n_zero)];
-        if n_nonneg > 0 {
-            cones.push(SupportedConeT::NonnegativeConeT(n_nonneg));
-        }
-        let settings = DefaultSettingsBuilder::default()
-            .verbose(false)
-            .max_iter(CLARABEL_MAX_ITERATIONS)
-            .tol_gap_abs(CLARABEL_TOLERANCE)
-            .tol_gap_rel(CLARABEL_TOLERANCE)
-            .tol_feas(CLARABEL_TOLERANCE)
-            .tol_ktratio(CLARABEL_TOLERANCE)
-            .build()
-            .map_err(|e| format!("clarabel settings: {e}"))?;
-        let mut solver = DefaultSolver::new(&p_mat, &q, &a_mat, &rhs, &cones, settings)
-            .map_err(|e| format!("clarabel setup: {e}"))?;
-        solver.solve();
-        match solver.solution.status {
-            SolverStatus::Solved | SolverStatus::AlmostSolved => {
-                // Clip to the box: an interior-point solution may sit a hair outside.
-                for c in 0..dim {
-                    self.step[c] = solver.solution.x[c].clamp(self.lo[c], self.hi[c]);
-                }
-                self.update_multipliers();
-                Ok(())
-            }
-            status => Err(format!("clarabel status {status:?}")),
-        }
+        self.update_multipliers();
+        Ok(())
     }
 
     /// `lambda_{k+1} = rho (r - B dx)`.
@@ -563,6 +506,11 @@ impl Predictor {
     /// The slack `s = B dx - r = -lambda_{k+1} / rho` of the last solve.
     pub fn slack(&self) -> Vector6<f64> {
         -self.multipliers / self.rho
+    }
+
+    /// The slack weight used by the last build, `min(rho, lambda_max / ||r||)`.
+    pub fn slack_weight_used(&self) -> f64 {
+        self.rho
     }
 
     /// Whether the last build raised the Hessian's angle block.

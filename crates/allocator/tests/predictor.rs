@@ -71,8 +71,8 @@ fn converge(robot: &Robot, mut p: Point) -> Point {
         let mut pred = build(robot, &p, None, f64::INFINITY);
         assert!(pred.solve(100).converged);
         let dx = pred.step().to_vec();
-        for j in 0..nj {
-            p.alpha[j] += dx[j];
+        for (a, d) in p.alpha.iter_mut().zip(&dx[..nj]) {
+            *a += d;
         }
         for (f, d) in p.forces.iter_mut().zip(&dx[nj..]) {
             *f += d;
@@ -112,6 +112,7 @@ fn qp_from_scratch(
     robot: &Robot,
     p: &Point,
     h_used: &DMatrix<f64>,
+    rho: f64,
 ) -> (DMatrix<f64>, DVector<f64>) {
     let (nj, n) = (robot.joint_count(), robot.thruster_count());
     let mut b = DMatrix::zeros(6, nj + n);
@@ -125,8 +126,8 @@ fn qp_from_scratch(
     for i in 0..n {
         g[nj + i] = 2.0 * p.forces[i];
     }
-    let t = h_used + RHO * b.transpose() * &b;
-    let q = g - RHO * b.transpose() * r;
+    let t = h_used + rho * b.transpose() * &b;
+    let q = g - rho * b.transpose() * r;
     (t, q)
 }
 
@@ -178,7 +179,7 @@ fn hessian_is_exact_or_least_convexified() {
 
         // The Schur complement of T, computed here, is the predictor's, and >= eps I with
         // equality exactly when convexified (the least shift).
-        let (t, _) = qp_from_scratch(&robot, &p, &h);
+        let (t, _) = qp_from_scratch(&robot, &p, &h, RHO);
         let n = robot.thruster_count();
         let t_ff = t.view((nj, nj), (n, n)).into_owned();
         let t_fa = t.view((nj, 0), (n, nj)).into_owned();
@@ -218,7 +219,7 @@ fn indefinite_instance_is_convexified() {
     };
     let pred = build(&robot, &p, Some(0.05), f64::INFINITY);
     let x: Vec<f64> = p.alpha.iter().chain(&p.forces).copied().collect();
-    let (t_exact, _) = qp_from_scratch(&robot, &p, &hessian_fd(&robot, &x, &p.lambda, &p.w));
+    let (t_exact, _) = qp_from_scratch(&robot, &p, &hessian_fd(&robot, &x, &p.lambda, &p.w), RHO);
     assert!(
         SymmetricEigen::new(t_exact).eigenvalues.min() < 0.0,
         "the exact QP is nonconvex"
@@ -241,7 +242,7 @@ fn dense_step_satisfies_the_qp_kkt_conditions() {
         if pred.took_curvature_step() {
             continue; // the step of a nonconvex model: checked in the Clarabel test
         }
-        let (t, q) = qp_from_scratch(&robot, &p, &pred.hessian());
+        let (t, q) = qp_from_scratch(&robot, &p, &pred.hessian(), RHO);
         let dx = DVector::from_column_slice(pred.step());
         let grad = &t * &dx + &q;
         let (lo, hi) = step_box(&robot, &p.alpha, Some(0.05));
@@ -274,30 +275,68 @@ fn dense_step_satisfies_the_qp_kkt_conditions() {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(32))]
+    #![proptest_config(ProptestConfig {
+        cases: 32,
+        failure_persistence: Some(Box::new(
+            proptest::test_runner::FileFailurePersistence::WithSource("proptest-regressions"),
+        )),
+        ..ProptestConfig::default()
+    })]
 
     /// Dense active-set QP == Clarabel on the original slack form, to 1e-6. Where the dense
-    /// solver took a negative-curvature step, that step's exact objective is the lower one.
+    /// solver took a negative-curvature step, that step's exact objective is no higher than
+    /// that of the convexified optimum (to rounding).
     #[test]
-    fn dense_qp_equals_clarabel(seed in 1u64..u64::MAX, scale in 0.0f64..80.0) {
+    fn dense_qp_equals_clarabel(
+        seed in 1u64..u64::MAX,
+        scale in 0.0f64..80.0,
+        full_rho in any::<bool>(),
+    ) {
         let robot = karst();
         let mut rng = common::Rng(seed);
         let p = random_point(&robot, &mut rng, scale);
-        let mut dense = build(&robot, &p, Some(0.05), 100.0);
+        // Either rho = 1e6 throughout, or the exact-penalty weight the allocator uses.
+        let limit = if full_rho { f64::INFINITY } else { 100.0 };
+        let mut dense = build(&robot, &p, Some(0.05), limit);
         prop_assert!(dense.solve(100).converged);
-        let mut reference = build(&robot, &p, Some(0.05), 100.0);
+        let mut reference = build(&robot, &p, Some(0.05), limit);
         reference.solve_with_clarabel().unwrap();
         if dense.took_curvature_step() {
-            prop_assert!(
-                dense.exact_objective(dense.step())
-                    < dense.exact_objective(reference.step())
+            let (vd, vr) = (
+                dense.exact_objective(dense.step()),
+                dense.exact_objective(reference.step()),
             );
+            prop_assert!(vd < vr + 1e-8 * (1.0 + vr.abs()), "{vd} vs {vr}");
         } else {
-            for (a, b) in dense.step().iter().zip(reference.step()) {
-                prop_assert!((a - b).abs() < 1e-6, "{a} vs {b}");
+            // The objectives agree to 1e-8 relative: their size is up to rho ||r||^2 ~ 1e9,
+            // and the active-set solver accepts multipliers within 1e-10 of |M| |b|, worth
+            // ~1e-9 relative in a direction of curvature eps.
+            let (t, q) =
+                qp_from_scratch(&robot, &p, &dense.hessian(), dense.slack_weight_used());
+            let value = |s: &[f64]| {
+                let dx = DVector::from_column_slice(s);
+                (0.5 * dx.transpose() * &t * &dx + q.transpose() * &dx)[0]
+            };
+            let (vd, vr) = (value(dense.step()), value(reference.step()));
+            prop_assert!(vd <= vr + 1e-8 * (1.0 + vr.abs()), "{vd} vs {vr}");
+            // The steps agree to 1e-6 relative to their size (with rho = 1e6 the condition
+            // number reaches 1e10) where the QP is not nearly flat: a convexified Schur
+            // complement has curvature eps = 1e-3 in some direction, along which the
+            // minimiser is determined only to sqrt(objective rounding / eps).
+            let nj = robot.joint_count();
+            let s = DMatrix::from_column_slice(nj, nj, dense.schur_complement());
+            if SymmetricEigen::new(s).eigenvalues.min() >= 1.0 {
+                let size = dense.step().iter().fold(1.0f64, |m, v| m.max(v.abs()));
+                for (a, b) in dense.step().iter().zip(reference.step()) {
+                    prop_assert!((a - b).abs() < 1e-6 * size, "{a} vs {b}");
+                }
+                // lambda = rho (r - B dx) amplifies step differences by rho ||B||: compare
+                // the slacks -lambda / rho to the step tolerance times ||B||.
+                let ds = (dense.multipliers() - reference.multipliers()).norm()
+                    / dense.slack_weight_used();
+                let b_norm = DMatrix::from_column_slice(6, 9, dense.constraint_jacobian()).norm();
+                prop_assert!(ds < 1e-6 * size * b_norm, "{ds}");
             }
-            let dl = (dense.multipliers() - reference.multipliers()).norm();
-            prop_assert!(dl < 1e-6 * (1.0 + dense.multipliers().norm()), "{dl}");
         }
     }
 }
