@@ -66,8 +66,8 @@ fn every_case_follows_the_path_after_the_approach() {
         );
         // The summary reports the same statistic.
         assert!((r.summary.error_max_m - worst).abs() < 1e-12);
-        // And the robot really went round: a third of a lap at least (the path point moved
-        // through more than 2 pi / 3 of the ellipse's phase).
+        // And the robot really went round: the path starts at (60, 0) heading east, so the
+        // west side (y < -50 m) comes after about three quarters of the lap.
         let y = r.log.column("y_m").expect("y");
         assert!(
             y.iter().copied().fold(f64::INFINITY, f64::min) < -50.0,
