@@ -171,6 +171,15 @@ fn polyline(
     flush(&mut run, svg);
 }
 
+/// An open circle at the end of a reference line, so that a fixed setpoint (a line of one
+/// repeated point) still shows.
+fn end_marker(svg: &mut String, (x, y): (f64, f64), color: &str) {
+    let _ = writeln!(
+        svg,
+        "<circle cx=\"{x:.1}\" cy=\"{y:.1}\" r=\"4\" fill=\"none\" stroke=\"{color}\" stroke-width=\"1.6\"/>"
+    );
+}
+
 /// Smallest distance between kept polyline vertices (px).
 const MIN_STEP_PX: f64 = 0.5;
 
@@ -275,6 +284,16 @@ impl Chart {
                 .iter()
                 .map(|&(x, y)| (x.is_finite() && y.is_finite()).then(|| (sx(x), sy(y))));
             polyline(svg, pts, &s.color, s.dashed);
+            if s.dashed && !s.label.is_empty() {
+                let last = s
+                    .points
+                    .iter()
+                    .rev()
+                    .find(|(x, y)| x.is_finite() && y.is_finite());
+                if let Some(&(x, y)) = last {
+                    end_marker(svg, (sx(x), sy(y)), &s.color);
+                }
+            }
         }
         let _ = writeln!(svg, "</g>");
         // Labels.
@@ -580,6 +599,16 @@ pub fn view_3d(
             .iter()
             .map(|&p| p.iter().all(|v| v.is_finite()).then(|| page(p)));
         polyline(&mut body, pts, &sr.color, sr.dashed);
+        if sr.dashed {
+            if let Some(&p) = sr
+                .points
+                .iter()
+                .rev()
+                .find(|p| p.iter().all(|v| v.is_finite()))
+            {
+                end_marker(&mut body, page(p), &sr.color);
+            }
+        }
     }
     let flat: Vec<Series> = series
         .iter()
