@@ -55,3 +55,43 @@ fn scheduled_case_completes_the_four_legs_at_the_scheduled_angles() {
         }
     }
 }
+
+/// A schedule by time: the joints start toward each target when its time comes and travel
+/// at their rate limit (30 deg/s on the karst robot).
+#[test]
+fn a_time_schedule_moves_the_joints_at_their_rate_limit() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/station-keep.toml");
+    let text = std::fs::read_to_string(&path).expect("reads");
+    let start = text.find("[[cases]]").expect("cases");
+    let text = format!(
+        "{}{}",
+        &text[..start],
+        r#"[[cases]]
+name = "timed"
+mode = "scheduled"
+alpha_deg = [45.0, 45.0]
+schedule = [
+    { from_s = 1.0, alpha_deg = [90.0, 60.0] },
+    { from_s = 4.0, alpha_deg = [60.0, 90.0] },
+]
+"#
+    );
+    let mut scenario = Scenario::from_toml_str(&text, &path).expect("loads");
+    scenario.set_duration_s(8.0).expect("duration");
+    let r = run_case(&scenario, &scenario.cases[0], &AtomicUsize::new(0)).expect("runs");
+    let t = r.log.column("t_s").expect("time");
+    let a1 = r.log.column("alpha_1_deg").expect("alpha_F");
+    let a2 = r.log.column("alpha_2_deg").expect("alpha_B");
+    let at = |time: f64| {
+        t.iter()
+            .position(|&x| (x - time).abs() < 1e-9)
+            .expect("sample")
+    };
+    // The log holds the angles reached at the start of each sample.
+    assert_eq!((a1[at(1.0)], a2[at(1.0)]), (45.0, 45.0));
+    // 0.5 s after the first target: 15 deg travelled on both joints (15 deg left on B).
+    assert!((a1[at(1.5)] - 60.0).abs() < 1e-6 && (a2[at(1.5)] - 60.0).abs() < 1e-6);
+    assert!((a1[at(3.0)] - 90.0).abs() < 1e-6 && (a2[at(3.0)] - 60.0).abs() < 1e-6);
+    // Then toward the second one: 1 s later, both have moved 30 deg.
+    assert!((a1[at(5.0)] - 60.0).abs() < 1e-6 && (a2[at(5.0)] - 90.0).abs() < 1e-6);
+}

@@ -317,3 +317,115 @@ fn leg_reference(
     let arrived = travelled >= length && turned >= turn.abs();
     (position, velocity, wrap_angle_rad(yaw), yaw_rate, arrived)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::Leg;
+
+    fn legs() -> Legs {
+        Legs {
+            speed_m_s: 0.5,
+            yaw_rate_deg_s: 10.0,
+            acceptance_m: 0.3,
+            acceptance_deg: 5.0,
+            legs: vec![Leg {
+                name: "turn-and-go".into(),
+                to_ned_m: [3.0, 4.0, 0.0],
+                yaw_deg: -170.0,
+            }],
+        }
+    }
+
+    #[test]
+    fn leg_reference_moves_at_the_speed_and_turns_the_short_way() {
+        let legs = legs();
+        let start = Vector3::zeros();
+        let start_yaw = 170f64.to_radians();
+        // After 4 s: 2 m along the 5 m leg, 40 deg turned of the 20 deg short way (done).
+        let (p, v, yaw, rate, arrived) = leg_reference(&legs, 0, &start, start_yaw, 4.0);
+        assert!((p - Vector3::new(1.2, 1.6, 0.0)).norm() < 1e-12);
+        assert!((v - Vector3::new(0.3, 0.4, 0.0)).norm() < 1e-12);
+        assert!(
+            (yaw - (-170f64).to_radians()).abs() < 1e-12,
+            "through 180, not back"
+        );
+        assert_eq!(rate, 0.0);
+        assert!(!arrived);
+        // After 1 s the yaw is 10 deg on its way, turning positively.
+        let (_, _, yaw, rate, _) = leg_reference(&legs, 0, &start, start_yaw, 1.0);
+        assert!((yaw - 180f64.to_radians()).abs() < 1e-9);
+        assert!((rate - 10f64.to_radians()).abs() < 1e-12);
+        // After 10 s the reference rests at the end.
+        let (p, v, _, _, arrived) = leg_reference(&legs, 0, &start, start_yaw, 10.0);
+        assert_eq!(p, Vector3::new(3.0, 4.0, 0.0));
+        assert_eq!(v, Vector3::zeros());
+        assert!(arrived);
+    }
+
+    fn gains() -> ControlGains {
+        let pid = rauv_control::PidGains {
+            kp: 15.0,
+            ki: 1.0,
+            kd: 30.0,
+            output_limit: None,
+        };
+        ControlGains {
+            velocity: None,
+            position: Some([pid.clone(), pid.clone(), pid]),
+            attitude: rauv_control::AttitudeGains {
+                kp_n_m: [8.0; 3],
+                kd_n_m_s: [4.0; 3],
+                damping_feedforward_n_m_s2: [1.0; 3],
+            },
+            damping_feedforward_n_s2_m2: [0.0; 3],
+        }
+    }
+
+    #[test]
+    fn station_keeping_pushes_toward_the_station_in_body_axes() {
+        let mission = Mission::StationKeeping(crate::scenario::StationKeeping {
+            position_ned_m: [0.0, 0.0, 1.0],
+            omega_body_rad_s: [0.0, 0.0, 0.0],
+        });
+        // Heading east: the station 1 m below is straight down in the body too, and the
+        // robot at rest and at the right attitude needs no torque.
+        let state = State {
+            attitude: UnitQuaternion::from_euler_angles(0.0, 0.0, std::f64::consts::FRAC_PI_2),
+            ..State::default()
+        };
+        let mut c = Controller::new(&mission, &gains(), &state, 0.1).expect("builds");
+        let cmd = c.update(&state, &[false; 6]).expect("updates");
+        // kp e + ki e dt = 15 + 0.1 N down, nothing else.
+        let expected = Vector6::new(0.0, 0.0, 15.1, 0.0, 0.0, 0.0);
+        assert!((cmd.wrench - expected).norm() < 1e-9, "{}", cmd.wrench);
+        assert!((cmd.error_m - 1.0).abs() < 1e-12);
+        // The station 1 m north, heading east: north is to port, -y in the body.
+        let state = State {
+            position_ned_m: Vector3::new(-1.0, 0.0, 1.0),
+            ..state
+        };
+        let mut c = Controller::new(&mission, &gains(), &state, 0.1).expect("builds");
+        let cmd = c.update(&state, &[false; 6]).expect("updates");
+        assert!((cmd.wrench.y + 15.1).abs() < 1e-9 && cmd.wrench.x.abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_mission_without_its_gains_is_an_error() {
+        let mission = Mission::StationKeeping(crate::scenario::StationKeeping {
+            position_ned_m: [0.0; 3],
+            omega_body_rad_s: [0.0; 3],
+        });
+        let gains = ControlGains {
+            position: None,
+            ..gains()
+        };
+        let err = Controller::new(&mission, &gains, &State::default(), 0.1).err();
+        assert!(matches!(
+            err,
+            Some(ControllerError::MissingGains {
+                key: "control.position"
+            })
+        ));
+    }
+}

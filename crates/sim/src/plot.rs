@@ -652,7 +652,7 @@ mod tests {
     #[test]
     fn tick_labels_have_just_enough_digits() {
         assert_eq!(tick_label(0.25, 0.25), "0.25");
-        assert_eq!(tick_label(0.4, 0.2), "0.2".replace('2', "4"));
+        assert_eq!(tick_label(0.4, 0.2), "0.4");
         assert_eq!(tick_label(1200.0, 200.0), "1200");
     }
 
