@@ -101,7 +101,7 @@ pub struct Settings {
     /// below this. Default 1e-9.
     pub converged_step_tolerance: f64,
     /// `pinv` mode: damping delta (N^2, N^2 m^2 scale) in `A^T (A A^T + delta I)^-1`, which
-    /// keeps the inverse defined where A loses rank (e.g. 45/45 on karst). Default 1e-9.
+    /// keeps the inverse defined where A loses rank (e.g. 45/45 on karst). Default 1e-12.
     pub pinv_damping: f64,
     /// The status reports the predictor's slack as active when one of its components
     /// exceeds this (N or N m). It is never exactly zero: `s = -lambda / rho`. Default 1e-3.
@@ -122,7 +122,7 @@ impl Default for Settings {
             corrector_max_iterations: 50,
             converged_max_iterations: 30,
             converged_step_tolerance: 1e-9,
-            pinv_damping: 1e-9,
+            pinv_damping: 1e-12,
             slack_active_threshold: 1e-3,
         }
     }
