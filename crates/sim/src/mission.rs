@@ -18,7 +18,7 @@ use rauv_control::{
 };
 use rauv_plant::State;
 
-use crate::scenario::{ControlGains, Legs, Mission};
+use crate::scenario::{ControlGains, Legs, Mission, PathKind};
 
 /// What a controller asks for at one sample, and how far the robot is from its reference.
 #[derive(Clone, Copy, Debug)]
@@ -43,7 +43,7 @@ pub type AxisSaturation = [bool; 6];
 
 enum Law {
     Path {
-        path: rauv_control::Ellipse,
+        path: PathKind,
         los: LosGuidance,
         velocity: [Pid; 3],
     },
@@ -116,9 +116,9 @@ impl Controller {
     ) -> Result<Self, ControllerError> {
         let hold = AttitudeReference::hold(initial.attitude);
         let (law, reference) = match mission {
-            Mission::PathFollowing(pf) => (
+            Mission::PathFollowing(pf, path) => (
                 Law::Path {
-                    path: pf.ellipse.clone(),
+                    path: path.clone(),
                     los: LosGuidance::new(pf.los.clone(), pf.initial_parameter)
                         .map_err(ControllerError::from)?,
                     velocity: pids(&gains.velocity, "control.velocity")?,
@@ -171,7 +171,7 @@ impl Controller {
                 los,
                 velocity,
             } => {
-                let out = los.update(path, &state.position_ned_m, dt)?;
+                let out = los.update(path.as_path(), &state.position_ned_m, dt)?;
                 let attitude =
                     UnitQuaternion::from_euler_angles(0.0, out.elevation_rad, out.course_rad);
                 self.attitude

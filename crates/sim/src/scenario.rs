@@ -6,8 +6,9 @@
 
 use std::path::{Path, PathBuf};
 
+use nalgebra::Vector3;
 use rauv_allocator::Settings as AllocatorSettings;
-use rauv_control::{AttitudeGains, Ellipse, LosSettings, PidGains};
+use rauv_control::{AttitudeGains, Ellipse, LosSettings, PidGains, Waypoints};
 use rauv_geometry::Robot;
 use rauv_plant::{PlantParams, WrenchPulse};
 use serde::{Deserialize, Serialize};
@@ -129,14 +130,43 @@ impl Default for AntiWindup {
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PathFollowing {
-    /// The path: the paper's spatial ellipse, eqs. (17)-(19).
-    pub ellipse: Ellipse,
+    /// The paper's spatial ellipse, eqs. (17)-(19) (give this or `waypoints`).
+    pub ellipse: Option<Ellipse>,
+    /// Straight legs through points (give this or `ellipse`).
+    pub waypoints: Option<WaypointPath>,
     /// Path parameter the guidance starts from. Default 0.
     #[serde(default)]
     pub initial_parameter: f64,
     /// LOS guidance: lookahead, desired speed U_d, along-track gain.
     #[serde(default)]
     pub los: LosSettings,
+}
+
+/// A path of straight legs; its parameter is the arc length from the first point (m).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WaypointPath {
+    /// The points, NED (m): at least two, consecutive points distinct.
+    pub points_ned_m: Vec<[f64; 3]>,
+}
+
+/// The checked path of a path-following mission.
+#[derive(Clone, Debug)]
+pub enum PathKind {
+    /// The ellipse.
+    Ellipse(Ellipse),
+    /// Straight legs.
+    Waypoints(Waypoints),
+}
+
+impl PathKind {
+    /// The path, for the guidance.
+    pub fn as_path(&self) -> &dyn rauv_control::Path {
+        match self {
+            Self::Ellipse(e) => e,
+            Self::Waypoints(w) => w,
+        }
+    }
 }
 
 /// Station keeping: hold a position while turning at constant body rates.
@@ -262,8 +292,8 @@ pub struct Case {
 /// The mission the scenario defines (exactly one per file).
 #[derive(Clone, Debug)]
 pub enum Mission {
-    /// `[path_following]`.
-    PathFollowing(PathFollowing),
+    /// `[path_following]`, with its checked path.
+    PathFollowing(PathFollowing, PathKind),
     /// `[station_keeping]`.
     StationKeeping(StationKeeping),
     /// `[legs]`.
@@ -493,13 +523,32 @@ fn mission(file: &ScenarioFile) -> Result<Mission, KeyError> {
                 "must be finite",
             ));
         }
-        pf.ellipse
-            .validate()
-            .map_err(|e| key_err("path_following.ellipse", e.to_string()))?;
         pf.los
             .validate()
             .map_err(|e| key_err("path_following.los", e.to_string()))?;
-        return Ok(Mission::PathFollowing(pf.clone()));
+        let path =
+            match (&pf.ellipse, &pf.waypoints) {
+                (Some(ellipse), None) => {
+                    ellipse
+                        .validate()
+                        .map_err(|e| key_err("path_following.ellipse", e.to_string()))?;
+                    PathKind::Ellipse(ellipse.clone())
+                }
+                (None, Some(w)) => {
+                    let points: Vec<Vector3<f64>> =
+                        w.points_ned_m.iter().map(|p| Vector3::from(*p)).collect();
+                    PathKind::Waypoints(Waypoints::new(&points).map_err(|e| {
+                        key_err("path_following.waypoints.points_ned_m", e.to_string())
+                    })?)
+                }
+                _ => {
+                    return Err(key_err(
+                        "path_following",
+                        "give exactly one of `ellipse` and `waypoints`",
+                    ))
+                }
+            };
+        return Ok(Mission::PathFollowing(pf.clone(), path));
     }
     if let Some(sk) = &file.station_keeping {
         for (key, v) in [
@@ -541,7 +590,7 @@ fn mission(file: &ScenarioFile) -> Result<Mission, KeyError> {
 /// The mission's controllers need their gains.
 fn control_fits(control: &ControlGains, mission: &Mission) -> Result<(), KeyError> {
     let (needed, key) = match mission {
-        Mission::PathFollowing(_) => (control.velocity.as_ref(), "control.velocity"),
+        Mission::PathFollowing(..) => (control.velocity.as_ref(), "control.velocity"),
         _ => (control.position.as_ref(), "control.position"),
     };
     let gains = needed.ok_or_else(|| key_err(key, "this mission needs these gains"))?;

@@ -1,0 +1,65 @@
+//! LOS path following along straight legs (a `waypoints` path) end to end: the robot joins
+//! the first leg, turns the corners and ends near the last point.
+
+use std::path::Path;
+use std::sync::atomic::AtomicUsize;
+
+use rauv_sim::{run_case, Scenario};
+
+#[test]
+fn los_follows_straight_legs_and_reaches_the_last_point() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/ellipse.toml");
+    let text = std::fs::read_to_string(&path).expect("reads");
+    let start = text.find("[path_following]").expect("mission");
+    let end = text.find("[path_following.los]").expect("los");
+    // A 40 m x 20 m box at 3 m depth, flown at 1 m/s from a start 5 m off the first leg.
+    let mission = r#"[path_following]
+waypoints = { points_ned_m = [[0.0, 0.0, 3.0], [40.0, 0.0, 3.0], [40.0, 20.0, 3.0], [0.0, 20.0, 3.0]] }
+
+"#;
+    let text = format!("{}{}{}", &text[..start], mission, &text[end..])
+        .replace("speed_m_s = 2.0", "speed_m_s = 1.0")
+        .replace(
+            "position_ned_m = [64.0, 3.0, 0.0]",
+            "position_ned_m = [0.0, -5.0, 3.0]",
+        )
+        .replace(
+            "euler_deg = [0.0, 0.0, 135.0]",
+            "euler_deg = [0.0, 0.0, 0.0]",
+        )
+        .replace(
+            "velocity_body_m_s = [1.5, 0.0, 0.0]",
+            "velocity_body_m_s = [1.0, 0.0, 0.0]",
+        )
+        .replace("duration_s = 210.0", "duration_s = 110.0");
+    let scenario = Scenario::from_toml_str(&text, &path).expect("loads");
+    let case = scenario
+        .cases
+        .iter()
+        .find(|c| c.name == "fixed-90")
+        .expect("case");
+    let r = run_case(&scenario, case, &AtomicUsize::new(0)).expect("runs");
+    let t = r.log.column("t_s").expect("time");
+    let err = r.log.column("error_m").expect("error");
+    // Away from the corners the error stays small once joined. LOS cuts a corner and
+    // rejoins the next leg with an overshoot that decays over a few lookahead distances
+    // (5 m), so 10 m around each corner are left out.
+    let (x, y) = (
+        r.log.column("x_m").expect("x"),
+        r.log.column("y_m").expect("y"),
+    );
+    let corners = [(40.0, 0.0), (40.0, 20.0)];
+    for k in 0..r.log.len() {
+        let near_corner = corners
+            .iter()
+            .any(|(cx, cy)| (x[k] - cx).abs() < 10.0 && (y[k] - cy).abs() < 10.0);
+        if t[k] > 20.0 && !near_corner {
+            assert!(err[k] < 0.3, "t = {} s: error {} m", t[k], err[k]);
+        }
+    }
+    let last = r.log.len() - 1;
+    assert!(
+        x[last] < 10.0 && (y[last] - 20.0).abs() < 1.0,
+        "ends on the last leg"
+    );
+}
