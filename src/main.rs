@@ -8,6 +8,8 @@ use clap::{Parser, Subcommand};
 use rauv_geometry::Robot;
 use serde::Serialize;
 
+mod allocate;
+mod bench;
 mod sim;
 
 /// The shipped reference robot, relative to the workspace root.
@@ -38,6 +40,11 @@ enum Command {
     },
     /// Run a scenario's cases (closed loop), print the comparison, write CSV, JSON and SVG.
     Sim(sim::SimArgs),
+    /// Hold a desired wrench for N samples and print the allocation (angles, thrusts, PWM,
+    /// achieved wrench, residual, energy, saturation) as JSON.
+    Allocate(allocate::AllocateArgs),
+    /// Time one allocation step per method over random wrench sequences.
+    Bench(bench::BenchArgs),
 }
 
 fn main() -> ExitCode {
@@ -45,6 +52,8 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Matrix { robot, alpha_deg } => matrix(robot, alpha_deg.as_deref()),
         Command::Sim(args) => sim::sim(args),
+        Command::Allocate(args) => allocate::allocate(args),
+        Command::Bench(args) => bench::bench(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

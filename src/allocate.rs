@@ -1,0 +1,90 @@
+//! `rauv allocate`: hold one desired wrench for N samples and print the last allocation.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use clap::Args;
+use nalgebra::Vector6;
+use rauv_allocator::{Allocator, Mode, Settings};
+use serde::Serialize;
+
+use crate::{load_robot, parse_angles, parse_numbers};
+
+/// Arguments of `rauv allocate`. Numbers and names are parsed here, not by clap, so that
+/// every bad value gives a one-line error.
+#[derive(Args)]
+pub struct AllocateArgs {
+    /// Robot file (TOML). Default: the shipped karst robot.
+    #[arg(long)]
+    robot: Option<PathBuf>,
+    /// Desired body wrench FX,FY,FZ,TX,TY,TZ (N, N m), e.g. 20,0,3,0,0,0.5.
+    #[arg(long, allow_hyphen_values = true)]
+    wrench: String,
+    /// Starting joint angles in degrees (e.g. 60,80). Default: each joint's lower limit
+    /// (45,45 on karst) with zero thrust, the paper's initial guess.
+    #[arg(long, allow_hyphen_values = true)]
+    alpha_deg: Option<String>,
+    /// Number of samples the wrench is held for. Default 1.
+    #[arg(long, allow_hyphen_values = true, default_value = "1")]
+    steps: String,
+    /// Allocation mode: dynamic, fixed, pinv or converged. Default dynamic.
+    #[arg(long, allow_hyphen_values = true, default_value = "dynamic")]
+    mode: String,
+}
+
+#[derive(Serialize)]
+struct AllocateReport {
+    mode: String,
+    alpha_deg: Vec<f64>,
+    forces_n: Vec<f64>,
+    pwm_us: Vec<f64>,
+    wrench_achieved: Vec<f64>,
+    /// Norm of the unallocated wrench.
+    residual: f64,
+    energy: f64,
+    saturated: Vec<bool>,
+    steps: usize,
+}
+
+/// Runs `rauv allocate`.
+pub fn allocate(args: AllocateArgs) -> Result<()> {
+    let robot = load_robot(args.robot)?;
+    let mode: Mode = args
+        .mode
+        .parse()
+        .map_err(|e: String| anyhow::anyhow!("--mode: {e}"))?;
+    let steps: usize = args
+        .steps
+        .trim()
+        .parse()
+        .ok()
+        .filter(|&n| n >= 1)
+        .with_context(|| format!("--steps: `{}` is not a whole number >= 1", args.steps))?;
+    let wrench = Vector6::from_column_slice(&parse_numbers("wrench", &args.wrench, 6)?);
+    let settings = Settings {
+        mode,
+        ..Settings::default()
+    };
+    let mut allocator = Allocator::new(robot, settings)?;
+    if let Some(text) = args.alpha_deg.as_deref() {
+        let (_, alpha) = parse_angles(allocator.robot(), Some(text))?;
+        allocator.reset(&alpha)?;
+    }
+    for _ in 1..steps {
+        allocator.step(&wrench)?;
+    }
+    let out = allocator.step(&wrench)?;
+    let report = AllocateReport {
+        mode: mode.name().to_string(),
+        alpha_deg: out.alpha_rad.iter().map(|a| a.to_degrees()).collect(),
+        forces_n: out.forces_n.clone(),
+        pwm_us: out.pwm_us.clone(),
+        wrench_achieved: out.wrench_achieved.iter().copied().collect(),
+        residual: out.residual.norm(),
+        energy: out.energy,
+        saturated: out.saturated.clone(),
+        steps,
+    };
+    println!("{}", serde_json::to_string(&report)?);
+    Ok(())
+}
