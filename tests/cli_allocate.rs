@@ -1,0 +1,179 @@
+//! End-to-end tests of `rauv allocate` and `rauv bench`: JSON shape, a closed-form known
+//! answer, both spellings of negative numbers, and one-line errors (never a panic).
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+use nalgebra::{Matrix3, Vector3};
+use rauv_geometry::Robot;
+use serde_json::Value;
+
+fn rauv(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_rauv"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("runs rauv")
+}
+
+fn json(args: &[&str]) -> Value {
+    let output = rauv(args);
+    assert!(
+        output.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    serde_json::from_slice(&output.stdout).expect("stdout is JSON")
+}
+
+fn numbers(v: &Value) -> Vec<f64> {
+    v.as_array()
+        .expect("array")
+        .iter()
+        .map(|x| x.as_f64().expect("number"))
+        .collect()
+}
+
+/// Runs a failing command and returns its one-line stderr.
+fn fails(args: &[&str]) -> String {
+    let output = rauv(args);
+    let stderr = String::from_utf8_lossy(&output.stderr).into_owned();
+    assert!(!output.status.success(), "{args:?} succeeded");
+    assert!(!stderr.contains("panicked"), "{args:?} panicked: {stderr}");
+    assert_eq!(stderr.trim_end().lines().count(), 1, "{args:?}: {stderr}");
+    stderr
+}
+
+#[test]
+fn json_shape() {
+    let v = json(&["allocate", "--wrench", "10,1,2,0.1,0.2,0.3", "--steps", "5"]);
+    let keys: Vec<&str> = v.as_object().unwrap().keys().map(String::as_str).collect();
+    for key in [
+        "mode",
+        "alpha_deg",
+        "forces_n",
+        "pwm_us",
+        "wrench_achieved",
+        "residual",
+        "energy",
+        "saturated",
+        "steps",
+    ] {
+        assert!(keys.contains(&key), "missing {key} in {keys:?}");
+    }
+    assert_eq!(v["mode"], "dynamic");
+    assert_eq!(v["steps"], 5);
+    assert_eq!(numbers(&v["alpha_deg"]).len(), 2);
+    assert_eq!(numbers(&v["forces_n"]).len(), 7);
+    assert_eq!(numbers(&v["pwm_us"]).len(), 7);
+    assert_eq!(numbers(&v["wrench_achieved"]).len(), 6);
+    assert!(v["residual"].as_f64().unwrap() >= 0.0);
+    let saturated = v["saturated"].as_array().unwrap();
+    assert_eq!(saturated.len(), 7);
+    assert!(saturated.iter().all(Value::is_boolean));
+    let energy: f64 = numbers(&v["forces_n"]).iter().map(|f| f * f).sum();
+    assert!((v["energy"].as_f64().unwrap() - energy).abs() < 1e-9 * energy);
+}
+
+/// Pure surge at 45/45 (all thrusters along +x, A of rank 3): the minimum-norm thrusts
+/// solve `sum F_i = Fx`, `sum z_i F_i = 0` (pitch), `sum y_i F_i = 0` (yaw), so they are
+/// `F_i = c0 + c1 z_i + c2 y_i` with the 3x3 normal equations. Not Fx/7 each: the
+/// thrusters are not placed symmetrically about the x axis (thruster 2 sits below).
+#[test]
+fn pure_surge_at_45_45_is_the_minimum_norm_answer() {
+    let robot =
+        Robot::from_file(Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/robots/karst.toml"))
+            .unwrap();
+    let alpha = [45f64.to_radians(); 2];
+    let basis: Vec<Vector3<f64>> = (0..7)
+        .map(|i| {
+            let p = robot.pose(i, &alpha).position_m;
+            Vector3::new(1.0, p.z, p.y)
+        })
+        .collect();
+    let gram: Matrix3<f64> = basis.iter().map(|b| b * b.transpose()).sum();
+    let fx = 20.0;
+    let c = gram.lu().solve(&Vector3::new(fx, 0.0, 0.0)).unwrap();
+    let expected: Vec<f64> = basis.iter().map(|b| b.dot(&c)).collect();
+    assert!(expected.iter().all(|f| *f > 1.0), "outside the dead zone");
+    // (`converged` is left out: it moves the angles within the first sample.)
+    for mode in ["dynamic", "fixed", "pinv"] {
+        let v = json(&["allocate", "--wrench", "20,0,0,0,0,0", "--mode", mode]);
+        assert_eq!(v["mode"], mode);
+        for (got, want) in numbers(&v["forces_n"]).iter().zip(&expected) {
+            assert!((got - want).abs() < 1e-6, "{mode}: {got} vs {want}");
+        }
+        assert!(v["residual"].as_f64().unwrap() < 1e-6);
+        for a in numbers(&v["alpha_deg"]) {
+            assert!((a - 45.0).abs() < 1e-6);
+        }
+    }
+}
+
+#[test]
+fn negative_numbers_in_both_spellings() {
+    let joined = rauv(&["allocate", "--wrench=-4,0,0,0,0,-0.5", "--alpha-deg=60,80"]);
+    let spaced = rauv(&[
+        "allocate",
+        "--wrench",
+        "-4,0,0,0,0,-0.5",
+        "--alpha-deg",
+        "60,80",
+    ]);
+    assert!(joined.status.success() && spaced.status.success());
+    assert_eq!(joined.stdout, spaced.stdout);
+    let v: Value = serde_json::from_slice(&joined.stdout).unwrap();
+    assert!(
+        numbers(&v["forces_n"]).iter().sum::<f64>() < 0.0,
+        "reverse thrust"
+    );
+}
+
+#[test]
+fn fixed_mode_holds_the_given_angles() {
+    let v = json(&[
+        "allocate",
+        "--wrench",
+        "5,2,-3,0,0,0",
+        "--alpha-deg",
+        "90,90",
+        "--mode",
+        "fixed",
+        "--steps",
+        "10",
+    ]);
+    assert_eq!(numbers(&v["alpha_deg"]), vec![90.0, 90.0]);
+    assert!(v["residual"].as_f64().unwrap() < 1e-6);
+}
+
+#[test]
+fn bad_input_is_a_one_line_error() {
+    let w = "1,0,0,0,0,0";
+    assert!(fails(&["allocate", "--wrench", "1,0,NaN,0,0,0"]).contains("--wrench"));
+    assert!(fails(&["allocate", "--wrench", "1,0,inf,0,0,0"]).contains("--wrench"));
+    assert!(fails(&["allocate", "--wrench", "1,0,0,0,0"]).contains("expected 6"));
+    assert!(fails(&["allocate", "--wrench", w, "--mode", "fast"]).contains("--mode"));
+    assert!(fails(&["allocate", "--wrench", w, "--alpha-deg", "30,60"]).contains("alpha_F"));
+    assert!(fails(&["allocate", "--wrench", w, "--alpha-deg", "60"]).contains("--alpha-deg"));
+    assert!(fails(&["allocate", "--wrench", w, "--steps", "0"]).contains("--steps"));
+    assert!(fails(&["allocate", "--wrench", w, "--steps", "-3"]).contains("--steps"));
+    assert!(fails(&["allocate", "--wrench", w, "--robot", "no/such.toml"]).contains("no/such"));
+    assert!(fails(&["bench", "--cases", "0"]).contains("--cases"));
+}
+
+/// The bench's JSON shape (timings themselves are never asserted).
+#[test]
+fn bench_json_shape() {
+    let v = json(&["bench", "--cases", "2", "--json"]);
+    assert_eq!(v["cases"], 2);
+    let names: Vec<&str> = v["methods"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|m| {
+            assert!(m["median_ns"].as_u64().is_some() && m["p99_ns"].as_u64().is_some());
+            m["name"].as_str().unwrap()
+        })
+        .collect();
+    assert_eq!(names, ["dynamic", "dynamic-clarabel", "corrector", "pinv"]);
+}
