@@ -39,12 +39,16 @@ fn energy_after(result: &CaseResult, from_s: f64) -> f64 {
     e[e.len() - 1] - e[k]
 }
 
-/// Cross-track bound after the approach. In steady turning at yaw rate r = U/R the attitude
-/// loop (tau = -kp eps - kd omega, no rate feedforward) holds a heading lag
-/// psi_e = 2 kd r / kp, which LOS cancels with the cross-track offset e = Delta tan(psi_e):
-/// with Delta = 5 m, kd = 4, kp = 8, U = 2 m/s, R = 60 m, e = 0.167 m. The bound adds half
-/// of that for the depth oscillation of the path and the turn-in transient.
-const CROSS_TRACK_BOUND_M: f64 = 0.25;
+/// Cross- and vertical-track bound after the approach (30 s): 2% of the 5 m lookahead, i.e.
+/// on the path by any practical measure. What is left then is the tail of the approach
+/// transient (0.05 m at 30 s, decaying with the attitude PIDs' 10 s integral time).
+const TRACK_BOUND_M: f64 = 0.1;
+
+/// Steady-state bound (after 100 s). Turning at r = U/R = 0.033 rad/s, a PD attitude loop
+/// would lag the LOS heading by psi_e = kd r / kp = 0.033 rad, held by LOS with a cross-track
+/// offset Delta tan(psi_e) = 0.167 m; the integral action removes that lag, so the steady
+/// error must be far below it.
+const STEADY_BOUND_M: f64 = 0.01;
 
 #[test]
 fn every_case_follows_the_path_after_the_approach() {
@@ -53,15 +57,23 @@ fn every_case_follows_the_path_after_the_approach() {
     for r in run(&scenario) {
         let t = r.log.column("t_s").expect("time");
         let err = r.log.column("error_m").expect("error");
-        let worst = t
-            .iter()
-            .zip(err)
-            .filter(|(t, _)| **t >= settle_s)
-            .map(|(_, e)| *e)
-            .fold(0.0, f64::max);
+        let worst_after = |from_s: f64| {
+            t.iter()
+                .zip(err)
+                .filter(|(t, _)| **t >= from_s)
+                .map(|(_, e)| *e)
+                .fold(0.0, f64::max)
+        };
+        let worst = worst_after(settle_s);
         assert!(
-            worst < CROSS_TRACK_BOUND_M,
+            worst < TRACK_BOUND_M,
             "{}: cross/vertical-track error {worst} m after {settle_s} s",
+            r.name
+        );
+        let steady = worst_after(100.0);
+        assert!(
+            steady < STEADY_BOUND_M,
+            "{}: steady error {steady} m",
             r.name
         );
         // The summary reports the same statistic.

@@ -3,7 +3,8 @@
 //! Every mission uses the same two parts on a fully actuated robot:
 //! - a force law: body-velocity PIDs (path following) or NED-position PIDs whose force is
 //!   rotated into the body (station keeping, legs), plus a damping feedforward;
-//! - the quaternion attitude and rate controller toward a desired attitude.
+//! - the quaternion attitude and rate controller toward a desired attitude (or, in path
+//!   following, PIDs on the roll, pitch and yaw errors, as the paper's section 4.2).
 //!
 //! Path following: LOS guidance gives the course `chi_d` and elevation `upsilon_d`; the
 //! desired attitude is roll 0, pitch `upsilon_d`, yaw `chi_d`, and the velocity reference is
@@ -46,6 +47,8 @@ enum Law {
         path: PathKind,
         los: LosGuidance,
         velocity: [Pid; 3],
+        /// Euler-angle PIDs (roll, pitch, yaw) replacing the quaternion controller.
+        euler: Option<[Pid; 3]>,
     },
     Station {
         position_ned_m: Vector3<f64>,
@@ -67,7 +70,8 @@ enum Law {
 /// The controller of a mission.
 pub struct Controller {
     law: Law,
-    attitude: AttitudeController,
+    /// The quaternion controller; `None` only when Euler PIDs steer a path-following run.
+    attitude: Option<AttitudeController>,
     feedforward: Vector3<f64>,
     dt_s: f64,
 }
@@ -115,6 +119,8 @@ impl Controller {
         dt_s: f64,
     ) -> Result<Self, ControllerError> {
         let hold = AttitudeReference::hold(initial.attitude);
+        let euler_only =
+            matches!(mission, Mission::PathFollowing(..)) && gains.euler_attitude.is_some();
         let (law, reference) = match mission {
             Mission::PathFollowing(pf, path) => (
                 Law::Path {
@@ -122,6 +128,10 @@ impl Controller {
                     los: LosGuidance::new(pf.los.clone(), pf.initial_parameter)
                         .map_err(ControllerError::from)?,
                     velocity: pids(&gains.velocity, "control.velocity")?,
+                    euler: match gains.euler_attitude {
+                        Some(_) => Some(pids(&gains.euler_attitude, "control.euler_attitude")?),
+                        None => None,
+                    },
                 },
                 hold,
             ),
@@ -146,7 +156,15 @@ impl Controller {
         };
         Ok(Self {
             law,
-            attitude: AttitudeController::new(gains.attitude.clone(), reference)?,
+            attitude: match (&gains.attitude, euler_only) {
+                (_, true) => None,
+                (Some(g), false) => Some(AttitudeController::new(g.clone(), reference)?),
+                (None, false) => {
+                    return Err(ControllerError::MissingGains {
+                        key: "control.attitude",
+                    })
+                }
+            },
             feedforward: Vector3::from(gains.damping_feedforward_n_s2_m2),
             dt_s,
         })
@@ -165,17 +183,36 @@ impl Controller {
             self.feedforward
                 .component_mul(&v_ref.component_mul(&v_ref.abs()))
         };
+        let mut euler_torque = None;
         let (force, reference_ned_m, error_m, leg, legs_done) = match &mut self.law {
             Law::Path {
                 path,
                 los,
                 velocity,
+                euler,
             } => {
                 let out = los.update(path.as_path(), &state.position_ned_m, dt)?;
                 let attitude =
                     UnitQuaternion::from_euler_angles(0.0, out.elevation_rad, out.course_rad);
-                self.attitude
-                    .set_reference(AttitudeReference::hold(attitude))?;
+                if let Some(quaternion) = &mut self.attitude {
+                    quaternion.set_reference(AttitudeReference::hold(attitude))?;
+                }
+                if let Some(pids) = euler {
+                    // Each Euler error drives the torque about the matching body axis, with
+                    // the body rate as its measured rate (exact for small roll and pitch).
+                    let angles = rauv_plant::euler_zyx_rad(&ned_from_body);
+                    let errors = [
+                        -angles.x,
+                        out.elevation_rad - angles.y,
+                        wrap_angle_rad(out.course_rad - angles.z),
+                    ];
+                    let w = state.omega_body_rad_s;
+                    let mut torque = Vector3::zeros();
+                    for k in 0..3 {
+                        torque[k] = pids[k].update(errors[k], w[k], dt, saturated[3 + k])?;
+                    }
+                    euler_torque = Some(torque);
+                }
                 let v_ref = Vector3::new(out.speed_m_s, 0.0, 0.0);
                 let mut force = damping(&v_ref);
                 for k in 0..3 {
@@ -232,7 +269,7 @@ impl Controller {
                     *leg_time_s += dt;
                 }
                 let attitude = UnitQuaternion::from_euler_angles(0.0, 0.0, yaw_ref);
-                self.attitude.set_reference(AttitudeReference::rotating(
+                quaternion(&mut self.attitude).set_reference(AttitudeReference::rotating(
                     attitude,
                     Vector3::new(0.0, 0.0, yaw_rate_ref),
                 ))?;
@@ -242,15 +279,19 @@ impl Controller {
                 (force + feed, reference, error, (*active).min(last), *active)
             }
         };
-        let torque = self
-            .attitude
-            .torque(&ned_from_body, &state.omega_body_rad_s)?;
-        let reference = self.attitude.reference();
-        let desired_from_body = reference.attitude.inverse() * ned_from_body;
-        let omega_ref_rad_s = desired_from_body.inverse() * reference.omega_rad_s;
+        let (torque, omega_ref_rad_s) = match euler_torque {
+            Some(torque) => (torque, Vector3::zeros()),
+            None => {
+                let quaternion = quaternion(&mut self.attitude);
+                let torque = quaternion.torque(&ned_from_body, &state.omega_body_rad_s)?;
+                let reference = quaternion.reference();
+                let desired_from_body = reference.attitude.inverse() * ned_from_body;
+                (torque, desired_from_body.inverse() * reference.omega_rad_s)
+            }
+        };
         if matches!(self.law, Law::Station { .. }) {
             // The reference turns at the desired rate: next sample's attitude.
-            self.attitude.advance_reference(dt)?;
+            quaternion(&mut self.attitude).advance_reference(dt)?;
         }
         Ok(Command {
             wrench: Vector6::new(force.x, force.y, force.z, torque.x, torque.y, torque.z),
@@ -261,6 +302,14 @@ impl Controller {
             legs_done,
         })
     }
+}
+
+/// The quaternion controller, which [`Controller::new`] builds for every mission not steered
+/// by Euler PIDs.
+fn quaternion(attitude: &mut Option<AttitudeController>) -> &mut AttitudeController {
+    attitude
+        .as_mut()
+        .expect("built by Controller::new unless Euler PIDs steer")
 }
 
 /// NED-position PIDs, force rotated into the body. The derivative acts on the measured
@@ -373,12 +422,13 @@ mod tests {
         ControlGains {
             velocity: None,
             position: Some([pid.clone(), pid.clone(), pid]),
-            attitude: rauv_control::AttitudeGains {
+            attitude: Some(rauv_control::AttitudeGains {
                 kp_n_m: [8.0; 3],
                 kd_n_m_s: [4.0; 3],
                 damping_feedforward_n_m_s2: [1.0; 3],
-            },
+            }),
             damping_feedforward_n_s2_m2: [0.0; 3],
+            euler_attitude: None,
         }
     }
 

@@ -98,8 +98,14 @@ pub struct ControlGains {
     pub velocity: Option<[PidGains; 3]>,
     /// NED-position PIDs on (north, east, down), error in m (station keeping, legs).
     pub position: Option<[PidGains; 3]>,
-    /// Quaternion attitude and rate controller (every mission).
-    pub attitude: AttitudeGains,
+    /// Quaternion attitude and rate controller: station keeping and legs need it; path
+    /// following needs it or `euler_attitude`.
+    pub attitude: Option<AttitudeGains>,
+    /// Path following only: PIDs on the ZYX Euler-angle errors (roll, pitch, yaw) (rad),
+    /// output the body torques about x, y, z (N m), derivative on the body rates (p, q, r).
+    /// When given they replace the quaternion controller (the paper's section 4.2 uses "a
+    /// PID controller").
+    pub euler_attitude: Option<[PidGains; 3]>,
     /// Feedforward of the quadratic damping at the reference velocity, `d v_ref |v_ref|`,
     /// per body axis (N s^2/m^2), >= 0, so the PIDs only correct errors. Default 0 (none).
     #[serde(default)]
@@ -608,10 +614,37 @@ fn control_fits(control: &ControlGains, mission: &Mission) -> Result<(), KeyErro
             "must be finite and >= 0",
         ));
     }
-    control
-        .attitude
-        .validate()
-        .map_err(|e| key_err("control.attitude", e.to_string()))?;
+    let path_following = matches!(mission, Mission::PathFollowing(..));
+    match (&control.attitude, &control.euler_attitude) {
+        (Some(gains), None) => gains
+            .validate()
+            .map_err(|e| key_err("control.attitude", e.to_string()))?,
+        (None, Some(_)) if path_following => {}
+        (None, None) | (None, Some(_)) => {
+            return Err(key_err(
+                "control.attitude",
+                "this mission needs these gains",
+            ))
+        }
+        (Some(_), Some(_)) => {
+            return Err(key_err(
+                "control.euler_attitude",
+                "give `attitude` or `euler_attitude`, not both",
+            ))
+        }
+    }
+    if let Some(euler) = &control.euler_attitude {
+        if !matches!(mission, Mission::PathFollowing(..)) {
+            return Err(key_err(
+                "control.euler_attitude",
+                "only path following uses Euler-angle PIDs",
+            ));
+        }
+        for (k, g) in euler.iter().enumerate() {
+            g.validate()
+                .map_err(|e| key_err(&format!("control.euler_attitude[{k}]"), e.to_string()))?;
+        }
+    }
     Ok(())
 }
 
