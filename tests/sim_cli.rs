@@ -172,7 +172,7 @@ fn unknown_key_in_a_nested_table_names_it() {
 #[test]
 fn bad_values_name_the_key() {
     let dir = TempDir::new("sim-cli-bad-values");
-    let cases: [(&str, &str, &str); 5] = [
+    let cases: [(&str, &str, &str); 6] = [
         ("dt_s = 0.1", "dt_s = -0.1", "dt_s"),
         (
             "alpha_deg = [70.0, 70.0]",
@@ -185,6 +185,11 @@ fn bad_values_name_the_key() {
             "[allocator]",
             "[allocator]\nmode = \"pinv\"",
             "allocator.mode",
+        ),
+        (
+            "[allocator]",
+            "[control.attitude]\nkp_n_m = [8.0, 8.0, 8.0]\nkd_n_m_s = [4.0, 4.0, 4.0]\n\n[allocator]",
+            "control.euler_attitude",
         ),
     ];
     for (from, to, key) in cases {
