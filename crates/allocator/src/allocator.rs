@@ -2,7 +2,7 @@
 //! dead-zone compensation and PWM, one sample per [`Allocator::step`].
 
 use nalgebra::Vector6;
-use rauv_geometry::Robot;
+use rauv_geometry::{ColumnDerivatives, Robot};
 
 use crate::corrector::Corrector;
 use crate::error::{AllocError, ConfigError};
@@ -83,6 +83,10 @@ pub struct Allocator {
     /// Target angles of `fixed` and `pinv` modes.
     target: Vec<f64>,
     predictor: Predictor,
+    /// Columns of A and their derivatives at `alpha` (for the next predictor step) and at
+    /// `alpha_new` (for this step's corrector); swapped when the step is committed.
+    columns: Vec<ColumnDerivatives>,
+    columns_new: Vec<ColumnDerivatives>,
     corrector: Corrector,
     /// A second corrector for the re-solve with pinned thrusts, so the main one's active
     /// set stays the warm start of the next sample.
@@ -126,7 +130,10 @@ impl Allocator {
         let alpha: Vec<f64> = robot.joints.iter().map(|j| j.min_rad).collect();
         let thrust_weights = vec![settings.thrust_weight; n];
         let corrector = Corrector::new(n, &thrust_weights, &settings.wrench_weights);
+        let columns: Vec<ColumnDerivatives> = (0..n).map(|i| robot.column(i, &alpha)).collect();
         Ok(Self {
+            columns_new: columns.clone(),
+            columns,
             predictor: Predictor::new(&robot),
             pinned: corrector.clone(),
             corrector,
@@ -172,6 +179,9 @@ impl Allocator {
         self.robot.check_angles(alpha_rad)?;
         self.alpha.copy_from_slice(alpha_rad);
         self.target.copy_from_slice(alpha_rad);
+        for (i, c) in self.columns.iter_mut().enumerate() {
+            *c = self.robot.column(i, alpha_rad);
+        }
         self.forces.fill(0.0);
         self.lambda = Vector6::zeros();
         self.forget_active_sets();
@@ -266,7 +276,8 @@ impl Allocator {
             Mode::Fixed | Mode::Pinv => self.move_toward_target(),
         }
         for i in 0..self.robot.thruster_count() {
-            let col = self.robot.column(i, &self.alpha_new).column;
+            self.columns_new[i] = self.robot.column(i, &self.alpha_new);
+            let col = self.columns_new[i].column;
             self.a[i * WRENCH..(i + 1) * WRENCH].copy_from_slice(col.as_slice());
         }
         if self.settings.mode == Mode::Pinv {
@@ -301,7 +312,7 @@ impl Allocator {
         self.iterate_forces.copy_from_slice(&self.forces);
         let [f_min, f_max] = self.thrust_box_n;
         let mut small_step = false;
-        for _ in 0..cap {
+        for iteration in 0..cap {
             // The angle box intersected with the rate box around this sample's start angle.
             for (j, joint) in self.robot.joints.iter().enumerate() {
                 let limit = joint.rate_max_rad_s * s.dt_s;
@@ -322,7 +333,11 @@ impl Allocator {
                 min_eigenvalue: s.hessian_min_eigenvalue,
                 multiplier_limit: s.multiplier_limit,
             };
-            self.predictor.build(&self.robot, &at);
+            if iteration == 0 {
+                self.predictor.build_with_columns(&self.columns, &at);
+            } else {
+                self.predictor.build(&self.robot, &at);
+            }
             status.convexified |= self.predictor.convexified();
             match solver {
                 QpSolver::Dense => {
@@ -448,6 +463,7 @@ impl Allocator {
             return Err(AllocError::NonFiniteComputation);
         }
         self.alpha.copy_from_slice(&self.alpha_new);
+        std::mem::swap(&mut self.columns, &mut self.columns_new);
         self.forces.copy_from_slice(&self.corrected);
         self.lambda = self.lambda_new;
 

@@ -61,7 +61,7 @@
 //! (tests and benchmarks only).
 
 use nalgebra::{DMatrix, Vector6};
-use rauv_geometry::Robot;
+use rauv_geometry::{ColumnDerivatives, Robot};
 
 use crate::lsq::{BoxLsq, LsqOutcome, LsqProblem};
 use crate::reference;
@@ -101,6 +101,8 @@ pub struct Predictor {
     thrusters: usize,
     /// Joint of each thruster.
     joint_of: Vec<Option<usize>>,
+    /// Columns of A and their derivatives at the linearisation point.
+    columns: Vec<ColumnDerivatives>,
     /// `B = [J_alpha, A_k]`, column-major 6 x (J + n).
     b_mat: Vec<f64>,
     /// `r = w - A_k F_k`.
@@ -150,10 +152,12 @@ impl Predictor {
     pub fn new(robot: &Robot) -> Self {
         let (joints, thrusters) = (robot.joint_count(), robot.thruster_count());
         let dim = joints + thrusters;
+        let alpha0: Vec<f64> = robot.joints.iter().map(|j| j.min_rad).collect();
         Self {
             joints,
             thrusters,
             joint_of: robot.mounts.iter().map(|m| m.joint).collect(),
+            columns: (0..thrusters).map(|i| robot.column(i, &alpha0)).collect(),
             b_mat: vec![0.0; WRENCH * dim],
             r: Vector6::zeros(),
             h_af: vec![0.0; thrusters],
@@ -194,6 +198,24 @@ impl Predictor {
     /// # Panics
     /// If a slice length does not match the robot this predictor was made for.
     pub fn build(&mut self, robot: &Robot, at: &Linearisation) {
+        for i in 0..self.thrusters {
+            self.columns[i] = robot.column(i, at.alpha_rad);
+        }
+        self.build_from_columns(at);
+    }
+
+    /// As [`Predictor::build`], with the columns of A and their derivatives at
+    /// `at.alpha_rad` already evaluated (`columns[i] = robot.column(i, alpha)`): the
+    /// allocator keeps them from the previous sample's corrector.
+    ///
+    /// # Panics
+    /// As [`Predictor::build`], or if `columns` is not one per thruster.
+    pub fn build_with_columns(&mut self, columns: &[ColumnDerivatives], at: &Linearisation) {
+        self.columns.copy_from_slice(columns);
+        self.build_from_columns(at);
+    }
+
+    fn build_from_columns(&mut self, at: &Linearisation) {
         let (nj, n) = (self.joints, self.thrusters);
         assert_eq!(at.alpha_rad.len(), nj, "one angle per joint");
         assert_eq!(at.forces_n.len(), n, "one thrust per thruster");
@@ -204,7 +226,7 @@ impl Predictor {
         self.h_aa.fill(0.0);
         let mut achieved = Vector6::zeros();
         for i in 0..n {
-            let col = robot.column(i, at.alpha_rad);
+            let col = self.columns[i];
             let f = at.forces_n[i];
             achieved += col.column * f;
             self.b_mat[(nj + i) * WRENCH..(nj + i + 1) * WRENCH]
@@ -247,25 +269,12 @@ impl Predictor {
         }
     }
 
-    /// Exact Hessian entry `H[a, b]` in `dx` indices, before any shift.
-    fn exact_hessian(&self, a: usize, b: usize) -> f64 {
-        let nj = self.joints;
-        match (a < nj, b < nj) {
-            (true, true) if a == b => self.h_aa[a],
-            (true, true) => 0.0,
-            (false, false) if a == b => 2.0,
-            (false, false) => 0.0,
-            (true, false) if self.joint_of[b - nj] == Some(a) => self.h_af[b - nj],
-            (false, true) if self.joint_of[a - nj] == Some(b) => self.h_af[a - nj],
-            _ => 0.0,
-        }
-    }
-
     /// Forms `T` and `q`, factors `T` (convexifying its Schur complement on the way) and
     /// writes `M = L^T`, `b = -L^-1 q`.
     fn factor(&mut self, min_eigenvalue: f64) {
         let (nj, n) = (self.joints, self.thrusters);
         let dim = nj + n;
+        // T = rho B^T B (lower triangle, factorisation order), q = g - rho B^T r ...
         for c in 0..dim {
             let ec = self.external(c);
             let bc = &self.b_mat[ec * WRENCH..(ec + 1) * WRENCH];
@@ -273,15 +282,21 @@ impl Predictor {
                 let er = self.external(r);
                 let br = &self.b_mat[er * WRENCH..(er + 1) * WRENCH];
                 let btb: f64 = bc.iter().zip(br).map(|(x, y)| x * y).sum();
-                self.t[c * dim + r] = self.exact_hessian(er, ec) + self.rho * btb;
+                self.t[c * dim + r] = self.rho * btb;
             }
-            let g = if ec >= nj {
-                2.0 * self.forces[ec - nj]
-            } else {
-                0.0
-            };
             let btr: f64 = bc.iter().zip(self.r.iter()).map(|(x, y)| x * y).sum();
-            self.q[c] = g - self.rho * btr;
+            self.q[c] = -self.rho * btr;
+        }
+        // ... plus the Hessian's blocks and the gradient g = (0, 2 F).
+        for i in 0..n {
+            self.t[i * dim + i] += 2.0;
+            self.q[i] += 2.0 * self.forces[i];
+            if let Some(j) = self.joint_of[i] {
+                self.t[i * dim + n + j] += self.h_af[i];
+            }
+        }
+        for j in 0..nj {
+            self.t[(n + j) * dim + n + j] += self.h_aa[j];
         }
         // Right-looking Cholesky of the thrust block (2 I + rho A^T A: positive definite);
         // it leaves the Schur complement S in the trailing block.
@@ -331,17 +346,24 @@ impl Predictor {
     /// Solves the built QP with the dense active-set solver, from `dx = 0` and the previous
     /// active set, then sets the multipliers. Allocates nothing.
     pub fn solve(&mut self, max_iterations: usize) -> LsqOutcome {
-        let dim = self.dim();
-        self.step.fill(0.0);
-        let problem = LsqProblem {
-            rows: dim,
-            cols: dim,
-            m: &self.m,
-            b: &self.q,
-            lo: &self.lo,
-            hi: &self.hi,
+        let mut outcome = if self.unconstrained_step_fits() {
+            // The QP is convex, so its unconstrained minimiser, inside the box, is optimal.
+            LsqOutcome {
+                iterations: 1,
+                converged: true,
+            }
+        } else {
+            self.step.fill(0.0);
+            let problem = LsqProblem {
+                rows: self.dim(),
+                cols: self.dim(),
+                m: &self.m,
+                b: &self.q,
+                lo: &self.lo,
+                hi: &self.hi,
+            };
+            self.lsq.solve(&problem, &mut self.step, max_iterations)
         };
-        let mut outcome = self.lsq.solve(&problem, &mut self.step, max_iterations);
         self.curvature_step = false;
         if self.curvature < 0.0 {
             let extra = self.try_curvature_steps(max_iterations);
@@ -350,6 +372,28 @@ impl Predictor {
         }
         self.update_multipliers();
         outcome
+    }
+
+    /// Solves `L^T y = c` by back substitution (the minimiser without bounds), writes it to
+    /// the step and says whether it lies in the step box.
+    fn unconstrained_step_fits(&mut self) -> bool {
+        let dim = self.dim();
+        let mut fits = true;
+        for k in (0..dim).rev() {
+            let column = &self.t[k * dim..(k + 1) * dim];
+            let below: f64 = column[k + 1..]
+                .iter()
+                .zip(&self.cand_step[k + 1..dim])
+                .map(|(l, y)| l * y)
+                .sum();
+            let v = self.q[k] - below;
+            let y = v / column[k];
+            self.cand_step[k] = y;
+            let e = self.external(k);
+            self.step[e] = y;
+            fits &= self.lo[e] <= y && y <= self.hi[e];
+        }
+        fits
     }
 
     /// Where the exact QP is nonconvex in the angles, the convexified step can stall at a
@@ -568,15 +612,19 @@ impl Predictor {
 /// positive (the callers guarantee it).
 fn cholesky_columns(a: &mut [f64], dim: usize, from: usize, to: usize) {
     for k in from..to {
-        let pivot = a[k * dim + k].sqrt();
-        a[k * dim + k] = pivot;
-        for i in k + 1..dim {
-            a[k * dim + i] /= pivot;
+        // Columns up to k, and the columns after it that the update touches.
+        let (done, rest) = a.split_at_mut((k + 1) * dim);
+        let col_k = &mut done[k * dim..];
+        let pivot = col_k[k].sqrt();
+        col_k[k] = pivot;
+        for x in &mut col_k[k + 1..] {
+            *x /= pivot;
         }
-        for j in k + 1..dim {
-            let ljk = a[k * dim + j];
-            for i in j..dim {
-                a[j * dim + i] -= a[k * dim + i] * ljk;
+        for (offset, col_j) in rest.chunks_exact_mut(dim).enumerate() {
+            let j = k + 1 + offset;
+            let ljk = col_k[j];
+            for (x, l) in col_j[j..].iter_mut().zip(&col_k[j..]) {
+                *x -= l * ljk;
             }
         }
     }
