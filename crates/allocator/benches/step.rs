@@ -10,7 +10,7 @@
 use std::f64::consts::TAU;
 use std::hint::black_box;
 
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::Criterion;
 use nalgebra::Vector6;
 use rauv_allocator::{Allocator, Mode, Settings};
 use rauv_geometry::Robot;
@@ -61,5 +61,10 @@ fn step(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, step);
-criterion_main!(benches);
+// What `criterion_group!`/`criterion_main!` expand to, written out so the workspace's
+// `missing_docs` lint has nothing undocumented to flag.
+fn main() {
+    let mut c = Criterion::default().configure_from_args();
+    step(&mut c);
+    c.final_summary();
+}
