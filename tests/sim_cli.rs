@@ -172,7 +172,9 @@ fn unknown_key_in_a_nested_table_names_it() {
 #[test]
 fn bad_values_name_the_key() {
     let dir = TempDir::new("sim-cli-bad-values");
-    let cases: [(&str, &str, &str); 6] = [
+    let cases: [(&str, &str, &str); 7] = [
+        // More samples than a run may hold in memory.
+        ("duration_s = 210.0", "duration_s = 1e12", "duration_s"),
         ("dt_s = 0.1", "dt_s = -0.1", "dt_s"),
         (
             "alpha_deg = [70.0, 70.0]",

@@ -355,8 +355,12 @@ impl Scenario {
         })?;
         positive(file.duration_s).map_err(|r| invalid("duration_s", r))?;
         positive(file.dt_s).map_err(|r| invalid("dt_s", r))?;
-        if file.plant_substeps == 0 {
-            return Err(invalid("plant_substeps", "must be >= 1".into()));
+        check_steps(file.duration_s, file.dt_s).map_err(|r| invalid("duration_s", r))?;
+        if !(1..=MAX_PLANT_SUBSTEPS).contains(&file.plant_substeps) {
+            return Err(invalid(
+                "plant_substeps",
+                format!("must be in 1..={MAX_PLANT_SUBSTEPS}"),
+            ));
         }
         file.plant
             .validate()
@@ -469,11 +473,13 @@ impl Scenario {
 
     /// Replaces the duration (s), e.g. for a short check run.
     pub fn set_duration_s(&mut self, duration_s: f64) -> Result<(), SimError> {
-        positive(duration_s).map_err(|reason| SimError::Invalid {
-            path: self.path.clone(),
-            key: "--duration-s".into(),
-            reason,
-        })?;
+        positive(duration_s)
+            .and_then(|()| check_steps(duration_s, self.file.dt_s))
+            .map_err(|reason| SimError::Invalid {
+                path: self.path.clone(),
+                key: "--duration-s".into(),
+                reason,
+            })?;
         self.file.duration_s = duration_s;
         Ok(())
     }
@@ -492,6 +498,24 @@ fn one_line(text: &str, e: &toml::de::Error) -> String {
         }
         None => message,
     }
+}
+
+/// Most control samples a run may have: the logs hold every sample in memory (~600 bytes
+/// each for the karst robot), so this bounds a run's memory to a few GB.
+pub const MAX_STEPS: usize = 5_000_000;
+
+/// Most plant RK4 steps per control sample.
+pub const MAX_PLANT_SUBSTEPS: usize = 10_000;
+
+/// `Ok` when the run has at least one and at most [`MAX_STEPS`] samples.
+fn check_steps(duration_s: f64, dt_s: f64) -> Result<(), String> {
+    let steps = (duration_s / dt_s).round();
+    if steps < 1.0 || steps > MAX_STEPS as f64 {
+        return Err(format!(
+            "duration_s / dt_s = {steps} samples; a run needs 1 to {MAX_STEPS}"
+        ));
+    }
+    Ok(())
 }
 
 /// `Ok` for a finite positive value, else the reason.
