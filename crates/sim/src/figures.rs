@@ -212,15 +212,17 @@ pub fn figures(
             ..Chart::default()
         })
         .collect();
-    out.push(Figure {
-        file_name: "angles.svg".into(),
-        svg: grid(
-            &format!("{scenario}: joint angles reached"),
-            &angles,
-            2,
-            CELL,
-        ),
-    });
+    if !angles.is_empty() {
+        out.push(Figure {
+            file_name: "angles.svg".into(),
+            svg: grid(
+                &format!("{scenario}: joint angles reached"),
+                &angles,
+                2,
+                CELL,
+            ),
+        });
+    }
     for (k, r) in results.iter().enumerate() {
         // PWM of every thruster (paper Figures 6b, 7b, 8b, 10d, 11d).
         let pwm: Vec<Chart> = (1..=thrusters)

@@ -65,12 +65,15 @@ pub fn comparison_table(results: &[CaseResult]) -> String {
     );
     for r in results {
         let s = &r.summary;
-        let alpha = s
-            .final_alpha_deg
-            .iter()
-            .map(|a| format!("{a:.1}"))
-            .collect::<Vec<_>>()
-            .join("/");
+        let alpha = if s.final_alpha_deg.is_empty() {
+            "-".to_string()
+        } else {
+            s.final_alpha_deg
+                .iter()
+                .map(|a| format!("{a:.1}"))
+                .collect::<Vec<_>>()
+                .join("/")
+        };
         let _ = writeln!(
             out,
             "{:<width$}  {:>12.1}  {:>9.3}  {:>9.3}  {:>9.3}  {:>13}  {:>7.1}  {:>9.3}  {:>7.2}",
