@@ -89,3 +89,26 @@ fn fixed_90_is_no_worse_in_energy() {
         dynamic.summary.energy_criterion
     );
 }
+
+/// The simulator is not tied to the karst robot: the same mission on a jointless
+/// eight-thruster vectored ROV (scenarios/robots/bluerov2-heavy.toml) holds the depth too.
+#[test]
+fn a_jointless_robot_flies_the_same_mission() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/station-keep.toml");
+    let text = std::fs::read_to_string(&path)
+        .expect("reads")
+        .replace("robots/karst.toml", "robots/bluerov2-heavy.toml");
+    let start = text.find("[[cases]]").expect("cases");
+    let text = format!(
+        "{}[[cases]]\nname = \"fixed\"\nmode = \"fixed\"\nalpha_deg = []\n",
+        &text[..start]
+    );
+    let scenario = Scenario::from_toml_str(&text, &path).expect("loads");
+    let r = rauv_sim::run_case(&scenario, &scenario.cases[0], &AtomicUsize::new(0)).expect("runs");
+    assert_eq!(r.summary.final_alpha_deg, Vec::<f64>::new());
+    assert!(r.log.column("pwm_8_us").is_some(), "eight thrusters logged");
+    let depth_error = after(&r, "z_m")
+        .map(|z| (z - 1.0).abs())
+        .fold(0.0, f64::max);
+    assert!(depth_error < 0.1, "depth error {depth_error} m");
+}
