@@ -95,3 +95,50 @@ schedule = [
     // Then toward the second one: 1 s later, both have moved 30 deg.
     assert!((a1[at(5.0)] - 60.0).abs() < 1e-6 && (a2[at(5.0)] - 90.0).abs() < 1e-6);
 }
+
+/// The paper's Remark 4 at its root: at 45/45 heave is uncontrollable (rank A = 3), so a
+/// robot held there cannot dive however much heave the controller asks for, while one held
+/// at 85/85 dives.
+#[test]
+fn heave_is_uncontrollable_at_45_45() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/pool.toml");
+    let text = std::fs::read_to_string(&path).expect("reads");
+    let legs = text.find("[[legs.legs]]").expect("legs");
+    let control = text.find("[control]").expect("control");
+    let cases = text.find("[[cases]]").expect("cases");
+    let text = format!(
+        "{}{}{}{}",
+        &text[..legs],
+        "[[legs.legs]]\nname = \"dive\"\nto_ned_m = [0.0, 0.0, 2.5]\nyaw_deg = 0.0\n\n",
+        &text[control..cases],
+        "[[cases]]\nname = \"fixed-45\"\nmode = \"fixed\"\nalpha_deg = [45.0, 45.0]\n\n\
+         [[cases]]\nname = \"fixed-85\"\nmode = \"fixed\"\nalpha_deg = [85.0, 85.0]\n",
+    );
+    let mut scenario = Scenario::from_toml_str(&text, &path).expect("loads");
+    scenario.set_duration_s(30.0).expect("duration");
+    let depth_at_end = |name: &str| {
+        let case = scenario
+            .cases
+            .iter()
+            .find(|c| c.name == name)
+            .expect("case");
+        let r = run_case(&scenario, case, &AtomicUsize::new(0)).expect("runs");
+        let z = r.log.column("z_m").expect("depth");
+        let heave_residual = r.log.column("fz_res_n").expect("residual");
+        (z[z.len() - 1], heave_residual[10])
+    };
+    let (z45, residual45) = depth_at_end("fixed-45");
+    assert!(
+        (z45 - 0.5).abs() < 1e-3,
+        "held at 45/45 the robot stays at 0.5 m: {z45}"
+    );
+    assert!(
+        residual45 > 1.0,
+        "the heave demand stays unallocated: {residual45} N"
+    );
+    let (z85, _) = depth_at_end("fixed-85");
+    assert!(
+        (z85 - 2.5).abs() < 0.1,
+        "held at 85/85 it dives to 2.5 m: {z85}"
+    );
+}
