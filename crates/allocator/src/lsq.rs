@@ -13,18 +13,29 @@
 //!
 //! Every step lowers the objective (or leaves it unchanged), so the method is finite.
 //!
-//! Each subproblem is solved by Householder QR of the free columns, never through the
+//! The subproblems are solved from one QR factorisation per call, never through the
 //! normal equations: with a residual weight of `1e5` the normal matrix would have a
-//! condition number near `1e10` or more, QR works with the square root of it. The QR is
-//! kept across iterations: releasing a variable appends its column (one column's work),
-//! blocking one refactors only the columns after it.
+//! condition number near `1e10` or more, QR works with the square root of it.
+//! - At the start, Householder QR of all columns of `M`, permuted so that the free ones
+//!   come first: `M P = Q R`, with `Q^T b` formed alongside. `Q` itself is never stored:
+//!   every quantity the method needs is in `R`, `Q^T b` and `u = Q^T (b - M x) =
+//!   Q^T b - R P^T x`. Zero trailing rows of a column are skipped (the corrector's `M`
+//!   has a diagonal lower block).
+//! - The leading (basic) columns are free and `R11`, their triangle, is non-singular; the
+//!   subproblem step solves `R11 step = u[..n_basic]` by back-substitution.
+//! - The multipliers are `M^T (M x - b) = -P R^T u`, one short dot product each.
+//! - Adding or releasing a bound moves one column between the basic block and the held
+//!   columns behind it: adjacent column swaps, each followed by a Givens rotation of two
+//!   rows of `R`, `Q^T b` and `u` that restores the triangle. That is `O(cols)` work per
+//!   swap instead of a refactorisation.
 //!
 //! Rank-deficient free columns (e.g. a thruster with no thrust penalty whose column is a
-//! combination of others) are handled by a greedy rank decision: a column whose part
-//! orthogonal to the previous free columns is negligible (see
-//! [`LsqSettings::rank_tolerance`]) keeps its current value in that subproblem. That still
-//! gives a minimiser of the subproblem, so optimality and finiteness are unaffected.
-//!
+//! combination of others) are handled by a greedy rank decision: a free column whose part
+//! orthogonal to the basic columns is negligible (see [`LsqSettings::rank_tolerance`])
+//! stays behind them, held at its current value in that subproblem; it joins the basic
+//! block when a blocking bound removes a column it depended on. That still gives a
+//! minimiser of each subproblem, so optimality and finiteness are unaffected.
+
 //! # Memory
 //! [`BoxLsq::new`] allocates every buffer; [`BoxLsq::solve`] allocates nothing.
 //!
@@ -72,13 +83,16 @@ pub struct LsqOutcome {
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(default, deny_unknown_fields)]
 pub struct LsqSettings {
-    /// A free column counts as linearly dependent on the free columns before it when its
-    /// component orthogonal to them is at most this fraction of its norm (dimensionless,
-    /// in `[0, 1)`). Default `1e-10`.
+    /// A free column counts as linearly dependent on the basic (independent) free columns
+    /// when its component orthogonal to them is at most this fraction of its norm
+    /// (dimensionless, in `[0, 1)`). Default `1e-10`.
     pub rank_tolerance: f64,
     /// A bound is released only when its multiplier has the wrong sign by more than this
-    /// fraction of `||column|| * (||M x|| + ||b||)`, the size of its rounding error
-    /// (dimensionless, in `[0, 1)`). Default `1e-10`.
+    /// fraction of `||column|| * (||M x|| + ||b||)`, the scale of its rounding error
+    /// (dimensionless, in `[0, 1)`). Default `1e-13`: the rounding error measured on the
+    /// test instances stays below `2e-15` of that scale, and a looser tolerance accepts
+    /// points measurably worse than the optimum when heavy rows (weight `1e5`) dwarf the
+    /// light ones.
     pub multiplier_tolerance: f64,
 }
 
@@ -86,7 +100,7 @@ impl Default for LsqSettings {
     fn default() -> Self {
         Self {
             rank_tolerance: 1e-10,
-            multiplier_tolerance: 1e-10,
+            multiplier_tolerance: 1e-13,
         }
     }
 }
@@ -138,29 +152,25 @@ pub struct BoxLsq {
     state: Vec<i8>,
     /// `cols` of the call that left `state`; 0 when there is none.
     state_cols: usize,
-    /// Free variables in factorisation order, `n_free` of them.
-    order: Vec<usize>,
-    /// Per position of `order`: whether that column got a Householder reflector.
-    basic: Vec<bool>,
-    n_free: usize,
-    /// Variable of each reflector, `n_basic` of them.
-    basic_var: Vec<usize>,
+    /// Variable in each column position of `r`: the `n_basic` basic variables first, then
+    /// the held ones (at a bound, or free but dependent on the basic columns).
+    perm: Vec<usize>,
     n_basic: usize,
-    /// Column `k` (leading dimension `rows`): `R[0..k, k]` above the diagonal, reflector
-    /// `k` from row `k` on.
-    qr: Vec<f64>,
-    /// `2 / (v^T v)` of each reflector.
-    tau: Vec<f64>,
-    /// Reciprocal of the diagonal of `R` (non-zero by the rank decision).
-    rdiag_inv: Vec<f64>,
-    /// Norm of each column of `M`.
+    /// `R` of `M P = Q R`, column-major with leading dimension `rows`: upper trapezoidal,
+    /// only the first `min(rows, cols)` rows are used.
+    r: Vec<f64>,
+    /// `Q^T b`.
+    qtb: Vec<f64>,
+    /// `Q^T (b - M x) = Q^T b - R P^T x`, first `min(rows, cols)` entries.
+    u: Vec<f64>,
+    /// Norm of each column of `M`, per variable.
     colnorm: Vec<f64>,
-    /// `b - M x`.
-    resid: Vec<f64>,
-    /// `Q^T (b - M x)`.
-    work: Vec<f64>,
-    /// Subproblem step, per reflector.
+    /// During [`BoxLsq::factor`], per column position: one past its last non-zero row.
+    extent: Vec<usize>,
+    /// Subproblem step, per basic position.
     step: Vec<f64>,
+    /// Reciprocal of each basic diagonal entry of `R` (scratch of the step).
+    diag_inv: Vec<f64>,
     /// `M^T (M x - b)` at the last solution; `grad_len` entries valid.
     grad: Vec<f64>,
     grad_len: usize,
@@ -187,18 +197,15 @@ impl BoxLsq {
             settings,
             state: vec![FREE; max_cols],
             state_cols: 0,
-            order: vec![0; max_cols],
-            basic: vec![false; max_cols],
-            n_free: 0,
-            basic_var: vec![0; max_cols],
+            perm: vec![0; max_cols],
             n_basic: 0,
-            qr: vec![0.0; max_rows * max_cols],
-            tau: vec![0.0; max_cols],
-            rdiag_inv: vec![0.0; max_cols],
+            r: vec![0.0; max_rows * max_cols],
+            qtb: vec![0.0; max_rows],
+            u: vec![0.0; max_rows],
             colnorm: vec![0.0; max_cols],
-            resid: vec![0.0; max_rows],
-            work: vec![0.0; max_rows],
+            extent: vec![0; max_cols],
             step: vec![0.0; max_cols],
+            diag_inv: vec![0.0; max_cols],
             grad: vec![0.0; max_cols],
             grad_len: 0,
         })
@@ -257,19 +264,24 @@ impl BoxLsq {
         }
         self.state_cols = cols;
 
-        for j in 0..cols {
-            self.colnorm[j] = norm(&p.m[j * rows..(j + 1) * rows]);
-        }
         let bnorm = norm(p.b);
-        self.n_free = 0;
+        // Free variables first, then the held ones.
+        let mut n_free = 0;
         for i in 0..cols {
             if self.state[i] == FREE {
-                self.order[self.n_free] = i;
-                self.n_free += 1;
+                self.perm[n_free] = i;
+                n_free += 1;
             }
         }
-        self.factor_from(p, 0);
-        self.update_residual(p, x);
+        let mut next = n_free;
+        for i in 0..cols {
+            if self.state[i] != FREE {
+                self.perm[next] = i;
+                next += 1;
+            }
+        }
+        self.factor(p, n_free);
+        self.update_u(rows, cols, x);
 
         let mut iterations = 0;
         let mut converged = false;
@@ -280,61 +292,68 @@ impl BoxLsq {
             // Longest step toward the subproblem minimiser that stays in the box.
             let mut alpha = 1.0;
             let mut blocking = None;
-            for k in 0..self.n_basic {
-                let (i, s) = (self.basic_var[k], self.step[k]);
+            for q in 0..self.n_basic {
+                let (i, s) = (self.perm[q], self.step[q]);
                 let target = x[i] + s;
                 if s < 0.0 && target < p.lo[i] {
                     let t = (p.lo[i] - x[i]) / s;
                     if t < alpha {
                         alpha = t;
-                        blocking = Some((i, AT_LO));
+                        blocking = Some((q, AT_LO));
                     }
                 } else if s > 0.0 && target > p.hi[i] {
                     let t = (p.hi[i] - x[i]) / s;
                     if t < alpha {
                         alpha = t;
-                        blocking = Some((i, AT_HI));
+                        blocking = Some((q, AT_HI));
                     }
                 }
             }
-            for k in 0..self.n_basic {
-                let i = self.basic_var[k];
-                x[i] = clamp(x[i] + alpha * self.step[k], p.lo[i], p.hi[i]);
+            for q in 0..self.n_basic {
+                let i = self.perm[q];
+                x[i] = clamp(x[i] + alpha * self.step[q], p.lo[i], p.hi[i]);
             }
 
-            if let Some((i, side)) = blocking {
+            if let Some((q, side)) = blocking {
+                let i = self.perm[q];
                 x[i] = if side == AT_LO { p.lo[i] } else { p.hi[i] };
                 self.state[i] = side;
-                let pos = self.order[..self.n_free]
-                    .iter()
-                    .position(|&v| v == i)
-                    .expect("a blocking variable is free");
-                self.order.copy_within(pos + 1..self.n_free, pos);
-                self.basic.copy_within(pos + 1..self.n_free, pos);
-                self.n_free -= 1;
-                self.factor_from(p, pos);
-                self.update_residual(p, x);
+                self.update_u(rows, cols, x);
+                self.move_to_held(rows, cols, q);
+                // Free columns that depended on the blocked one may now be independent.
+                for q in self.n_basic..cols {
+                    if self.state[self.perm[q]] == FREE && self.independent(rows, cols, q) {
+                        self.move_to_basic(rows, cols, q);
+                    }
+                }
                 continue;
             }
 
             // At the subproblem minimiser: check the multipliers of the held bounds.
-            self.update_residual(p, x);
-            let mxnorm = mx_norm(&self.resid[..rows], p.b);
+            self.update_u(rows, cols, x);
+            let kr = rows.min(cols);
+            let mxnorm = self.qtb[..kr]
+                .iter()
+                .zip(&self.u[..kr])
+                .map(|(c, u)| (c - u) * (c - u))
+                .sum::<f64>()
+                .sqrt();
             let mut worst = None;
             let mut worst_violation = 0.0;
-            for i in 0..cols {
+            for q in self.n_basic..cols {
+                let i = self.perm[q];
                 let side = self.state[i];
                 if side == FREE || p.lo[i] == p.hi[i] {
                     continue;
                 }
-                // gradient g_i = m_i^T (M x - b) = -m_i^T resid; violation > 0 is wrong sign.
-                let g = -dot(&p.m[i * rows..(i + 1) * rows], &self.resid[..rows]);
+                // violation > 0 is a multiplier of the wrong sign.
+                let g = self.gradient_at(rows, cols, q);
                 let violation = if side == AT_LO { -g } else { g };
                 let tolerance =
                     self.settings.multiplier_tolerance * self.colnorm[i] * (mxnorm + bnorm);
                 if violation > tolerance && violation > worst_violation {
                     worst_violation = violation;
-                    worst = Some(i);
+                    worst = Some(q);
                 }
             }
             match worst {
@@ -342,18 +361,19 @@ impl BoxLsq {
                     converged = true;
                     break;
                 }
-                Some(i) => {
-                    self.state[i] = FREE;
-                    self.order[self.n_free] = i;
-                    self.n_free += 1;
-                    self.factor_from(p, self.n_free - 1);
+                Some(q) => {
+                    // A released column that depends on the basic ones stays held (free,
+                    // at its current value) until a blocking frees its span.
+                    self.state[self.perm[q]] = FREE;
+                    if self.independent(rows, cols, q) {
+                        self.move_to_basic(rows, cols, q);
+                    }
                 }
             }
         }
 
-        // Gradient M^T (M x - b) = -M^T resid for the caller.
-        for j in 0..cols {
-            self.grad[j] = -dot(&p.m[j * rows..(j + 1) * rows], &self.resid[..rows]);
+        for q in 0..cols {
+            self.grad[self.perm[q]] = self.gradient_at(rows, cols, q);
         }
         self.grad_len = cols;
         LsqOutcome {
@@ -375,70 +395,182 @@ impl BoxLsq {
         self.state_cols = 0;
     }
 
-    /// `resid = b - M x`.
-    fn update_residual(&mut self, p: &LsqProblem, x: &[f64]) {
-        let rows = p.rows;
-        let resid = &mut self.resid[..rows];
-        resid.copy_from_slice(p.b);
-        for (j, &xj) in x.iter().enumerate() {
-            if xj != 0.0 {
-                for (r, &mij) in resid.iter_mut().zip(&p.m[j * rows..(j + 1) * rows]) {
-                    *r -= mij * xj;
+    /// Column `q` of `R`, its first `min(q + 1, rows, cols)` entries (the rest are zero).
+    fn r_col(&self, rows: usize, cols: usize, q: usize) -> &[f64] {
+        &self.r[q * rows..q * rows + (q + 1).min(rows.min(cols))]
+    }
+
+    /// Householder QR of the columns of `M` in the order `perm`, with `Q^T b`. The first
+    /// `n_free` columns are free; each of them whose part orthogonal to the basic columns
+    /// before it is negligible is moved behind the free ones (it is held), so the basic
+    /// columns come first with a non-singular triangle.
+    fn factor(&mut self, p: &LsqProblem, n_free: usize) {
+        let (rows, cols) = (p.rows, p.cols);
+        for q in 0..cols {
+            let var = self.perm[q];
+            let col = &p.m[var * rows..(var + 1) * rows];
+            self.r[q * rows..(q + 1) * rows].copy_from_slice(col);
+            self.extent[q] = col
+                .iter()
+                .rposition(|&v| v != 0.0)
+                .map_or(0, |last| last + 1);
+            self.colnorm[var] = norm(&col[..self.extent[q]]);
+        }
+        self.qtb[..rows].copy_from_slice(p.b);
+        let mut undecided_end = n_free;
+        self.n_basic = 0;
+        let mut k = 0;
+        while k < rows.min(cols) {
+            let end = self.extent[k].max(k);
+            let s = norm(&self.r[k * rows + k..k * rows + end]);
+            if k < undecided_end {
+                if s > self.settings.rank_tolerance * self.colnorm[self.perm[k]] {
+                    self.n_basic = k + 1;
+                } else {
+                    undecided_end -= 1;
+                    self.swap_columns(rows, rows, k, undecided_end);
+                    self.extent.swap(k, undecided_end);
+                    continue;
+                }
+            }
+            self.householder(rows, cols, k, end, s);
+            k += 1;
+        }
+    }
+
+    /// Reflects column `k` (rows `k..end`, norm `s`; zero below `end`) onto `R[k, k]`
+    /// and applies the same reflection to the columns after it and to `Q^T b`. The
+    /// reflection touches rows `k..end` only, so a column's extent grows to at most `end`.
+    fn householder(&mut self, rows: usize, cols: usize, k: usize, end: usize, s: f64) {
+        if s == 0.0 {
+            return;
+        }
+        let (head, tail) = self.r.split_at_mut((k + 1) * rows);
+        let v = &mut head[k * rows + k..k * rows + end];
+        let alpha = if v[0] > 0.0 { -s } else { s };
+        // v = x - alpha e_1 and v^T v = 2 s (s + |x_1|) = -2 alpha v_1.
+        v[0] -= alpha;
+        let tau = -1.0 / (alpha * v[0]);
+        for (col, extent) in tail[..(cols - k - 1) * rows]
+            .chunks_exact_mut(rows)
+            .zip(&mut self.extent[k + 1..cols])
+        {
+            reflect(v, tau, &mut col[k..end]);
+            *extent = (*extent).max(end);
+        }
+        reflect(v, tau, &mut self.qtb[k..end]);
+        v[0] = alpha;
+        v[1..].fill(0.0);
+    }
+
+    /// Moves basic column `q` to the last basic position and out of the basic set,
+    /// keeping `R` triangular: adjacent swaps, each followed by one Givens rotation.
+    fn move_to_held(&mut self, rows: usize, cols: usize, q: usize) {
+        let kr = rows.min(cols);
+        for i in q..self.n_basic - 1 {
+            self.swap_columns(rows, kr, i, i + 1);
+            self.rotate(rows, cols, i);
+        }
+        self.n_basic -= 1;
+    }
+
+    /// Moves held column `q` to the first held position and into the basic set, keeping
+    /// `R` triangular. The caller has checked that it is independent of the basic columns.
+    fn move_to_basic(&mut self, rows: usize, cols: usize, q: usize) {
+        let kr = rows.min(cols);
+        for i in (self.n_basic..q).rev() {
+            self.swap_columns(rows, kr, i, i + 1);
+            if i + 1 < kr {
+                self.rotate(rows, cols, i);
+            }
+        }
+        self.n_basic += 1;
+    }
+
+    /// Whether held column `q` has a non-negligible part orthogonal to the basic columns.
+    fn independent(&self, rows: usize, cols: usize, q: usize) -> bool {
+        let col = self.r_col(rows, cols, q);
+        let s = norm(col.get(self.n_basic..).unwrap_or(&[]));
+        s > self.settings.rank_tolerance * self.colnorm[self.perm[q]]
+    }
+
+    /// Swaps column positions `a` and `b` (their first `len` rows) of `R` and of `perm`.
+    fn swap_columns(&mut self, rows: usize, len: usize, a: usize, b: usize) {
+        for i in 0..len {
+            self.r.swap(a * rows + i, b * rows + i);
+        }
+        self.perm.swap(a, b);
+    }
+
+    /// Givens rotation of rows `i` and `i + 1` of `R` (columns `i..cols`), `Q^T b` and `u`
+    /// that zeroes `R[i + 1, i]`.
+    fn rotate(&mut self, rows: usize, cols: usize, i: usize) {
+        let (a, b) = (self.r[i * rows + i], self.r[i * rows + i + 1]);
+        // Entries are well inside the f64 range (module docs), so no scaled hypot.
+        let h = (a * a + b * b).sqrt();
+        if h == 0.0 {
+            return;
+        }
+        let inv = 1.0 / h;
+        let (c, s) = (a * inv, b * inv);
+        self.r[i * rows + i] = h;
+        self.r[i * rows + i + 1] = 0.0;
+        for q in i + 1..cols {
+            let (y0, y1) = (self.r[q * rows + i], self.r[q * rows + i + 1]);
+            self.r[q * rows + i] = c * y0 + s * y1;
+            self.r[q * rows + i + 1] = c * y1 - s * y0;
+        }
+        for y in [&mut self.qtb, &mut self.u] {
+            let (y0, y1) = (y[i], y[i + 1]);
+            y[i] = c * y0 + s * y1;
+            y[i + 1] = c * y1 - s * y0;
+        }
+    }
+
+    /// `u = Q^T b - R P^T x` (the residual `b - M x` in the rotated frame).
+    fn update_u(&mut self, rows: usize, cols: usize, x: &[f64]) {
+        let kr = rows.min(cols);
+        self.u[..kr].copy_from_slice(&self.qtb[..kr]);
+        for q in 0..cols {
+            let xq = x[self.perm[q]];
+            if xq != 0.0 {
+                let col = &self.r[q * rows..q * rows + (q + 1).min(kr)];
+                for (u, r) in self.u.iter_mut().zip(col) {
+                    *u -= r * xq;
                 }
             }
         }
     }
 
-    /// Householder QR of the free columns `order[pos..n_free]`, keeping the reflectors of
-    /// the columns before `pos`.
-    fn factor_from(&mut self, p: &LsqProblem, pos: usize) {
-        let rows = p.rows;
-        let mut k = self.basic[..pos].iter().filter(|&&b| b).count();
-        for q in pos..self.n_free {
-            let var = self.order[q];
-            let (done, rest) = self.qr.split_at_mut(k * rows);
-            let col = &mut rest[..rows];
-            col.copy_from_slice(&p.m[var * rows..(var + 1) * rows]);
-            for r in 0..k {
-                reflect(&done[r * rows..(r + 1) * rows], self.tau[r], r, col);
-            }
-            let s = norm(&col[k.min(rows)..]);
-            let independent = k < rows && s > self.settings.rank_tolerance * self.colnorm[var];
-            self.basic[q] = independent;
-            if independent {
-                let alpha = if col[k] > 0.0 { -s } else { s };
-                let tail = s * s - col[k] * col[k];
-                col[k] -= alpha;
-                self.tau[k] = 2.0 / (col[k] * col[k] + tail);
-                self.rdiag_inv[k] = 1.0 / alpha;
-                self.basic_var[k] = var;
-                k += 1;
-            }
-        }
-        self.n_basic = k;
+    /// `M^T (M x - b)` of the variable in position `q`: `-(R^T u)[q]`.
+    fn gradient_at(&self, rows: usize, cols: usize, q: usize) -> f64 {
+        -dot(self.r_col(rows, cols, q), &self.u)
     }
 
-    /// Step of the free subproblem: `step = argmin ||M_basic step - (b - M x)||`.
+    /// Step of the free subproblem: `R11 step = u[..n_basic]` (back-substitution by
+    /// columns, so `R` is read contiguously). The reciprocals of the diagonal are taken
+    /// first, so that the divisions do not sit on the substitution's chain of dependencies.
     fn subproblem_step(&mut self, rows: usize) {
-        let work = &mut self.work[..rows];
-        work.copy_from_slice(&self.resid[..rows]);
-        for r in 0..self.n_basic {
-            reflect(&self.qr[r * rows..(r + 1) * rows], self.tau[r], r, work);
+        let nb = self.n_basic;
+        for j in 0..nb {
+            self.diag_inv[j] = 1.0 / self.r[j * rows + j];
         }
-        for i in (0..self.n_basic).rev() {
-            let mut acc = work[i];
-            for j in i + 1..self.n_basic {
-                acc -= self.qr[j * rows + i] * self.step[j];
+        self.step[..nb].copy_from_slice(&self.u[..nb]);
+        for j in (0..nb).rev() {
+            let col = &self.r[j * rows..j * rows + j + 1];
+            let sj = self.step[j] * self.diag_inv[j];
+            self.step[j] = sj;
+            for (s, r) in self.step[..j].iter_mut().zip(col) {
+                *s -= r * sj;
             }
-            self.step[i] = acc * self.rdiag_inv[i];
         }
     }
 }
 
-/// Applies the reflector `I - tau v v^T` stored in `v[k..]` to `y[k..]`.
-fn reflect(v: &[f64], tau: f64, k: usize, y: &mut [f64]) {
-    let s = tau * dot(&v[k..], &y[k..]);
-    for (yi, vi) in y[k..].iter_mut().zip(&v[k..]) {
+/// Applies the reflector `I - tau v v^T` to `y` (same length as `v`).
+fn reflect(v: &[f64], tau: f64, y: &mut [f64]) {
+    let s = tau * dot(v, y);
+    for (yi, vi) in y.iter_mut().zip(v) {
         *yi -= s * vi;
     }
 }
@@ -466,16 +598,6 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 
 fn norm(a: &[f64]) -> f64 {
     dot(a, a).sqrt()
-}
-
-/// `||M x||` from `resid = b - M x`.
-fn mx_norm(resid: &[f64], b: &[f64]) -> f64 {
-    resid
-        .iter()
-        .zip(b)
-        .map(|(r, b)| (b - r) * (b - r))
-        .sum::<f64>()
-        .sqrt()
 }
 
 /// `x` clamped to `[lo, hi]`; NaN stays NaN.
