@@ -105,6 +105,8 @@ pub struct Predictor {
     columns: Vec<ColumnDerivatives>,
     /// `B = [J_alpha, A_k]`, column-major 6 x (J + n).
     b_mat: Vec<f64>,
+    /// The columns of B in the factorisation order (thrusts, then angles).
+    b_factor: Vec<Vector6<f64>>,
     /// `r = w - A_k F_k`.
     r: Vector6<f64>,
     /// `-lambda^T a_i'` per thruster (the nonzero entry of column i of `H_aF`).
@@ -159,6 +161,7 @@ impl Predictor {
             joint_of: robot.mounts.iter().map(|m| m.joint).collect(),
             columns: (0..thrusters).map(|i| robot.column(i, &alpha0)).collect(),
             b_mat: vec![0.0; WRENCH * dim],
+            b_factor: vec![Vector6::zeros(); dim],
             r: Vector6::zeros(),
             h_af: vec![0.0; thrusters],
             h_aa: vec![0.0; joints],
@@ -276,16 +279,17 @@ impl Predictor {
         let dim = nj + n;
         // T = rho B^T B (lower triangle, factorisation order), q = g - rho B^T r ...
         for c in 0..dim {
-            let ec = self.external(c);
-            let bc = &self.b_mat[ec * WRENCH..(ec + 1) * WRENCH];
-            for r in c..dim {
-                let er = self.external(r);
-                let br = &self.b_mat[er * WRENCH..(er + 1) * WRENCH];
-                let btb: f64 = bc.iter().zip(br).map(|(x, y)| x * y).sum();
-                self.t[c * dim + r] = self.rho * btb;
+            let e = self.external(c);
+            self.b_factor[c] =
+                Vector6::from_column_slice(&self.b_mat[e * WRENCH..(e + 1) * WRENCH]);
+        }
+        for c in 0..dim {
+            let bc = self.b_factor[c];
+            let column = &mut self.t[c * dim..(c + 1) * dim];
+            for (t, br) in column[c..].iter_mut().zip(&self.b_factor[c..]) {
+                *t = self.rho * bc.dot(br);
             }
-            let btr: f64 = bc.iter().zip(self.r.iter()).map(|(x, y)| x * y).sum();
-            self.q[c] = -self.rho * btr;
+            self.q[c] = -self.rho * bc.dot(&self.r);
         }
         // ... plus the Hessian's blocks and the gradient g = (0, 2 F).
         for i in 0..n {
