@@ -201,10 +201,13 @@ impl Predictor {
     /// # Panics
     /// If a slice length does not match the robot this predictor was made for.
     pub fn build(&mut self, robot: &Robot, at: &Linearisation) {
-        for i in 0..self.thrusters {
-            self.columns[i] = robot.column(i, at.alpha_rad);
+        // Taken out and put back so that `assemble` can borrow it (no allocation).
+        let mut columns = std::mem::take(&mut self.columns);
+        for (i, c) in columns.iter_mut().enumerate() {
+            *c = robot.column(i, at.alpha_rad);
         }
-        self.build_from_columns(at);
+        self.assemble(&columns, at);
+        self.columns = columns;
     }
 
     /// As [`Predictor::build`], with the columns of A and their derivatives at
@@ -214,11 +217,11 @@ impl Predictor {
     /// # Panics
     /// As [`Predictor::build`], or if `columns` is not one per thruster.
     pub fn build_with_columns(&mut self, columns: &[ColumnDerivatives], at: &Linearisation) {
-        self.columns.copy_from_slice(columns);
-        self.build_from_columns(at);
+        assert_eq!(columns.len(), self.thrusters, "one column per thruster");
+        self.assemble(columns, at);
     }
 
-    fn build_from_columns(&mut self, at: &Linearisation) {
+    fn assemble(&mut self, columns: &[ColumnDerivatives], at: &Linearisation) {
         let (nj, n) = (self.joints, self.thrusters);
         assert_eq!(at.alpha_rad.len(), nj, "one angle per joint");
         assert_eq!(at.forces_n.len(), n, "one thrust per thruster");
@@ -229,7 +232,7 @@ impl Predictor {
         self.h_aa.fill(0.0);
         let mut achieved = Vector6::zeros();
         for i in 0..n {
-            let col = self.columns[i];
+            let col = &columns[i];
             let f = at.forces_n[i];
             achieved += col.column * f;
             self.b_mat[(nj + i) * WRENCH..(nj + i + 1) * WRENCH]
