@@ -231,8 +231,7 @@ impl Predictor {
         self.b_mat.fill(0.0);
         self.h_aa.fill(0.0);
         let mut achieved = Vector6::zeros();
-        for i in 0..n {
-            let col = &columns[i];
+        for (i, col) in columns.iter().enumerate() {
             let f = at.forces_n[i];
             achieved += col.column * f;
             self.b_mat[(nj + i) * WRENCH..(nj + i + 1) * WRENCH]
