@@ -121,21 +121,28 @@ pub fn parse_table(text: &str) -> Result<Vec<TableRow>, String> {
     Ok(rows)
 }
 
-/// Linear interpolation of `y(x)` through points sorted by increasing `x`, clamped at the ends;
-/// NaN for a NaN `x` (which no comparison would otherwise catch).
-fn interpolate(points: impl Iterator<Item = (f64, f64)>, x: f64) -> f64 {
+/// Linear interpolation of `y(x)` through `rows`, sorted so that `x` increases, clamped at
+/// the ends; NaN for a NaN `x` (which no comparison would otherwise catch). Binary search:
+/// the allocator calls this for every thruster at every sample.
+fn interpolate(
+    rows: &[TableRow],
+    x: f64,
+    x_of: impl Fn(&TableRow) -> f64,
+    y_of: impl Fn(&TableRow) -> f64,
+) -> f64 {
     if x.is_nan() {
         return f64::NAN;
     }
-    let mut previous: Option<(f64, f64)> = None;
-    for (xi, yi) in points {
-        match previous {
-            None if x <= xi => return yi,
-            Some((x0, y0)) if x <= xi => return y0 + (yi - y0) * (x - x0) / (xi - x0),
-            _ => previous = Some((xi, yi)),
-        }
+    let k = rows.partition_point(|r| x_of(r) < x);
+    if k == 0 {
+        return y_of(&rows[0]);
     }
-    previous.map_or(0.0, |(_, y)| y)
+    let Some(next) = rows.get(k) else {
+        return y_of(&rows[k - 1]);
+    };
+    let previous = &rows[k - 1];
+    let (x0, y0) = (x_of(previous), y_of(previous));
+    y0 + (y_of(next) - y0) * (x - x0) / (x_of(next) - x0)
 }
 
 impl ThrusterModel {
@@ -220,6 +227,16 @@ impl ThrusterModel {
         ]
     }
 
+    /// The table rows with non-zero thrust of the same sign as `thrust_n` (sorted by
+    /// increasing thrust).
+    fn side(&self, thrust_n: f64) -> &[TableRow] {
+        if thrust_n > 0.0 {
+            &self.rows[self.first_forward..]
+        } else {
+            &self.rows[..=self.last_reverse]
+        }
+    }
+
     /// Thrust (N) at a pulse width (us); zero inside the dead band, saturated outside the table;
     /// NaN for NaN.
     pub fn thrust_n(&self, pwm_us: f64) -> f64 {
@@ -227,7 +244,7 @@ impl ThrusterModel {
         if (low..=high).contains(&pwm_us) {
             return 0.0;
         }
-        interpolate(self.rows.iter().map(|r| (r.pwm_us, r.thrust_n)), pwm_us)
+        interpolate(&self.rows, pwm_us, |r| r.pwm_us, |r| r.thrust_n)
     }
 
     /// The thrust actually commanded for a demanded thrust: clamped to the table's range and
@@ -251,12 +268,8 @@ impl ThrusterModel {
         let t = self.compensate(thrust_n);
         if t.is_nan() {
             t
-        } else if t > 0.0 {
-            let side = &self.rows[self.first_forward..];
-            interpolate(side.iter().map(|r| (r.thrust_n, r.pwm_us)), t)
-        } else if t < 0.0 {
-            let side = &self.rows[..=self.last_reverse];
-            interpolate(side.iter().map(|r| (r.thrust_n, r.pwm_us)), t)
+        } else if t != 0.0 {
+            interpolate(self.side(t), t, |r| r.thrust_n, |r| r.pwm_us)
         } else {
             self.neutral_us
         }
@@ -267,20 +280,16 @@ impl ThrusterModel {
     /// NaN.
     pub fn power_w(&self, thrust_n: f64) -> f64 {
         let t = thrust_n.clamp(self.min_thrust_n(), self.max_thrust_n());
-        let origin = (0.0, 0.0);
-        if t >= 0.0 {
-            let side = self.rows[self.first_forward..].iter();
-            interpolate(
-                std::iter::once(origin).chain(side.map(|r| (r.thrust_n, r.power_w))),
-                t,
-            )
-        } else {
-            // Reverse side sorted by increasing |thrust|, as a function of |thrust|.
-            let side = self.rows[..=self.last_reverse].iter().rev();
-            interpolate(
-                std::iter::once(origin).chain(side.map(|r| (-r.thrust_n, r.power_w))),
-                -t,
-            )
+        let smallest = self.smallest_thrust_n()[usize::from(t > 0.0)];
+        if t.abs() < smallest.abs() {
+            // Below the table: linear from 0 W at zero thrust.
+            let row = if t > 0.0 {
+                self.first_forward
+            } else {
+                self.last_reverse
+            };
+            return self.rows[row].power_w * t / smallest;
         }
+        interpolate(self.side(t), t, |r| r.thrust_n, |r| r.power_w)
     }
 }
