@@ -128,6 +128,9 @@ pub struct Predictor {
     /// Smallest eigenvalue of the exact Schur complement, and its unit eigenvector.
     curvature: f64,
     direction: Vec<f64>,
+    /// `q` before the forward substitution turns it into `c`, and a work vector.
+    q_orig: Vec<f64>,
+    work: Vec<f64>,
     /// Bounds, step and solver of the negative-curvature candidates.
     cand_lo: Vec<f64>,
     cand_hi: Vec<f64>,
@@ -173,6 +176,8 @@ impl Predictor {
             eigvec: vec![0.0; joints * joints],
             curvature: 0.0,
             direction: vec![0.0; joints],
+            q_orig: vec![0.0; dim],
+            work: vec![0.0; dim],
             cand_lo: vec![0.0; dim],
             cand_hi: vec![0.0; dim],
             cand_step: vec![0.0; dim],
@@ -331,6 +336,7 @@ impl Predictor {
             }
         }
         cholesky_columns(&mut self.t, dim, n, dim);
+        self.q_orig.copy_from_slice(&self.q);
         // c = -L^-1 q by forward substitution, in place.
         for k in 0..dim {
             let mut v = -self.q[k];
@@ -352,8 +358,10 @@ impl Predictor {
     /// Solves the built QP with the dense active-set solver, from `dx = 0` and the previous
     /// active set, then sets the multipliers. Allocates nothing.
     pub fn solve(&mut self, max_iterations: usize) -> LsqOutcome {
-        let mut outcome = if self.unconstrained_step_fits() {
-            // The QP is convex, so its unconstrained minimiser, inside the box, is optimal.
+        // The QP is convex: a point satisfying its KKT conditions is its minimiser. Two
+        // cheap guesses come first (no bound active; the angles that leave their box held at
+        // that bound, thrusts free), then the active-set solver.
+        let mut outcome = if self.unconstrained_step_fits() || self.pinned_angles_step_fits() {
             LsqOutcome {
                 iterations: 1,
                 converged: true,
@@ -400,6 +408,86 @@ impl Predictor {
             fits &= self.lo[e] <= y && y <= self.hi[e];
         }
         fits
+    }
+
+    /// `T` (after convexification) at factorisation-order indices, from B and H.
+    fn t_used(&self, r: usize, c: usize) -> f64 {
+        let n = self.thrusters;
+        let mut v = self.rho * self.b_factor[r].dot(&self.b_factor[c]);
+        match (r < n, c < n) {
+            (true, true) if r == c => v += 2.0,
+            (false, false) if r == c => v += self.h_aa[r - n] + self.shift,
+            (true, false) if self.joint_of[r] == Some(c - n) => v += self.h_af[r],
+            (false, true) if self.joint_of[c] == Some(r - n) => v += self.h_af[c],
+            _ => {}
+        }
+        v
+    }
+
+    /// After [`Self::unconstrained_step_fits`] failed: holds the joints whose unconstrained
+    /// step left the box at that bound and solves for the rest with the leading block of
+    /// the Cholesky factor (possible when the held joints are the last ones in the
+    /// factorisation order, always so on karst's transients where the rate limit binds).
+    /// Accepts the step when the KKT conditions hold: the free variables inside the box and
+    /// the held joints' gradients pointing out of it.
+    fn pinned_angles_step_fits(&mut self) -> bool {
+        let (nj, n, dim) = (self.joints, self.thrusters, self.dim());
+        // The held joints must be a suffix j0..nj of the angles.
+        let outside = |j: usize| self.step[j] < self.lo[j] || self.step[j] > self.hi[j];
+        let Some(first) = (0..nj).find(|&j| outside(j)) else {
+            return false;
+        };
+        if !(first..nj).all(outside) {
+            return false;
+        }
+        for j in first..nj {
+            self.step[j] = self.step[j].clamp(self.lo[j], self.hi[j]);
+        }
+        let m = n + first;
+        // Forward then back substitution with the leading m x m block of L.
+        for k in 0..m {
+            let held: f64 = (first..nj)
+                .map(|j| self.t_used(k, n + j) * self.step[j])
+                .sum();
+            let mut v = -(self.q_orig[k] + held);
+            for p in 0..k {
+                v -= self.t[p * dim + k] * self.work[p];
+            }
+            self.work[k] = v / self.t[k * dim + k];
+        }
+        for k in (0..m).rev() {
+            let mut v = self.work[k];
+            for i in k + 1..m {
+                v -= self.t[k * dim + i] * self.cand_step[i];
+            }
+            let y = v / self.t[k * dim + k];
+            self.cand_step[k] = y;
+            let e = self.external(k);
+            if !(self.lo[e] <= y && y <= self.hi[e]) {
+                return false;
+            }
+        }
+        for j in first..nj {
+            let row = n + j;
+            let gradient = (0..m)
+                .map(|k| self.t_used(row, k) * self.cand_step[k])
+                .sum::<f64>()
+                + (first..nj)
+                    .map(|l| self.t_used(row, n + l) * self.step[l])
+                    .sum::<f64>()
+                + self.q_orig[row];
+            let at_hi = self.step[j] == self.hi[j];
+            let at_lo = self.step[j] == self.lo[j];
+            let pushes_out = (at_hi && gradient <= 0.0) || (at_lo && gradient >= 0.0);
+            if !pushes_out {
+                return false;
+            }
+        }
+        for k in 0..m {
+            let e = self.external(k);
+            self.step[e] = self.cand_step[k];
+        }
+        true
     }
 
     /// Where the exact QP is nonconvex in the angles, the convexified step can stall at a
