@@ -12,6 +12,9 @@
 //!   (QR on the free columns, no heap allocation per solve).
 //! - [`corrector`]: eq. (15) as such a problem.
 //! - [`reference`](mod@reference): the same problem through Clarabel, for tests and benchmarks.
+//! - [`predictor`]: the SQP step on the angles (exact Hessian, slack, convexification).
+//! - [`Allocator`]: one sample per [`Allocator::step`] in the [`Mode`] chosen in
+//!   [`Settings`], returning an [`Allocation`]; see `docs/allocator.md`.
 
 pub mod corrector;
 pub mod lsq;
