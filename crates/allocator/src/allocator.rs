@@ -312,6 +312,9 @@ impl Allocator {
         self.iterate_forces.copy_from_slice(&self.forces);
         let [f_min, f_max] = self.thrust_box_n;
         let mut small_step = false;
+        // The slack weight is chosen at the sample's first linearisation and then held, so
+        // that the SQP iterations of `converged` mode solve one fixed problem.
+        let (mut rho, mut limit) = (s.slack_weight, s.multiplier_limit);
         for iteration in 0..cap {
             // The angle box intersected with the rate box around this sample's start angle.
             for (j, joint) in self.robot.joints.iter().enumerate() {
@@ -329,9 +332,9 @@ impl Allocator {
                 dalpha_lo: &self.dalpha_lo,
                 dalpha_hi: &self.dalpha_hi,
                 thrust_box_n: self.thrust_box_n,
-                slack_weight: s.slack_weight,
+                slack_weight: rho,
                 min_eigenvalue: s.hessian_min_eigenvalue,
-                multiplier_limit: s.multiplier_limit,
+                multiplier_limit: limit,
             };
             if iteration == 0 {
                 self.predictor.build_with_columns(&self.columns, &at);
@@ -364,14 +367,11 @@ impl Allocator {
             for (f, d) in self.iterate_forces.iter_mut().zip(&step[nj..]) {
                 *f = (*f + d).clamp(f_min, f_max);
             }
-            // Project onto the ball ||lambda|| <= limit: see Settings::multiplier_limit.
-            let lambda = *self.predictor.multipliers();
-            let norm = lambda.norm();
-            self.lambda_new = if norm > s.multiplier_limit {
-                lambda * (s.multiplier_limit / norm)
-            } else {
-                lambda
-            };
+            self.lambda_new = *self.predictor.multipliers();
+            if iteration == 0 {
+                rho = self.predictor.slack_weight_used();
+                limit = f64::INFINITY;
+            }
             small_step = step.iter().all(|d| d.abs() < s.converged_step_tolerance);
             if small_step {
                 break;
@@ -379,6 +379,12 @@ impl Allocator {
         }
         if cap > 1 && !small_step {
             status.iteration_limit_hit = true;
+        }
+        // Project the carried multipliers onto ||lambda|| <= limit: see
+        // Settings::multiplier_limit.
+        let norm = self.lambda_new.norm();
+        if norm > s.multiplier_limit {
+            self.lambda_new *= s.multiplier_limit / norm;
         }
         status.slack_active = self
             .predictor
