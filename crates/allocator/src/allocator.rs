@@ -22,8 +22,9 @@ pub struct Status {
     /// Active-set iterations of the corrector, including the re-solve after dead-zone
     /// compensation (0 in `pinv`).
     pub corrector_iterations: usize,
-    /// The exact Hessian was indefinite (Schur complement below
-    /// [`Settings::hessian_min_eigenvalue`]) and was raised, in some SQP iteration.
+    /// The QP with the exact Hessian was not convex enough (its Schur complement had an
+    /// eigenvalue below [`Settings::hessian_min_eigenvalue`]) and the Hessian's angle block
+    /// was raised, in some SQP iteration.
     pub convexified: bool,
     /// The predictor's slack exceeded [`Settings::slack_active_threshold`] in the last SQP
     /// iteration: the linearised wrench equality could not be met within the step box.

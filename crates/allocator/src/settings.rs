@@ -74,9 +74,10 @@ pub struct Settings {
     /// Predictor slack weight rho (1/N^2 scale): the linearised wrench equality is enforced
     /// by the penalty `rho/2 ||s||^2`, so the predictor QP is always feasible. Default 1e6.
     pub slack_weight: f64,
-    /// Smallest eigenvalue eps of the Schur complement `S = H_aa - 1/2 H_aF H_aF^T` the
-    /// predictor accepts (N^2/rad^2); below it the Hessian's angle block is raised until
-    /// `S = eps I` on that joint. Default 1e-3.
+    /// Smallest eigenvalue eps (N^2/rad^2) the predictor accepts for the Schur complement
+    /// of its QP Hessian's thrust block, `S = T_aa - T_aF T_FF^-1 T_Fa` with
+    /// `T = H + rho B^T B`; below it the Hessian's angle block is raised by
+    /// `(eps - lambda_min(S)) I`. Default 1e-3.
     pub hessian_min_eigenvalue: f64,
     /// lambda_max (N scale): the most a unit of unattained wrench is worth. The predictor's
     /// slack weight is `min(slack_weight, lambda_max / ||r||)` for the residual `r` of the
