@@ -30,7 +30,9 @@
 //! with `q = g - rho B^T r` and `L c = -q`, `||L^T dx - c||^2 = dx^T T dx + 2 q^T dx +
 //! ||c||^2`, twice the QP objective up to a constant. So the QP is `min ||M dx - b||^2`
 //! with `M = L^T` (columns in the `dx` order above), `b = c`, solved by [`BoxLsq`]
-//! warm-started from the previous active set.
+//! warm-started from the previous active set, unless one of two cheap guesses already
+//! satisfies the QP's KKT conditions: the unconstrained minimiser, or the joints that leave
+//! their box held at that bound with the rest solved through the leading block of `L`.
 //!
 //! **Slack weight.** Where `w` is far from attainable at the current angles (45/45 on karst
 //! asked for heave) a large fixed rho makes the model value nothing but the residual, and
