@@ -1,31 +1,12 @@
 //! `BoxLsq::solve` and `Corrector::solve` do not touch the heap (counted by a global
 //! allocator; the only test in this binary, so no other thread allocates meanwhile).
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
-
 use rauv_allocator::corrector::Corrector;
 use rauv_allocator::lsq::{BoxLsq, LsqProblem};
 use rauv_geometry::Robot;
 
-struct Counting;
-
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-// Safety: forwards to the system allocator unchanged, only counting calls.
-#[allow(unsafe_code)]
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static ALLOCATOR: rauv_testkit::CountingAllocator = rauv_testkit::CountingAllocator;
 
 #[test]
 fn solves_do_not_allocate() {
@@ -58,33 +39,29 @@ fn solves_do_not_allocate() {
     let mut lsq = BoxLsq::new(6, n);
     let mut x = vec![0.0; n];
 
-    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    assert!(rauv_testkit::counter_works());
     let mut saturated = 0;
-    for a in &matrices {
-        for w in &wrenches {
-            let out = corrector.solve(a, w, &lo, &hi, &mut forces, 100);
-            assert!(out.converged);
-            saturated += usize::from(out.iterations > 1);
-            corrector.forget_active_set();
-            // The bare solver on the unweighted 6 x n problem.
-            let p = LsqProblem {
-                rows: 6,
-                cols: n,
-                m: a,
-                b: w,
-                lo: &lo,
-                hi: &hi,
-            };
-            assert!(lsq.solve(&p, &mut x, 100).converged);
-            assert_eq!(lsq.gradient().len(), n);
+    let (count, ()) = rauv_testkit::allocations_during(|| {
+        for a in &matrices {
+            for w in &wrenches {
+                let out = corrector.solve(a, w, &lo, &hi, &mut forces, 100);
+                assert!(out.converged);
+                saturated += usize::from(out.iterations > 1);
+                corrector.forget_active_set();
+                // The bare solver on the unweighted 6 x n problem.
+                let p = LsqProblem {
+                    rows: 6,
+                    cols: n,
+                    m: a,
+                    b: w,
+                    lo: &lo,
+                    hi: &hi,
+                };
+                assert!(lsq.solve(&p, &mut x, 100).converged);
+                assert_eq!(lsq.gradient().len(), n);
+            }
         }
-    }
-    let after = ALLOCATIONS.load(Ordering::SeqCst);
-    assert_eq!(
-        after - before,
-        0,
-        "solves allocated {} times",
-        after - before
-    );
+    });
+    assert_eq!(count, 0, "solves allocated {count} times");
     assert!(saturated > 0, "some solve must change the active set");
 }

@@ -1,33 +1,14 @@
 //! The controllers' and the guidance's per-sample calls do not touch the heap (counted by a
 //! global allocator).
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
-
 use nalgebra::{UnitQuaternion, Vector3};
 use rauv_control::{
     AttitudeController, AttitudeGains, AttitudeReference, Ellipse, LosGuidance, LosSettings, Path,
     Pid, PidGains, Waypoints,
 };
 
-struct Counting;
-
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-// Safety: forwards to the system allocator unchanged, only counting calls.
-#[allow(unsafe_code)]
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static ALLOCATOR: rauv_testkit::CountingAllocator = rauv_testkit::CountingAllocator;
 
 #[test]
 fn control_samples_do_not_allocate() {
@@ -61,19 +42,17 @@ fn control_samples_do_not_allocate() {
     let paths: [&dyn Path; 2] = [&ellipse, &legs];
     let mut los = LosGuidance::new(LosSettings::default(), 0.0).unwrap();
     let q = UnitQuaternion::from_euler_angles(0.1, 0.2, 0.3);
-    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    assert!(rauv_testkit::counter_works());
     let mut sum = 0.0;
-    for k in 0..100 {
-        let p = Vector3::new(64.0, 3.0, 0.1 * k as f64);
-        sum += pid.update(1.0, 0.1, 0.1, k % 2 == 0).unwrap();
-        sum += attitude.torque(&q, &Vector3::new(0.5, 0.5, 0.5)).unwrap().x;
-        attitude.advance_reference(0.1).unwrap();
-        sum += los.update(paths[k % 2], &p, 0.1).unwrap().course_rad;
-    }
-    let after = ALLOCATIONS.load(Ordering::SeqCst);
-    assert_eq!(after - before, 0, "heap allocations during control samples");
-    // The counter works: an allocation is seen.
-    let probe = std::hint::black_box(vec![1u8]);
-    assert!(ALLOCATIONS.load(Ordering::SeqCst) > after && probe.len() == 1);
+    let (count, ()) = rauv_testkit::allocations_during(|| {
+        for k in 0..100 {
+            let p = Vector3::new(64.0, 3.0, 0.1 * k as f64);
+            sum += pid.update(1.0, 0.1, 0.1, k % 2 == 0).unwrap();
+            sum += attitude.torque(&q, &Vector3::new(0.5, 0.5, 0.5)).unwrap().x;
+            attitude.advance_reference(0.1).unwrap();
+            sum += los.update(paths[k % 2], &p, 0.1).unwrap().course_rad;
+        }
+    });
+    assert_eq!(count, 0, "heap allocations during control samples");
     assert!(sum.is_finite());
 }

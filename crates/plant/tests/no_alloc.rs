@@ -1,31 +1,12 @@
 //! The plant's per-sample calls do not touch the heap (counted by a global allocator).
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
-
 use nalgebra::{UnitQuaternion, Vector3, Vector6};
 use rauv_plant::{
     disturbance_at, JointActuator, JointLimits, Plant, PlantParams, State, WrenchPulse,
 };
 
-struct Counting;
-
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-// Safety: forwards to the system allocator unchanged, only counting calls.
-#[allow(unsafe_code)]
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static ALLOCATOR: rauv_testkit::CountingAllocator = rauv_testkit::CountingAllocator;
 
 #[test]
 fn stepping_does_not_allocate() {
@@ -55,17 +36,15 @@ fn stepping_does_not_allocate() {
         wrench_body: [1.0, 0.0, 0.0, 0.0, 0.0, 0.5],
     }];
     let command = [1.5, 0.1];
-    let before = ALLOCATIONS.load(Ordering::SeqCst);
-    for k in 0..50 {
-        let t = 0.1 * k as f64;
-        let wrench = Vector6::new(4.0, 1.0, -1.0, 0.1, 0.2, 0.3) + disturbance_at(&pulses, t);
-        plant.advance(&wrench, 0.1, 10).unwrap();
-        joints.follow(&command, 0.1).unwrap();
-    }
-    let after = ALLOCATIONS.load(Ordering::SeqCst);
-    assert_eq!(after - before, 0, "heap allocations during stepping");
-    // The counter works: an allocation is seen.
-    let probe = std::hint::black_box(vec![1u8]);
-    assert!(ALLOCATIONS.load(Ordering::SeqCst) > after && probe.len() == 1);
+    assert!(rauv_testkit::counter_works());
+    let (count, ()) = rauv_testkit::allocations_during(|| {
+        for k in 0..50 {
+            let t = 0.1 * k as f64;
+            let wrench = Vector6::new(4.0, 1.0, -1.0, 0.1, 0.2, 0.3) + disturbance_at(&pulses, t);
+            plant.advance(&wrench, 0.1, 10).unwrap();
+            joints.follow(&command, 0.1).unwrap();
+        }
+    });
+    assert_eq!(count, 0, "heap allocations during stepping");
     assert!(plant.state().is_finite());
 }
