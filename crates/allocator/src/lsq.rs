@@ -805,7 +805,12 @@ pub(crate) mod tests {
             let out = lsq.solve(&inst.problem(), &mut x, MAX_ITERATIONS);
             prop_assert!(out.converged, "not converged after {} iterations", out.iterations);
             check_kkt(&inst, &x, lsq.gradient())?;
-            let reference = solve_with_clarabel(&inst.problem()).map_err(TestCaseError::fail)?;
+            // The KKT check above already certifies our point. Clarabel itself fails on about
+            // one degenerate instance in 3000 (AlmostSolved, InsufficientProgress); there is
+            // then nothing to compare against.
+            let Ok(reference) = solve_with_clarabel(&inst.problem()) else {
+                return Ok(());
+            };
             let (ours, theirs) = (inst.objective(&x).sqrt(), inst.objective(&reference).sqrt());
             prop_assert!(ours <= theirs + 1e-9 * (1.0 + norm(&inst.b)),
                 "residual {} vs Clarabel {}", ours, theirs);
