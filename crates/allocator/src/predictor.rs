@@ -30,9 +30,10 @@
 //! with `q = g - rho B^T r` and `L c = -q`, `||L^T dx - c||^2 = dx^T T dx + 2 q^T dx +
 //! ||c||^2`, twice the QP objective up to a constant. So the QP is `min ||M dx - b||^2`
 //! with `M = L^T` (columns in the `dx` order above), `b = c`, solved by [`BoxLsq`]
-//! warm-started from the previous active set, unless one of two cheap guesses already
-//! satisfies the QP's KKT conditions: the unconstrained minimiser, or the joints that leave
-//! their box held at that bound with the rest solved through the leading block of `L`.
+//! warm-started from the previous active set, unless the optimum with the thrusts free
+//! already has them inside their box: with the thrusts eliminated, the angles solve a
+//! J x J box least-squares problem in the trailing block of `L` (a back substitution when
+//! its minimiser is inside the angle box), and the thrusts follow by back substitution.
 //!
 //! **Slack weight.** Where `w` is far from attainable at the current angles (45/45 on karst
 //! asked for heave) a large fixed rho makes the model value nothing but the residual, and
@@ -130,9 +131,13 @@ pub struct Predictor {
     /// Smallest eigenvalue of the exact Schur complement, and its unit eigenvector.
     curvature: f64,
     direction: Vec<f64>,
-    /// `q` before the forward substitution turns it into `c`, and a work vector.
-    q_orig: Vec<f64>,
-    work: Vec<f64>,
+    /// A step in the factorisation order (thrusts, then angles).
+    y: Vec<f64>,
+    /// The angles' box QP with the thrusts free (`L_S^T`, J x J column-major), its step
+    /// and solver.
+    angle_m: Vec<f64>,
+    angle_step: Vec<f64>,
+    angle_lsq: BoxLsq,
     /// Bounds, step and solver of the negative-curvature candidates.
     cand_lo: Vec<f64>,
     cand_hi: Vec<f64>,
@@ -178,8 +183,10 @@ impl Predictor {
             eigvec: vec![0.0; joints * joints],
             curvature: 0.0,
             direction: vec![0.0; joints],
-            q_orig: vec![0.0; dim],
-            work: vec![0.0; dim],
+            y: vec![0.0; dim],
+            angle_m: vec![0.0; joints * joints],
+            angle_step: vec![0.0; joints],
+            angle_lsq: BoxLsq::new(joints, joints),
             cand_lo: vec![0.0; dim],
             cand_hi: vec![0.0; dim],
             cand_step: vec![0.0; dim],
@@ -338,7 +345,6 @@ impl Predictor {
             }
         }
         cholesky_columns(&mut self.t, dim, n, dim);
-        self.q_orig.copy_from_slice(&self.q);
         // c = -L^-1 q by forward substitution, in place.
         for k in 0..dim {
             let mut v = -self.q[k];
@@ -360,25 +366,24 @@ impl Predictor {
     /// Solves the built QP with the dense active-set solver, from `dx = 0` and the previous
     /// active set, then sets the multipliers. Allocates nothing.
     pub fn solve(&mut self, max_iterations: usize) -> LsqOutcome {
-        // The QP is convex: a point satisfying its KKT conditions is its minimiser. Two
-        // cheap guesses come first (no bound active; the angles that leave their box held at
-        // that bound, thrusts free), then the active-set solver.
-        let mut outcome = if self.unconstrained_step_fits() || self.pinned_angles_step_fits() {
-            LsqOutcome {
-                iterations: 1,
-                converged: true,
+        // The QP is convex: a point satisfying its KKT conditions is its minimiser. The
+        // optimum with the thrusts free comes first (the angles' own small box QP, see
+        // `thrusts_free_step_fits`); the full active-set solver only when it puts a thrust
+        // outside its box.
+        let mut outcome = match self.thrusts_free_step_fits(max_iterations) {
+            Some(outcome) => outcome,
+            None => {
+                self.step.fill(0.0);
+                let problem = LsqProblem {
+                    rows: self.dim(),
+                    cols: self.dim(),
+                    m: &self.m,
+                    b: &self.q,
+                    lo: &self.lo,
+                    hi: &self.hi,
+                };
+                self.lsq.solve(&problem, &mut self.step, max_iterations)
             }
-        } else {
-            self.step.fill(0.0);
-            let problem = LsqProblem {
-                rows: self.dim(),
-                cols: self.dim(),
-                m: &self.m,
-                b: &self.q,
-                lo: &self.lo,
-                hi: &self.hi,
-            };
-            self.lsq.solve(&problem, &mut self.step, max_iterations)
         };
         self.curvature_step = false;
         if self.curvature < 0.0 {
@@ -390,106 +395,88 @@ impl Predictor {
         outcome
     }
 
-    /// Solves `L^T y = c` by back substitution (the minimiser without bounds), writes it to
-    /// the step and says whether it lies in the step box.
-    fn unconstrained_step_fits(&mut self) -> bool {
+    /// The QP's optimum if no thrust bound is active at it, written to the step; `None`
+    /// when the thrusts it needs leave their box (the step is then overwritten).
+    ///
+    /// With `L = [L_FF 0; L_aF L_S]` and `c = (c_F, c_a)` (factorisation order), the
+    /// least-squares objective is `||L_FF^T dF + L_aF^T da - c_F||^2 + ||L_S^T da - c_a||^2`.
+    /// For any angle step the first term vanishes at `dF = L_FF^-T (c_F - L_aF^T da)`, so
+    /// with the thrusts free the angles solve `min ||L_S^T da - c_a||^2` over their own box
+    /// (J x J: a back substitution when its minimiser is inside the box, else [`BoxLsq`]
+    /// warm-started from the last sample's joint active set). If the thrusts of that `da`
+    /// are inside their box, the point satisfies the full QP's KKT conditions (thrust
+    /// gradients zero; the angle gradients are the reduced problem's).
+    fn thrusts_free_step_fits(&mut self, max_iterations: usize) -> Option<LsqOutcome> {
+        let (nj, n) = (self.joints, self.thrusters);
+        let mut outcome = LsqOutcome {
+            iterations: 1,
+            converged: true,
+        };
+        // The unconstrained minimiser's angles (the trailing part of the back substitution).
+        self.back_substitute(n, self.dim());
+        let inside = |j: usize, y: f64| self.lo[j] <= y && y <= self.hi[j];
+        if !(0..nj).all(|j| inside(j, self.y[n + j])) {
+            // The angles' box QP: M = L_S^T (upper triangular, column-major J x J), b = c_a,
+            // from the clamped unconstrained angles (the joints that left the box at the bound
+            // they crossed).
+            for j in 0..nj {
+                for p in 0..nj {
+                    self.angle_m[j * nj + p] = if p <= j {
+                        self.t[(n + p) * self.dim() + n + j]
+                    } else {
+                        0.0
+                    };
+                }
+                self.angle_step[j] = self.y[n + j].clamp(self.lo[j], self.hi[j]);
+            }
+            let problem = LsqProblem {
+                rows: nj,
+                cols: nj,
+                m: &self.angle_m,
+                b: &self.q[n..],
+                lo: &self.lo[..nj],
+                hi: &self.hi[..nj],
+            };
+            outcome = self
+                .angle_lsq
+                .solve(&problem, &mut self.angle_step, max_iterations);
+            if !outcome.converged {
+                return None;
+            }
+            self.y[n..].copy_from_slice(&self.angle_step);
+        }
+        if !self.thrusts_fit() {
+            return None;
+        }
+        for k in 0..self.dim() {
+            let e = self.external(k);
+            self.step[e] = self.y[k];
+        }
+        Some(outcome)
+    }
+
+    /// Back substitution with `L^T` for rows `from..to` of `y` (factorisation
+    /// order), given its rows from `to` on: `L^T y = c`.
+    fn back_substitute(&mut self, from: usize, to: usize) {
         let dim = self.dim();
-        let mut fits = true;
-        for k in (0..dim).rev() {
+        for k in (from..to).rev() {
             let column = &self.t[k * dim..(k + 1) * dim];
             let below: f64 = column[k + 1..]
                 .iter()
-                .zip(&self.cand_step[k + 1..dim])
+                .zip(&self.y[k + 1..dim])
                 .map(|(l, y)| l * y)
                 .sum();
-            let v = self.q[k] - below;
-            let y = v / column[k];
-            self.cand_step[k] = y;
-            let e = self.external(k);
-            self.step[e] = y;
-            fits &= self.lo[e] <= y && y <= self.hi[e];
+            self.y[k] = (self.q[k] - below) / column[k];
         }
-        fits
     }
 
-    /// `T` (after convexification) at factorisation-order indices, from B and H.
-    fn t_used(&self, r: usize, c: usize) -> f64 {
-        let n = self.thrusters;
-        let mut v = self.rho * self.b_factor[r].dot(&self.b_factor[c]);
-        match (r < n, c < n) {
-            (true, true) if r == c => v += 2.0,
-            (false, false) if r == c => v += self.h_aa[r - n] + self.shift,
-            (true, false) if self.joint_of[r] == Some(c - n) => v += self.h_af[r],
-            (false, true) if self.joint_of[c] == Some(r - n) => v += self.h_af[c],
-            _ => {}
-        }
-        v
-    }
-
-    /// After [`Self::unconstrained_step_fits`] failed: holds the joints whose unconstrained
-    /// step left the box at that bound and solves for the rest with the leading block of
-    /// the Cholesky factor (possible when the held joints are the last ones in the
-    /// factorisation order, always so on karst's transients where the rate limit binds).
-    /// Accepts the step when the KKT conditions hold: the free variables inside the box and
-    /// the held joints' gradients pointing out of it.
-    fn pinned_angles_step_fits(&mut self) -> bool {
-        let (nj, n, dim) = (self.joints, self.thrusters, self.dim());
-        // The held joints must be a suffix j0..nj of the angles.
-        let outside = |j: usize| self.step[j] < self.lo[j] || self.step[j] > self.hi[j];
-        let Some(first) = (0..nj).find(|&j| outside(j)) else {
-            return false;
-        };
-        if !(first..nj).all(outside) {
-            return false;
-        }
-        for j in first..nj {
-            self.step[j] = self.step[j].clamp(self.lo[j], self.hi[j]);
-        }
-        let m = n + first;
-        // Forward then back substitution with the leading m x m block of L.
-        for k in 0..m {
-            let held: f64 = (first..nj)
-                .map(|j| self.t_used(k, n + j) * self.step[j])
-                .sum();
-            let mut v = -(self.q_orig[k] + held);
-            for p in 0..k {
-                v -= self.t[p * dim + k] * self.work[p];
-            }
-            self.work[k] = v / self.t[k * dim + k];
-        }
-        for k in (0..m).rev() {
-            let mut v = self.work[k];
-            for i in k + 1..m {
-                v -= self.t[k * dim + i] * self.cand_step[i];
-            }
-            let y = v / self.t[k * dim + k];
-            self.cand_step[k] = y;
-            let e = self.external(k);
-            if !(self.lo[e] <= y && y <= self.hi[e]) {
-                return false;
-            }
-        }
-        for j in first..nj {
-            let row = n + j;
-            let gradient = (0..m)
-                .map(|k| self.t_used(row, k) * self.cand_step[k])
-                .sum::<f64>()
-                + (first..nj)
-                    .map(|l| self.t_used(row, n + l) * self.step[l])
-                    .sum::<f64>()
-                + self.q_orig[row];
-            let at_hi = self.step[j] == self.hi[j];
-            let at_lo = self.step[j] == self.lo[j];
-            let pushes_out = (at_hi && gradient <= 0.0) || (at_lo && gradient >= 0.0);
-            if !pushes_out {
-                return false;
-            }
-        }
-        for k in 0..m {
-            let e = self.external(k);
-            self.step[e] = self.cand_step[k];
-        }
-        true
+    /// The thrust step minimising the objective for the angle step in `y` (its
+    /// trailing J entries), written to `y`'s leading n entries; whether it lies in
+    /// the thrust box.
+    fn thrusts_fit(&mut self) -> bool {
+        let (nj, n) = (self.joints, self.thrusters);
+        self.back_substitute(0, n);
+        (0..n).all(|i| self.lo[nj + i] <= self.y[i] && self.y[i] <= self.hi[nj + i])
     }
 
     /// Where the exact QP is nonconvex in the angles, the convexified step can stall at a
@@ -498,7 +485,7 @@ impl Predictor {
     /// long as the box allows, with the thrust step re-optimised (convex for fixed angles),
     /// and keep whichever of the three steps has the lowest exact QP objective.
     fn try_curvature_steps(&mut self, max_iterations: usize) -> LsqOutcome {
-        let (nj, dim) = (self.joints, self.dim());
+        let (nj, n, dim) = (self.joints, self.thrusters, self.dim());
         let mut best = self.exact_objective(&self.step);
         let mut outcome = LsqOutcome {
             iterations: 0,
@@ -525,19 +512,27 @@ impl Predictor {
             if !moves {
                 continue;
             }
-            let problem = LsqProblem {
-                rows: dim,
-                cols: dim,
-                m: &self.m,
-                b: &self.q,
-                lo: &self.cand_lo,
-                hi: &self.cand_hi,
-            };
-            let o = self
-                .cand_lsq
-                .solve(&problem, &mut self.cand_step, max_iterations);
-            outcome.iterations += o.iterations;
-            outcome.converged &= o.converged;
+            // The thrusts for these angles, unless one leaves its box.
+            self.y[n..].copy_from_slice(&self.cand_lo[..nj]);
+            if self.thrusts_fit() {
+                self.cand_step[nj..].copy_from_slice(&self.y[..n]);
+                self.cand_step[..nj].copy_from_slice(&self.cand_lo[..nj]);
+                outcome.iterations += 1;
+            } else {
+                let problem = LsqProblem {
+                    rows: dim,
+                    cols: dim,
+                    m: &self.m,
+                    b: &self.q,
+                    lo: &self.cand_lo,
+                    hi: &self.cand_hi,
+                };
+                let o = self
+                    .cand_lsq
+                    .solve(&problem, &mut self.cand_step, max_iterations);
+                outcome.iterations += o.iterations;
+                outcome.converged &= o.converged;
+            }
             let value = self.exact_objective(&self.cand_step);
             if value < best {
                 best = value;
@@ -700,6 +695,7 @@ impl Predictor {
     /// Forgets the active set, so the next solve starts cold.
     pub fn forget_active_set(&mut self) {
         self.lsq.forget_active_set();
+        self.angle_lsq.forget_active_set();
     }
 }
 
