@@ -148,8 +148,10 @@ pub struct Predictor {
     forces: Vec<f64>,
     rho: f64,
     convexified: bool,
-    /// `M = L^T` with columns in the `dx` order, column-major dim x dim.
+    /// `M = L^T` with columns in the `dx` order, column-major dim x dim, and whether it
+    /// is formed for the current build.
     m: Vec<f64>,
+    m_formed: bool,
     lo: Vec<f64>,
     hi: Vec<f64>,
     /// The step dx.
@@ -196,6 +198,7 @@ impl Predictor {
             rho: 1.0,
             convexified: false,
             m: vec![0.0; dim * dim],
+            m_formed: false,
             lo: vec![0.0; dim],
             hi: vec![0.0; dim],
             step: vec![0.0; dim],
@@ -301,9 +304,8 @@ impl Predictor {
         }
         for c in 0..dim {
             let bc = self.b_factor[c];
-            let column = &mut self.t[c * dim..(c + 1) * dim];
-            for (t, br) in column[c..].iter_mut().zip(&self.b_factor[c..]) {
-                *t = self.rho * bc.dot(br);
+            for r in c..dim {
+                self.t[c * dim + r] = self.rho * bc.dot(&self.b_factor[r]);
             }
             self.q[c] = -self.rho * bc.dot(&self.r);
         }
@@ -353,7 +355,17 @@ impl Predictor {
             }
             self.q[k] = v / self.t[k * dim + k];
         }
-        // M = L^T: row k of M is column k of L; columns mapped to the dx order.
+        self.m_formed = false;
+    }
+
+    /// `M = L^T` with its columns in the `dx` order, for [`BoxLsq`]: formed only when the
+    /// full active-set solver is needed.
+    fn form_m(&mut self) {
+        if self.m_formed {
+            return;
+        }
+        let dim = self.dim();
+        // Row k of M is column k of L.
         self.m.fill(0.0);
         for c in 0..dim {
             let ec = self.external(c);
@@ -361,6 +373,7 @@ impl Predictor {
                 self.m[ec * dim + k] = self.t[k * dim + c];
             }
         }
+        self.m_formed = true;
     }
 
     /// Solves the built QP with the dense active-set solver, from `dx = 0` and the previous
@@ -373,6 +386,7 @@ impl Predictor {
         let mut outcome = match self.thrusts_free_step_fits(max_iterations) {
             Some(outcome) => outcome,
             None => {
+                self.form_m();
                 self.step.fill(0.0);
                 let problem = LsqProblem {
                     rows: self.dim(),
@@ -519,6 +533,7 @@ impl Predictor {
                 self.cand_step[..nj].copy_from_slice(&self.cand_lo[..nj]);
                 outcome.iterations += 1;
             } else {
+                self.form_m();
                 let problem = LsqProblem {
                     rows: dim,
                     cols: dim,
@@ -699,25 +714,34 @@ impl Predictor {
     }
 }
 
-/// Right-looking Cholesky on columns `from..to` of the lower triangle of the symmetric
-/// `dim x dim` matrix `a` (column-major), updating the trailing block. The pivots must be
-/// positive (the callers guarantee it).
+/// Cholesky on columns `from..to` of the lower triangle of the symmetric `dim x dim`
+/// matrix `a` (column-major), whose columns before `from` are already factored and have
+/// updated it; the trailing block after `to` is updated too (it becomes the Schur
+/// complement). The pivots must be positive (the callers guarantee it). Each entry
+/// receives its updates `-l_ip l_jp` in increasing `p`, as in the right-looking order.
 fn cholesky_columns(a: &mut [f64], dim: usize, from: usize, to: usize) {
     for k in from..to {
-        // Columns up to k, and the columns after it that the update touches.
-        let (done, rest) = a.split_at_mut((k + 1) * dim);
-        let col_k = &mut done[k * dim..];
-        let pivot = col_k[k].sqrt();
-        col_k[k] = pivot;
-        for x in &mut col_k[k + 1..] {
-            *x /= pivot;
+        let mut pivot = a[k * dim + k];
+        for p in from..k {
+            pivot -= a[p * dim + k] * a[p * dim + k];
         }
-        for (offset, col_j) in rest.chunks_exact_mut(dim).enumerate() {
-            let j = k + 1 + offset;
-            let ljk = col_k[j];
-            for (x, l) in col_j[j..].iter_mut().zip(&col_k[j..]) {
-                *x -= l * ljk;
+        let pivot = pivot.sqrt();
+        a[k * dim + k] = pivot;
+        for i in k + 1..dim {
+            let mut v = a[k * dim + i];
+            for p in from..k {
+                v -= a[p * dim + i] * a[p * dim + k];
             }
+            a[k * dim + i] = v / pivot;
+        }
+    }
+    for j in to..dim {
+        for i in j..dim {
+            let mut v = a[j * dim + i];
+            for p in from..to {
+                v -= a[p * dim + i] * a[p * dim + j];
+            }
+            a[j * dim + i] = v;
         }
     }
 }
