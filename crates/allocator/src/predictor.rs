@@ -429,7 +429,10 @@ impl Predictor {
         // The unconstrained minimiser's angles (the trailing part of the back substitution).
         self.back_substitute(n, self.dim());
         let inside = |j: usize, y: f64| self.lo[j] <= y && y <= self.hi[j];
-        if !(0..nj).all(|j| inside(j, self.y[n + j])) {
+        let outside = (0..nj).filter(|&j| !inside(j, self.y[n + j])).count();
+        if outside == nj && nj > 0 && self.all_angles_held_fit() {
+            // Every joint left its box: held at the bounds they crossed, they are optimal.
+        } else if outside > 0 {
             // The angles' box QP: M = L_S^T (upper triangular, column-major J x J), b = c_a,
             // from the clamped unconstrained angles (the joints that left the box at the bound
             // they crossed).
@@ -467,6 +470,38 @@ impl Predictor {
             self.step[e] = self.y[k];
         }
         Some(outcome)
+    }
+
+    /// After the unconstrained angles (in `y`) all left their box: clamps them to it and
+    /// says whether that is the optimum of the angles' box QP `min ||L_S^T da - c_a||^2`,
+    /// i.e. whether its gradient `L_S (L_S^T da - c_a)` points out of the box at every
+    /// joint (`<= 0` at an upper bound, `>= 0` at a lower one).
+    fn all_angles_held_fit(&mut self) -> bool {
+        let (nj, n, dim) = (self.joints, self.thrusters, self.dim());
+        for j in 0..nj {
+            self.y[n + j] = self.y[n + j].clamp(self.lo[j], self.hi[j]);
+        }
+        // Residual u = L_S^T da - c_a (L_S^T is upper triangular) ...
+        for p in 0..nj {
+            let mut v = -self.q[n + p];
+            for j in p..nj {
+                v += self.t[(n + p) * dim + n + j] * self.y[n + j];
+            }
+            self.angle_step[p] = v;
+        }
+        // ... and the gradient L_S u, row by row.
+        (0..nj).all(|j| {
+            let gradient: f64 = (0..=j)
+                .map(|p| self.t[(n + p) * dim + n + j] * self.angle_step[p])
+                .sum();
+            let (at_lo, at_hi) = (self.y[n + j] == self.lo[j], self.y[n + j] == self.hi[j]);
+            match (at_lo, at_hi) {
+                (true, true) => true, // a zero-width box: any gradient
+                (false, true) => gradient <= 0.0,
+                (true, false) => gradient >= 0.0,
+                (false, false) => false,
+            }
+        })
     }
 
     /// Back substitution with `L^T` for rows `from..to` of `y` (factorisation
