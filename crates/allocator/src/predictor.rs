@@ -245,19 +245,17 @@ impl Predictor {
         let lambda = at.multipliers;
         self.forces.copy_from_slice(at.forces_n);
         self.rho = at.slack_weight;
-        self.b_mat.fill(0.0);
         self.h_aa.fill(0.0);
+        // B's columns in the factorisation order: A_k, then J_alpha.
+        self.b_factor[n..].fill(Vector6::zeros());
         let mut achieved = Vector6::zeros();
         for (i, col) in columns.iter().enumerate() {
             let f = at.forces_n[i];
             achieved += col.column * f;
-            self.b_mat[(nj + i) * WRENCH..(nj + i + 1) * WRENCH]
-                .copy_from_slice(col.column.as_slice());
+            self.b_factor[i] = col.column;
             self.h_af[i] = 0.0;
             if let Some(j) = self.joint_of[i] {
-                for (row, d) in col.first.iter().enumerate() {
-                    self.b_mat[j * WRENCH + row] += d * f;
-                }
+                self.b_factor[n + j] += col.first * f;
                 self.h_af[i] = -lambda.dot(&col.first);
                 self.h_aa[j] -= lambda.dot(&col.second) * f;
             }
@@ -296,12 +294,12 @@ impl Predictor {
     fn factor(&mut self, min_eigenvalue: f64) {
         let (nj, n) = (self.joints, self.thrusters);
         let dim = nj + n;
-        // T = rho B^T B (lower triangle, factorisation order), q = g - rho B^T r ...
+        // B in the dx order, column-major, for the accessor and the reference path.
         for c in 0..dim {
             let e = self.external(c);
-            self.b_factor[c] =
-                Vector6::from_column_slice(&self.b_mat[e * WRENCH..(e + 1) * WRENCH]);
+            self.b_mat[e * WRENCH..(e + 1) * WRENCH].copy_from_slice(self.b_factor[c].as_slice());
         }
+        // T = rho B^T B (lower triangle, factorisation order), q = g - rho B^T r ...
         for c in 0..dim {
             let bc = self.b_factor[c];
             for r in c..dim {
@@ -671,9 +669,13 @@ impl Predictor {
     fn update_multipliers(&mut self) {
         let mut bdx = Vector6::zeros();
         for (c, &d) in self.step.iter().enumerate() {
-            for row in 0..WRENCH {
-                bdx[row] += self.b_mat[c * WRENCH + row] * d;
-            }
+            // Column c of B (dx order) is b_factor[internal(c)].
+            let k = if c < self.joints {
+                self.thrusters + c
+            } else {
+                c - self.joints
+            };
+            bdx += self.b_factor[k] * d;
         }
         self.multipliers = (self.r - bdx) * self.rho;
     }
