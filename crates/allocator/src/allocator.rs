@@ -180,9 +180,7 @@ impl Allocator {
         self.robot.check_angles(alpha_rad)?;
         self.alpha.copy_from_slice(alpha_rad);
         self.target.copy_from_slice(alpha_rad);
-        for (i, c) in self.columns.iter_mut().enumerate() {
-            *c = self.robot.column(i, alpha_rad);
-        }
+        self.robot.columns_into(alpha_rad, &mut self.columns);
         self.forces.fill(0.0);
         self.lambda = Vector6::zeros();
         self.forget_active_sets();
@@ -276,10 +274,10 @@ impl Allocator {
             }
             Mode::Fixed | Mode::Pinv => self.move_toward_target(),
         }
-        for i in 0..self.robot.thruster_count() {
-            self.columns_new[i] = self.robot.column(i, &self.alpha_new);
-            let col = self.columns_new[i].column;
-            self.a[i * WRENCH..(i + 1) * WRENCH].copy_from_slice(col.as_slice());
+        self.robot
+            .columns_into(&self.alpha_new, &mut self.columns_new);
+        for (i, c) in self.columns_new.iter().enumerate() {
+            self.a[i * WRENCH..(i + 1) * WRENCH].copy_from_slice(c.column.as_slice());
         }
         if self.settings.mode == Mode::Pinv {
             self.pseudo_inverse(wrench);
@@ -428,15 +426,16 @@ impl Allocator {
         }
         let out = &mut self.out.forces_n;
         out.copy_from_slice(&self.corrected);
+        // Without a pinned thrust every thrust is already its own compensation.
         if any_pinned {
             let second = self
                 .pinned
                 .solve(&self.a, &w, &self.pin_lo, &self.pin_hi, out, cap);
             status.corrector_iterations += second.iterations;
             status.iteration_limit_hit |= !second.converged;
-        }
-        for f in out.iter_mut() {
-            *f = thruster.compensate(*f);
+            for f in out.iter_mut() {
+                *f = thruster.compensate(*f);
+            }
         }
     }
 

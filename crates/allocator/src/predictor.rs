@@ -220,9 +220,7 @@ impl Predictor {
     pub fn build(&mut self, robot: &Robot, at: &Linearisation) {
         // Taken out and put back so that `assemble` can borrow it (no allocation).
         let mut columns = std::mem::take(&mut self.columns);
-        for (i, c) in columns.iter_mut().enumerate() {
-            *c = robot.column(i, at.alpha_rad);
-        }
+        robot.columns_into(at.alpha_rad, &mut columns);
         self.assemble(&columns, at);
         self.columns = columns;
     }

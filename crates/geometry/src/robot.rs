@@ -2,7 +2,7 @@
 
 use std::path::{Path, PathBuf};
 
-use nalgebra::{DMatrix, Unit, UnitQuaternion, Vector3, Vector6};
+use nalgebra::{DMatrix, Quaternion, Unit, UnitQuaternion, Vector3, Vector6};
 use serde::{Deserialize, Serialize};
 
 use crate::error::GeometryError;
@@ -187,6 +187,11 @@ impl Robot {
     pub fn pose(&self, i: usize, alpha: &[f64]) -> Pose {
         let m = &self.mounts[i];
         let rot = UnitQuaternion::from_axis_angle(&m.hinge_axis, self.turn(i, alpha));
+        Self::pose_rotated(m, rot)
+    }
+
+    /// The pose of mount `m` turned by `rot` about its hinge.
+    fn pose_rotated(m: &Mount, rot: UnitQuaternion<f64>) -> Pose {
         Pose {
             position_m: m.hinge_point_m + rot * (m.position_m - m.hinge_point_m),
             direction: rot * m.direction.into_inner(),
@@ -202,11 +207,45 @@ impl Robot {
     /// # Panics
     /// As [`Robot::pose`].
     pub fn column(&self, i: usize, alpha: &[f64]) -> ColumnDerivatives {
-        let m = &self.mounts[i];
+        Self::column_turned(&self.mounts[i], (self.turn(i, alpha) / 2.0).sin_cos())
+    }
+
+    /// All columns of A and their derivatives at `alpha` into `out`, one per thruster:
+    /// the values of [`Robot::column`], with one `sin_cos` per joint instead of one per
+    /// thruster. Allocates nothing.
+    ///
+    /// # Panics
+    /// If `out` is not one per thruster, or `alpha` is shorter than the joint count.
+    pub fn columns_into(&self, alpha: &[f64], out: &mut [ColumnDerivatives]) {
+        assert_eq!(out.len(), self.thruster_count(), "one column per thruster");
+        for (m, c) in self.mounts.iter().zip(out.iter_mut()) {
+            if m.joint.is_none() {
+                // The identity: what `turn` 0 gives.
+                *c = Self::column_turned(m, (0.0, 1.0));
+            }
+        }
+        for (j, joint) in self.joints.iter().enumerate() {
+            let half = ((alpha[j] - joint.reference_rad) / 2.0).sin_cos();
+            for (m, c) in self.mounts.iter().zip(out.iter_mut()) {
+                if m.joint == Some(j) {
+                    *c = Self::column_turned(m, half);
+                }
+            }
+        }
+    }
+
+    /// Column and derivatives of mount `m` turned about its hinge by the angle whose half
+    /// has sine and cosine `half` (the unit quaternion `UnitQuaternion::from_axis_angle`
+    /// builds).
+    fn column_turned(m: &Mount, (sin_half, cos_half): (f64, f64)) -> ColumnDerivatives {
+        let rot = UnitQuaternion::new_unchecked(Quaternion::from_parts(
+            cos_half,
+            m.hinge_axis.into_inner() * sin_half,
+        ));
         let Pose {
             position_m: r,
             direction: u,
-        } = self.pose(i, alpha);
+        } = Self::pose_rotated(m, rot);
         let stack = |f: Vector3<f64>, t: Vector3<f64>| Vector6::new(f.x, f.y, f.z, t.x, t.y, t.z);
         let column = stack(u, r.cross(&u));
         if m.joint.is_none() {
@@ -358,5 +397,43 @@ impl RobotFile {
         }
         let thruster = self.thruster_model.load(base_dir)?;
         Robot::new(self.name, joints, mounts, thruster)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn robot(name: &str) -> Robot {
+        let path = format!(
+            "{}/../../scenarios/robots/{name}",
+            env!("CARGO_MANIFEST_DIR")
+        );
+        Robot::from_file(path).expect("robot loads")
+    }
+
+    /// `columns_into` shares the half-angle sine and cosine per joint: the same bits as
+    /// `column`, thruster by thruster (karst: all on joints; bluerov2-heavy: none).
+    #[test]
+    fn columns_into_equals_column() {
+        for name in ["karst.toml", "bluerov2-heavy.toml"] {
+            let robot = robot(name);
+            let n = robot.thruster_count();
+            let angles: Vec<Vec<f64>> = (0..5)
+                .map(|k| {
+                    let t = f64::from(k) / 4.0;
+                    let j = robot.joints.iter();
+                    j.map(|j| j.min_rad + t * (j.max_rad - j.min_rad)).collect()
+                })
+                .collect();
+            for alpha in &angles {
+                let mut out = vec![robot.column(0, alpha); n];
+                out.iter_mut().for_each(|c| c.column[0] = f64::NAN);
+                robot.columns_into(alpha, &mut out);
+                for (i, c) in out.iter().enumerate() {
+                    assert_eq!(*c, robot.column(i, alpha), "{name}, thruster {i}");
+                }
+            }
+        }
     }
 }
