@@ -138,6 +138,12 @@ pub struct Predictor {
     angle_m: Vec<f64>,
     angle_step: Vec<f64>,
     angle_lsq: BoxLsq,
+    /// The held joints' guess: which joints are held, the free ones, and `S_ff` and the
+    /// right-hand side of their equations (then their solution).
+    held: Vec<bool>,
+    free: Vec<usize>,
+    free_s: Vec<f64>,
+    free_rhs: Vec<f64>,
     /// Bounds, step and solver of the negative-curvature candidates.
     cand_lo: Vec<f64>,
     cand_hi: Vec<f64>,
@@ -189,6 +195,10 @@ impl Predictor {
             angle_m: vec![0.0; joints * joints],
             angle_step: vec![0.0; joints],
             angle_lsq: BoxLsq::new(joints, joints),
+            held: vec![false; joints],
+            free: vec![0; joints],
+            free_s: vec![0.0; joints * joints],
+            free_rhs: vec![0.0; joints],
             cand_lo: vec![0.0; dim],
             cand_hi: vec![0.0; dim],
             cand_step: vec![0.0; dim],
@@ -425,10 +435,10 @@ impl Predictor {
         // The unconstrained minimiser's angles (the trailing part of the back substitution).
         self.back_substitute(n, self.dim());
         let inside = |j: usize, y: f64| self.lo[j] <= y && y <= self.hi[j];
-        let outside = (0..nj).filter(|&j| !inside(j, self.y[n + j])).count();
-        if outside == nj && nj > 0 && self.all_angles_held_fit() {
-            // Every joint left its box: held at the bounds they crossed, they are optimal.
-        } else if outside > 0 {
+        if (0..nj).all(|j| inside(j, self.y[n + j])) || self.held_angles_fit() {
+            // The unconstrained angles, or those that left the box held at the bounds
+            // they crossed with the others re-optimised, are optimal.
+        } else {
             // The angles' box QP: M = L_S^T (upper triangular, column-major J x J), b = c_a,
             // from the clamped unconstrained angles (the joints that left the box at the bound
             // they crossed).
@@ -468,27 +478,77 @@ impl Predictor {
         Some(outcome)
     }
 
-    /// After the unconstrained angles (in `y`) all left their box: clamps them to it and
-    /// says whether that is the optimum of the angles' box QP `min ||L_S^T da - c_a||^2`,
-    /// i.e. whether its gradient `L_S (L_S^T da - c_a)` points out of the box at every
-    /// joint (`<= 0` at an upper bound, `>= 0` at a lower one).
-    fn all_angles_held_fit(&mut self) -> bool {
+    /// After the unconstrained angles (in `y`) left their box in some joints: holds those
+    /// at the bound they crossed, minimises over the others with them held, and says
+    /// whether that is the optimum of the angles' box QP `min ||L_S^T da - c_a||^2`: the
+    /// free angles inside their box, and the gradient `L_S (L_S^T da - c_a)` pointing out
+    /// of the box (`<= 0` at an upper bound, `>= 0` at a lower one) at every held joint.
+    ///
+    /// The free angles solve `S_ff da_f = L_S_f. c_a - S_fh da_h`, with `S = L_S L_S^T`
+    /// (the convexified Schur complement), by a Cholesky factorisation of `S_ff`.
+    fn held_angles_fit(&mut self) -> bool {
         let (nj, n, dim) = (self.joints, self.thrusters, self.dim());
+        // L_S[(j, p)], p <= j.
+        let l_s = |t: &[f64], j: usize, p: usize| t[(n + p) * dim + n + j];
+        let mut free = 0;
         for j in 0..nj {
-            self.y[n + j] = self.y[n + j].clamp(self.lo[j], self.hi[j]);
+            let y = self.y[n + j];
+            self.held[j] = !(self.lo[j] <= y && y <= self.hi[j]);
+            if self.held[j] {
+                self.y[n + j] = y.clamp(self.lo[j], self.hi[j]);
+            } else {
+                self.free[free] = j;
+                free += 1;
+            }
+        }
+        if free > 0 {
+            for (a, &j) in self.free[..free].iter().enumerate() {
+                let mut rhs: f64 = (0..=j).map(|p| l_s(&self.t, j, p) * self.q[n + p]).sum();
+                for l in 0..nj {
+                    if self.held[l] {
+                        rhs -= self.schur[l * nj + j] * self.y[n + l];
+                    }
+                }
+                self.free_rhs[a] = rhs;
+                for (b, &l) in self.free[..free].iter().enumerate() {
+                    self.free_s[b * free + a] = self.schur[l * nj + j];
+                }
+            }
+            let s_ff = &mut self.free_s[..free * free];
+            // Positive definite: S >= eps I after convexification.
+            cholesky_columns(s_ff, free, 0, free);
+            let x = &mut self.free_rhs[..free];
+            for k in 0..free {
+                let v = x[k] - (0..k).map(|p| s_ff[p * free + k] * x[p]).sum::<f64>();
+                x[k] = v / s_ff[k * free + k];
+            }
+            for k in (0..free).rev() {
+                let v = x[k]
+                    - (k + 1..free)
+                        .map(|i| s_ff[k * free + i] * x[i])
+                        .sum::<f64>();
+                x[k] = v / s_ff[k * free + k];
+            }
+            for (a, &j) in self.free[..free].iter().enumerate() {
+                let y = x[a];
+                if !(self.lo[j] <= y && y <= self.hi[j]) {
+                    return false;
+                }
+                self.y[n + j] = y;
+            }
         }
         // Residual u = L_S^T da - c_a (L_S^T is upper triangular) ...
         for p in 0..nj {
             let mut v = -self.q[n + p];
             for j in p..nj {
-                v += self.t[(n + p) * dim + n + j] * self.y[n + j];
+                v += l_s(&self.t, j, p) * self.y[n + j];
             }
             self.angle_step[p] = v;
         }
-        // ... and the gradient L_S u, row by row.
-        (0..nj).all(|j| {
+        // ... and the gradient L_S u at the held joints.
+        (0..nj).filter(|&j| self.held[j]).all(|j| {
             let gradient: f64 = (0..=j)
-                .map(|p| self.t[(n + p) * dim + n + j] * self.angle_step[p])
+                .map(|p| l_s(&self.t, j, p) * self.angle_step[p])
                 .sum();
             let (at_lo, at_hi) = (self.y[n + j] == self.lo[j], self.y[n + j] == self.hi[j]);
             match (at_lo, at_hi) {
