@@ -33,7 +33,9 @@
 //! warm-started from the previous active set, unless the optimum with the thrusts free
 //! already has them inside their box: with the thrusts eliminated, the angles solve a
 //! J x J box least-squares problem in the trailing block of `L` (a back substitution when
-//! its minimiser is inside the angle box), and the thrusts follow by back substitution.
+//! its minimiser is inside the angle box, or the joints that left it held at their bound
+//! and the others re-optimised when that satisfies its KKT conditions), and the thrusts
+//! follow by back substitution.
 //!
 //! **Slack weight.** Where `w` is far from attainable at the current angles (45/45 on karst
 //! asked for heave) a large fixed rho makes the model value nothing but the residual, and
@@ -422,8 +424,9 @@ impl Predictor {
     /// least-squares objective is `||L_FF^T dF + L_aF^T da - c_F||^2 + ||L_S^T da - c_a||^2`.
     /// For any angle step the first term vanishes at `dF = L_FF^-T (c_F - L_aF^T da)`, so
     /// with the thrusts free the angles solve `min ||L_S^T da - c_a||^2` over their own box
-    /// (J x J: a back substitution when its minimiser is inside the box, else [`BoxLsq`]
-    /// warm-started from the last sample's joint active set). If the thrusts of that `da`
+    /// (J x J: a back substitution when its minimiser is inside the box, else the
+    /// `held_angles_fit` guess, else [`BoxLsq`] warm-started from the last sample's joint
+    /// active set). If the thrusts of that `da`
     /// are inside their box, the point satisfies the full QP's KKT conditions (thrust
     /// gradients zero; the angle gradients are the reduced problem's).
     fn thrusts_free_step_fits(&mut self, max_iterations: usize) -> Option<LsqOutcome> {
