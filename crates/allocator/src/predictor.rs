@@ -73,6 +73,11 @@ use crate::reference;
 
 /// Rows of a wrench.
 const WRENCH: usize = 6;
+/// The step size (joints + thrusters) for which the hot loops (the factorisation, the
+/// back substitution) are also compiled with it as a constant, so that the compiler
+/// unrolls them and drops their bounds checks: karst's 2 + 7. Any other size runs the same
+/// code with run-time bounds, with the same results.
+const SIZED_DIM: usize = 9;
 /// Where the SQP step is taken from and what it aims at.
 #[derive(Clone, Copy, Debug)]
 pub struct Linearisation<'a> {
@@ -302,8 +307,19 @@ impl Predictor {
     /// Forms `T` and `q`, factors `T` (convexifying its Schur complement on the way) and
     /// writes `M = L^T`, `b = -L^-1 q`.
     fn factor(&mut self, min_eigenvalue: f64) {
+        // The same code with the size a compile-time constant where it pays (see
+        // `cholesky_columns`).
+        match self.dim() {
+            SIZED_DIM => self.factor_sized::<SIZED_DIM>(min_eigenvalue),
+            _ => self.factor_sized::<0>(min_eigenvalue),
+        }
+    }
+
+    /// [`Self::factor`] with `dim = D` known at compile time (any size when `D` is 0).
+    fn factor_sized<const D: usize>(&mut self, min_eigenvalue: f64) {
         let (nj, n) = (self.joints, self.thrusters);
-        let dim = nj + n;
+        let dim = if D > 0 { D } else { nj + n };
+        assert!(self.t.len() == dim * dim && self.q.len() == dim && self.b_factor.len() == dim);
         // B in the dx order, column-major, for the accessor and the reference path.
         for c in 0..dim {
             let e = self.external(c);
@@ -566,7 +582,17 @@ impl Predictor {
     /// Back substitution with `L^T` for rows `from..to` of `y` (factorisation
     /// order), given its rows from `to` on: `L^T y = c`.
     fn back_substitute(&mut self, from: usize, to: usize) {
-        let dim = self.dim();
+        match self.dim() {
+            SIZED_DIM => self.back_substitute_sized::<SIZED_DIM>(from, to),
+            _ => self.back_substitute_sized::<0>(from, to),
+        }
+    }
+
+    /// [`Self::back_substitute`] with `dim = D` known at compile time (any size when `D`
+    /// is 0).
+    fn back_substitute_sized<const D: usize>(&mut self, from: usize, to: usize) {
+        let dim = if D > 0 { D } else { self.dim() };
+        assert!(to <= dim && self.t.len() == dim * dim && self.y.len() == dim);
         for k in (from..to).rev() {
             let column = &self.t[k * dim..(k + 1) * dim];
             let below: f64 = column[k + 1..]
@@ -818,6 +844,19 @@ impl Predictor {
 /// complement). The pivots must be positive (the callers guarantee it). Each entry
 /// receives its updates `-l_ip l_jp` in increasing `p`, as in the right-looking order.
 fn cholesky_columns(a: &mut [f64], dim: usize, from: usize, to: usize) {
+    // The same loops with the size a compile-time constant, for the sizes worth it, so
+    // that the compiler can unroll them and drop the bounds checks.
+    match dim {
+        SIZED_DIM => cholesky_columns_sized::<SIZED_DIM>(a, dim, from, to),
+        _ => cholesky_columns_sized::<0>(a, dim, from, to),
+    }
+}
+
+/// [`cholesky_columns`] with `dim = D` known at compile time, or given at run time when
+/// `D` is 0.
+fn cholesky_columns_sized<const D: usize>(a: &mut [f64], dim: usize, from: usize, to: usize) {
+    let dim = if D > 0 { D } else { dim };
+    assert!(from <= to && to <= dim && a.len() >= dim * dim);
     for k in from..to {
         let mut pivot = a[k * dim + k];
         for p in from..k {
