@@ -692,12 +692,7 @@ impl Predictor {
             }
             linear += 2.0 * self.forces[i] * df;
         }
-        let mut s = -self.r;
-        for (c, &d) in dx.iter().enumerate() {
-            for row in 0..WRENCH {
-                s[row] += self.b_mat[c * WRENCH + row] * d;
-            }
-        }
+        let s = self.b_times(dx) - self.r;
         0.5 * quad + linear + 0.5 * self.rho * s.norm_squared()
     }
 
@@ -752,10 +747,10 @@ impl Predictor {
         Ok(())
     }
 
-    /// `lambda_{k+1} = rho (r - B dx)`.
-    fn update_multipliers(&mut self) {
+    /// `B dx` for a step in the dx order.
+    fn b_times(&self, dx: &[f64]) -> Vector6<f64> {
         let mut bdx = Vector6::zeros();
-        for (c, &d) in self.step.iter().enumerate() {
+        for (c, &d) in dx.iter().enumerate() {
             // Column c of B (dx order) is b_factor[internal(c)].
             let k = if c < self.joints {
                 self.thrusters + c
@@ -764,7 +759,12 @@ impl Predictor {
             };
             bdx += self.b_factor[k] * d;
         }
-        self.multipliers = (self.r - bdx) * self.rho;
+        bdx
+    }
+
+    /// `lambda_{k+1} = rho (r - B dx)`.
+    fn update_multipliers(&mut self) {
+        self.multipliers = (self.r - self.b_times(&self.step)) * self.rho;
     }
 
     /// The step `dx = (dalpha, dF)` of the last solve.
