@@ -78,6 +78,8 @@ const WRENCH: usize = 6;
 /// unrolls them and drops their bounds checks: karst's 2 + 7. Any other size runs the same
 /// code with run-time bounds, with the same results.
 const SIZED_DIM: usize = 9;
+/// The joint count for which the eigenvalue solve is compiled the same way: karst's 2.
+const SIZED_JOINTS: usize = 2;
 /// Where the SQP step is taken from and what it aims at.
 #[derive(Clone, Copy, Debug)]
 pub struct Linearisation<'a> {
@@ -887,6 +889,17 @@ fn cholesky_columns_sized<const D: usize>(a: &mut [f64], dim: usize, from: usize
 /// rotations: on return `a` is diagonal (the eigenvalues) and `v`'s columns are the unit
 /// eigenvectors. Returns the smallest eigenvalue. `n` is the joint count: tiny.
 fn smallest_eigenpair(a: &mut [f64], v: &mut [f64], n: usize) -> f64 {
+    // As for `cholesky_columns`: karst's joint count also compiled as a constant.
+    match n {
+        SIZED_JOINTS => smallest_eigenpair_sized::<SIZED_JOINTS>(a, v, n),
+        _ => smallest_eigenpair_sized::<0>(a, v, n),
+    }
+}
+
+/// [`smallest_eigenpair`] with `n = N` known at compile time (any size when `N` is 0).
+fn smallest_eigenpair_sized<const N: usize>(a: &mut [f64], v: &mut [f64], n: usize) -> f64 {
+    let n = if N > 0 { N } else { n };
+    assert!(a.len() == n * n && v.len() == n * n);
     // Jacobi converges quadratically; this many sweeps is far beyond what n <= 10 needs.
     const MAX_SWEEPS: usize = 50;
     v.fill(0.0);
