@@ -307,7 +307,7 @@ impl Predictor {
     }
 
     /// Forms `T` and `q`, factors `T` (convexifying its Schur complement on the way) and
-    /// writes `M = L^T`, `b = -L^-1 q`.
+    /// turns `q` into `b = c = -L^-1 q` (`M = L^T` waits for [`Self::form_m`]).
     fn factor(&mut self, min_eigenvalue: f64) {
         // The same code with the size a compile-time constant where it pays (see
         // `cholesky_columns`).
@@ -444,9 +444,9 @@ impl Predictor {
     /// with the thrusts free the angles solve `min ||L_S^T da - c_a||^2` over their own box
     /// (J x J: a back substitution when its minimiser is inside the box, else the
     /// `held_angles_fit` guess, else [`BoxLsq`] warm-started from the last sample's joint
-    /// active set). If the thrusts of that `da`
-    /// are inside their box, the point satisfies the full QP's KKT conditions (thrust
-    /// gradients zero; the angle gradients are the reduced problem's).
+    /// active set). If the thrusts of that `da` are inside their box, the point satisfies
+    /// the full QP's KKT conditions (thrust gradients zero; the angle gradients are the
+    /// reduced problem's).
     fn thrusts_free_step_fits(&mut self, max_iterations: usize) -> Option<LsqOutcome> {
         let (nj, n) = (self.joints, self.thrusters);
         let mut outcome = LsqOutcome {
@@ -461,7 +461,7 @@ impl Predictor {
             // they crossed with the others re-optimised, are optimal.
         } else {
             // The angles' box QP: M = L_S^T (upper triangular, column-major J x J), b = c_a,
-            // from the clamped unconstrained angles (the joints that left the box at the bound
+            // from the guess projected onto the box (the joints that left it at the bound
             // they crossed).
             for j in 0..nj {
                 for p in 0..nj {
