@@ -980,6 +980,89 @@ mod tests {
         assert!((vm * d * vm.transpose() - m).norm() < 1e-12);
     }
 
+    /// karst with one of its aft thrusters on a third joint (a copy of the aft one): three
+    /// joints, step size 10, so the generic (not size-specialised) loops, and guesses with
+    /// several free joints. On random instances with rate boxes from tight to wide (some
+    /// joints held, some free) the dense step has the Clarabel reference's objective (or lower, for a
+    /// negative-curvature step) and lies in the step box.
+    #[test]
+    fn three_joints_match_clarabel() {
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../scenarios/robots/karst.toml"
+        );
+        let mut robot = Robot::from_file(path).expect("karst loads");
+        robot.joints.push(robot.joints[1].clone());
+        let last = robot.mounts.len() - 1;
+        robot.mounts[last].joint = Some(2);
+        let (nj, n) = (robot.joint_count(), robot.thruster_count());
+        let thrust_box = [robot.thruster.min_thrust_n(), robot.thruster.max_thrust_n()];
+        let mut rng = crate::lsq::tests::Rng::new(7);
+        let mut held = 0;
+        for case in 0..200 {
+            let alpha: Vec<f64> = robot
+                .joints
+                .iter()
+                .map(|j| rng.uniform(j.min_rad, j.max_rad))
+                .collect();
+            let forces: Vec<f64> = (0..n)
+                .map(|_| rng.uniform(0.5 * thrust_box[0], 0.5 * thrust_box[1]))
+                .collect();
+            let lambda = Vector6::from_fn(|_, _| rng.uniform(-20.0, 20.0));
+            let w =
+                Vector6::from_fn(|k, _| rng.uniform(-1.0, 1.0) * if k < 3 { 30.0 } else { 3.0 });
+            let rate = rng.uniform(0.001, 0.5);
+            let lo: Vec<f64> = robot
+                .joints
+                .iter()
+                .zip(&alpha)
+                .map(|(j, a)| (j.min_rad - a).max(-rate))
+                .collect();
+            let hi: Vec<f64> = robot
+                .joints
+                .iter()
+                .zip(&alpha)
+                .map(|(j, a)| (j.max_rad - a).min(rate))
+                .collect();
+            let at = Linearisation {
+                alpha_rad: &alpha,
+                forces_n: &forces,
+                multipliers: &lambda,
+                wrench: &w,
+                dalpha_lo: &lo,
+                dalpha_hi: &hi,
+                thrust_box_n: thrust_box,
+                slack_weight: 1e6,
+                min_eigenvalue: 1e-3,
+                multiplier_limit: 100.0,
+            };
+            let mut dense = Predictor::new(&robot);
+            dense.build(&robot, &at);
+            assert!(dense.solve(100).converged, "case {case}");
+            let mut reference = Predictor::new(&robot);
+            reference.build(&robot, &at);
+            reference.solve_with_clarabel().expect("clarabel solves");
+            let (vd, vr) = (
+                dense.exact_objective(dense.step()),
+                dense.exact_objective(reference.step()),
+            );
+            assert!(
+                vd <= vr + 1e-8 * (1.0 + vr.abs()),
+                "case {case}: {vd} vs {vr}"
+            );
+            for (k, d) in dense.step().iter().enumerate() {
+                assert!(dense.lo[k] <= *d && *d <= dense.hi[k], "case {case}: {k}");
+            }
+            let at_bound = (0..nj).filter(|&j| {
+                let d = dense.step()[j];
+                d == dense.lo[j] || d == dense.hi[j]
+            });
+            held += usize::from(at_bound.count() > 0);
+        }
+        // The instances do exercise held joints.
+        assert!(held > 20, "{held}");
+    }
+
     #[test]
     fn cholesky_columns_factors() {
         let m = nalgebra::Matrix3::new(4.0, 2.0, 0.6, 2.0, 5.0, 1.0, 0.6, 1.0, 3.0);
