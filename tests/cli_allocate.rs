@@ -2,47 +2,13 @@
 //! answer, both spellings of negative numbers, and one-line errors (never a panic).
 
 use std::path::Path;
-use std::process::{Command, Output};
 
 use nalgebra::{Matrix3, Vector3};
 use rauv_geometry::Robot;
 use serde_json::Value;
 
-fn rauv(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_rauv"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("runs rauv")
-}
-
-fn json(args: &[&str]) -> Value {
-    let output = rauv(args);
-    assert!(
-        output.status.success(),
-        "{args:?}: {}",
-        String::from_utf8_lossy(&output.stderr)
-    );
-    serde_json::from_slice(&output.stdout).expect("stdout is JSON")
-}
-
-fn numbers(v: &Value) -> Vec<f64> {
-    v.as_array()
-        .expect("array")
-        .iter()
-        .map(|x| x.as_f64().expect("number"))
-        .collect()
-}
-
-/// Runs a failing command and returns its one-line stderr.
-fn fails(args: &[&str]) -> String {
-    let output = rauv(args);
-    let stderr = String::from_utf8_lossy(&output.stderr).into_owned();
-    assert!(!output.status.success(), "{args:?} succeeded");
-    assert!(!stderr.contains("panicked"), "{args:?} panicked: {stderr}");
-    assert_eq!(stderr.trim_end().lines().count(), 1, "{args:?}: {stderr}");
-    stderr
-}
+mod common;
+use common::{fails, json, numbers, rauv};
 
 #[test]
 fn json_shape() {

@@ -2,29 +2,14 @@
 //! one-line errors (never a panic) for bad files and bad angles.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
 use serde_json::Value;
 
+mod common;
+use common::{fails, json};
+
 fn root(rel: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join(rel)
-}
-
-fn rauv(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_rauv"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("runs rauv")
-}
-
-fn json(output: &Output) -> Value {
-    assert!(
-        output.status.success(),
-        "stderr: {}",
-        String::from_utf8_lossy(&output.stderr)
-    );
-    serde_json::from_slice(&output.stdout).expect("stdout is JSON")
 }
 
 /// Rows of numbers of a JSON array of arrays.
@@ -42,20 +27,9 @@ fn matrix(v: &Value) -> Vec<Vec<f64>> {
         .collect()
 }
 
-/// Runs a failing command and returns its one-line stderr.
-fn fails(args: &[&str]) -> String {
-    let output = rauv(args);
-    let stderr = String::from_utf8_lossy(&output.stderr).into_owned();
-    assert!(!output.status.success(), "{args:?} succeeded");
-    assert!(!stderr.contains("panicked"), "{args:?} panicked: {stderr}");
-    assert!(output.stdout.is_empty(), "{args:?} printed to stdout");
-    assert_eq!(stderr.trim_end().lines().count(), 1, "{args:?}: {stderr}");
-    stderr
-}
-
 #[test]
 fn karst_at_60_80_golden_values() {
-    let v = json(&rauv(&["matrix", "--alpha-deg", "60,80"]));
+    let v = json(&["matrix", "--alpha-deg", "60,80"]);
     let keys: Vec<&str> = v.as_object().unwrap().keys().map(String::as_str).collect();
     assert_eq!(keys.len(), 4, "{keys:?}");
     assert_eq!(
@@ -106,7 +80,7 @@ fn jointless_robot_with_or_without_empty_angles() {
         vec!["matrix", "--robot", robot, "--alpha-deg", ""],
         vec!["matrix", "--robot", robot],
     ] {
-        let v = json(&rauv(&args));
+        let v = json(&args);
         assert_eq!(v["alpha_deg"], Value::Array(vec![]));
         let a = matrix(&v["a"]);
         assert_eq!(a.len(), 6);
@@ -184,13 +158,13 @@ fn bad_robot_files() {
     );
     // The same file without the unknown key works, so the error above is the key's.
     let good = temp_file("good.toml", &karst);
-    json(&rauv(&[
+    json(&[
         "matrix",
         "--robot",
         good.to_str().unwrap(),
         "--alpha-deg",
         "60,80",
-    ]));
+    ]);
     std::fs::remove_dir_all(good.parent().unwrap()).unwrap();
 }
 

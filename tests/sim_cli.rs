@@ -2,17 +2,12 @@
 //! clear errors (never a panic) for bad scenario files and options.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
 use serde_json::Value;
 
-fn rauv(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_rauv"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("runs rauv")
-}
+mod common;
+use common::rauv;
 
 /// A fresh directory under the target dir, removed when dropped.
 struct TempDir(PathBuf);

@@ -22,5 +22,5 @@ mod robot;
 pub mod thruster;
 
 pub use error::GeometryError;
-pub use robot::{ColumnDerivatives, Joint, Mount, Pose, Robot};
+pub use robot::{toml_error_line, ColumnDerivatives, Joint, Mount, Pose, Robot};
 pub use thruster::{DeadZone, ThrusterModel};

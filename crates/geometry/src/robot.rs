@@ -136,7 +136,7 @@ impl Robot {
     pub fn from_toml_str(text: &str, base_dir: &Path) -> Result<Self, GeometryError> {
         let file: RobotFile = toml::from_str(text).map_err(|e| GeometryError::Parse {
             path: PathBuf::new(),
-            message: one_line(text, &e),
+            message: toml_error_line(text, &e),
         })?;
         file.build(base_dir)
     }
@@ -312,9 +312,10 @@ struct MountFile {
     direction: [f64; 3],
 }
 
-/// The parser's message on one line, `line L, column C: message`: toml's own `Display` is a
-/// multi-line snippet, which breaks one-line error reports.
-fn one_line(text: &str, e: &toml::de::Error) -> String {
+/// A TOML parse error of `text` on one line, `line L, column C: message`: toml's own
+/// `Display` is a multi-line snippet, which breaks one-line error reports. Every rauv file
+/// reader (robots here, scenarios in `rauv-sim`) reports through it.
+pub fn toml_error_line(text: &str, e: &toml::de::Error) -> String {
     let message = e.message().trim().replace('\n', "; ");
     match e.span() {
         Some(span) => {

@@ -341,7 +341,7 @@ impl Scenario {
     pub fn from_toml_str(text: &str, path: &Path) -> Result<Self, SimError> {
         let file: ScenarioFile = toml::from_str(text).map_err(|e| SimError::Parse {
             path: path.to_path_buf(),
-            message: one_line(text, &e),
+            message: rauv_geometry::toml_error_line(text, &e),
         })?;
         let invalid = |key: &str, reason: String| SimError::Invalid {
             path: path.to_path_buf(),
@@ -482,21 +482,6 @@ impl Scenario {
             })?;
         self.file.duration_s = duration_s;
         Ok(())
-    }
-}
-
-/// The parser's message as `line L, column C: message` (toml's `Display` spans several
-/// lines with a source snippet; error reports here are one line).
-fn one_line(text: &str, e: &toml::de::Error) -> String {
-    let message = e.message().trim().replace('\n', "; ");
-    match e.span() {
-        Some(span) => {
-            let before = text.get(..span.start).unwrap_or(text);
-            let line = before.matches('\n').count() + 1;
-            let column = before.len() - before.rfind('\n').map_or(0, |k| k + 1) + 1;
-            format!("line {line}, column {column}: {message}")
-        }
-        None => message,
     }
 }
 
