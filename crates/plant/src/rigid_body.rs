@@ -450,9 +450,8 @@ mod tests {
         (s.velocity_body_m_s.x - u).abs() + (s.position_ned_m.x - x).abs()
     }
 
-    #[test]
-    fn rk4_global_error_is_fourth_order_on_surge() {
-        let errors: Vec<f64> = [0.6, 0.3, 0.15].iter().map(|&dt| surge_error(dt)).collect();
+    /// Global errors at step sizes halved each time shrink ~16x per halving (RK4).
+    fn assert_fourth_order(errors: &[f64]) {
         for pair in errors.windows(2) {
             let ratio = pair[0] / pair[1];
             assert!(
@@ -460,6 +459,12 @@ mod tests {
                 "errors {errors:?}, ratio {ratio}"
             );
         }
+    }
+
+    #[test]
+    fn rk4_global_error_is_fourth_order_on_surge() {
+        let errors: Vec<f64> = [0.6, 0.3, 0.15].iter().map(|&dt| surge_error(dt)).collect();
+        assert_fourth_order(&errors);
     }
 
     #[test]
@@ -482,13 +487,7 @@ mod tests {
             plant.state().attitude.angle_to(&exact)
         };
         let errors: Vec<f64> = [0.4, 0.2, 0.1].iter().map(|&dt| error(dt)).collect();
-        for pair in errors.windows(2) {
-            let ratio = pair[0] / pair[1];
-            assert!(
-                (12.0..20.0).contains(&ratio),
-                "errors {errors:?}, ratio {ratio}"
-            );
-        }
+        assert_fourth_order(&errors);
     }
 
     #[test]
