@@ -30,22 +30,44 @@ pub struct SimArgs {
 
 /// The scenario file of a name or path: an existing file as given, else
 /// scenarios/NAME.toml beside the working directory, else beside the workspace.
-fn scenario_path(given: &str) -> PathBuf {
+fn scenario_path(given: &str) -> Result<PathBuf> {
     let as_given = PathBuf::from(given);
     if as_given.is_file() || given.ends_with(".toml") {
-        return as_given;
+        return Ok(as_given);
     }
     let relative = Path::new("scenarios").join(format!("{given}.toml"));
+    let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join(&relative);
     if relative.is_file() {
-        relative
+        Ok(relative)
+    } else if shipped.is_file() {
+        Ok(shipped)
     } else {
-        Path::new(env!("CARGO_MANIFEST_DIR")).join(relative)
+        anyhow::bail!(
+            "no scenario `{given}`: not a file, and no scenarios/{given}.toml (shipped: {})",
+            shipped_scenarios(shipped.parent().unwrap_or(Path::new("."))).join(", ")
+        )
     }
+}
+
+/// The scenario names in a scenarios directory, sorted.
+fn shipped_scenarios(dir: &Path) -> Vec<String> {
+    let mut names: Vec<String> = std::fs::read_dir(dir)
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter_map(|entry| {
+            let path = entry.path();
+            let is_toml = path.extension().is_some_and(|e| e == "toml");
+            is_toml.then(|| path.file_stem()?.to_str().map(str::to_owned))?
+        })
+        .collect();
+    names.sort();
+    names
 }
 
 /// Runs `rauv sim`.
 pub fn sim(args: SimArgs) -> Result<()> {
-    let path = scenario_path(&args.scenario);
+    let path = scenario_path(&args.scenario)?;
     let mut scenario = Scenario::load(&path)?;
     if let Some(name) = &args.case {
         scenario.select_case(name)?;

@@ -209,7 +209,16 @@ fn missing_robot_file_names_both_files_and_the_key() {
 }
 
 #[test]
-fn missing_scenario_file_is_an_error() {
+fn unknown_scenario_name_lists_the_shipped_ones() {
     let output = rauv(&["sim", "no-such-scenario"]);
-    fails_clearly(&output, &["no-such-scenario"]);
+    fails_clearly(
+        &output,
+        &["no-such-scenario", "ellipse", "pool", "station-keep"],
+    );
+}
+
+#[test]
+fn missing_scenario_file_is_an_error() {
+    let output = rauv(&["sim", "no-such-scenario.toml"]);
+    fails_clearly(&output, &["no-such-scenario.toml", "No such file"]);
 }
