@@ -167,10 +167,16 @@ fn unknown_key_in_a_nested_table_names_it() {
 #[test]
 fn bad_values_name_the_key() {
     let dir = TempDir::new("sim-cli-bad-values");
-    let cases: [(&str, &str, &str); 7] = [
+    let cases: [(&str, &str, &str); 8] = [
         // More samples than a run may hold in memory.
         ("duration_s = 210.0", "duration_s = 1e12", "duration_s"),
         ("dt_s = 0.1", "dt_s = -0.1", "dt_s"),
+        // serde alone would read the first three masses and drop the fourth.
+        (
+            "mass_kg = [15.0, 15.0, 15.0]",
+            "mass_kg = [15.0, 15.0, 15.0, 1.0]",
+            "plant.mass_kg`: 4 values where 3",
+        ),
         (
             "alpha_deg = [70.0, 70.0]",
             "alpha_deg = [30.0, 70.0]",

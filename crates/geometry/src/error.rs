@@ -62,6 +62,14 @@ pub enum GeometryError {
         /// What is wrong.
         reason: String,
     },
+    /// Two joints or two thrusters share a name, so a reference to it would be ambiguous.
+    #[error("{kind} name `{name}` is used twice")]
+    DuplicateName {
+        /// `joint` or `thruster`.
+        kind: &'static str,
+        /// The name.
+        name: String,
+    },
     /// The robot has no thrusters.
     #[error("the robot has no thrusters")]
     NoThrusters,
@@ -90,10 +98,10 @@ pub enum GeometryError {
     },
 }
 
-/// Degrees converted from radians, rounded to 1e-9 so that 30 deg prints as 30, not as
-/// 29.999999999999996.
+/// Degrees converted from radians, rounded to 1e-12 so that 30 deg prints as 30, not as
+/// 29.999999999999996, while an angle just past a limit still shows how far past.
 fn readable(deg: f64) -> f64 {
-    (deg * 1e9).round() / 1e9
+    (deg * 1e12).round() / 1e12
 }
 
 impl GeometryError {

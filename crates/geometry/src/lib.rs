@@ -20,7 +20,9 @@
 mod error;
 mod robot;
 pub mod thruster;
+mod toml_text;
 
 pub use error::GeometryError;
-pub use robot::{toml_error_line, ColumnDerivatives, Joint, Mount, Pose, Robot};
+pub use robot::{ColumnDerivatives, Joint, Mount, Pose, Robot};
 pub use thruster::{DeadZone, ThrusterModel};
+pub use toml_text::{parse_toml, toml_error_line};

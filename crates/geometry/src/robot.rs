@@ -7,6 +7,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::GeometryError;
 use crate::thruster::{ThrusterModel, ThrusterModelFile};
+use crate::toml_text::parse_toml;
 
 /// A revolute joint whose angle moves one or more thrusters.
 #[derive(Clone, Debug, PartialEq)]
@@ -99,6 +100,18 @@ impl Robot {
                 });
             }
         }
+        first_duplicate(joints.iter().map(|j| j.name.as_str())).map_or(Ok(()), |name| {
+            Err(GeometryError::DuplicateName {
+                kind: "joint",
+                name: name.into(),
+            })
+        })?;
+        first_duplicate(mounts.iter().map(|m| m.name.as_str())).map_or(Ok(()), |name| {
+            Err(GeometryError::DuplicateName {
+                kind: "thruster",
+                name: name.into(),
+            })
+        })?;
         for mount in &mounts {
             if let Some(j) = mount.joint {
                 if j >= joints.len() {
@@ -111,6 +124,15 @@ impl Robot {
         }
         if mounts.is_empty() {
             return Err(GeometryError::NoThrusters);
+        }
+        // A joint that carries no thruster would be a free variable of the allocation.
+        for (j, joint) in joints.iter().enumerate() {
+            if !mounts.iter().any(|m| m.joint == Some(j)) {
+                return Err(GeometryError::InvalidJoint {
+                    joint: joint.name.clone(),
+                    reason: "no thruster is mounted on it".into(),
+                });
+            }
         }
         Ok(Self {
             name: name.into(),
@@ -134,9 +156,9 @@ impl Robot {
 
     /// Parses a robot from TOML text; `base_dir` resolves the thruster table path.
     pub fn from_toml_str(text: &str, base_dir: &Path) -> Result<Self, GeometryError> {
-        let file: RobotFile = toml::from_str(text).map_err(|e| GeometryError::Parse {
+        let file: RobotFile = parse_toml(text).map_err(|message| GeometryError::Parse {
             path: PathBuf::new(),
-            message: toml_error_line(text, &e),
+            message,
         })?;
         file.build(base_dir)
     }
@@ -312,20 +334,10 @@ struct MountFile {
     direction: [f64; 3],
 }
 
-/// A TOML parse error of `text` on one line, `line L, column C: message`: toml's own
-/// `Display` is a multi-line snippet, which breaks one-line error reports. Every rauv file
-/// reader (robots here, scenarios in `rauv-sim`) reports through it.
-pub fn toml_error_line(text: &str, e: &toml::de::Error) -> String {
-    let message = e.message().trim().replace('\n', "; ");
-    match e.span() {
-        Some(span) => {
-            let before = text.get(..span.start).unwrap_or(text);
-            let line = before.matches('\n').count() + 1;
-            let column = before.len() - before.rfind('\n').map_or(0, |k| k + 1) + 1;
-            format!("line {line}, column {column}: {message}")
-        }
-        None => message,
-    }
+/// The first name that occurs twice.
+fn first_duplicate<'a>(names: impl Iterator<Item = &'a str>) -> Option<&'a str> {
+    let mut seen = std::collections::BTreeSet::new();
+    names.into_iter().find(|name| !seen.insert(*name))
 }
 
 fn unit(thruster: &str, key: &str, v: [f64; 3]) -> Result<Unit<Vector3<f64>>, GeometryError> {

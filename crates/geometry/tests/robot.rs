@@ -561,3 +561,42 @@ fn bad_joint_limits() {
         "{s:?}"
     );
 }
+
+#[test]
+fn extra_array_values_are_a_parse_error_naming_the_key() {
+    let text = robot_with_thruster(&GOOD_THRUSTER.replace(
+        "direction = [1.0, 0.0, 0.0]",
+        "direction = [1.0, 0.0, 0.0, 5.0]",
+    ));
+    let (s, f, path) = both_errors(&text);
+    assert!(matches!(s, GeometryError::Parse { .. }), "{s:?}");
+    assert_names_file(&f, &path, &["thrusters[0].direction", "4 values where 3"]);
+}
+
+#[test]
+fn duplicate_names_and_idle_joints_are_errors() {
+    let second = format!("[[thrusters]]\nname = \"t1\"\n{GOOD_THRUSTER}\n");
+    let (s, _, _) = both_errors(&format!("{}{second}", robot_with_thruster(GOOD_THRUSTER)));
+    assert_eq!(
+        s,
+        GeometryError::DuplicateName {
+            kind: "thruster",
+            name: "t1".into()
+        }
+    );
+    let joint = "[[joints]]\nname = \"j\"\nmin_deg = 0.0\nmax_deg = 9.0\nrate_max_deg_s = 1.0\nreference_deg = 0.0\n";
+    let (s, _, _) = both_errors(&format!("{}{joint}", robot_with_thruster(GOOD_THRUSTER)));
+    assert_eq!(
+        s,
+        GeometryError::DuplicateName {
+            kind: "joint",
+            name: "j".into()
+        }
+    );
+    let idle = joint.replace("\"j\"", "\"k\"");
+    let (s, _, _) = both_errors(&format!("{}{idle}", robot_with_thruster(GOOD_THRUSTER)));
+    assert!(
+        matches!(&s, GeometryError::InvalidJoint { joint, reason } if joint == "k" && reason.contains("no thruster")),
+        "{s:?}"
+    );
+}

@@ -339,10 +339,11 @@ impl Scenario {
     /// Parses and checks scenario text; `path` names it in errors and resolves the robot
     /// file.
     pub fn from_toml_str(text: &str, path: &Path) -> Result<Self, SimError> {
-        let file: ScenarioFile = toml::from_str(text).map_err(|e| SimError::Parse {
-            path: path.to_path_buf(),
-            message: rauv_geometry::toml_error_line(text, &e),
-        })?;
+        let file: ScenarioFile =
+            rauv_geometry::parse_toml(text).map_err(|message| SimError::Parse {
+                path: path.to_path_buf(),
+                message,
+            })?;
         let invalid = |key: &str, reason: String| SimError::Invalid {
             path: path.to_path_buf(),
             key: key.to_string(),

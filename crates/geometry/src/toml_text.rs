@@ -1,0 +1,122 @@
+//! Reading rauv's TOML files (robots here, scenarios in `rauv-sim`) with one-line errors.
+
+use serde::de::DeserializeOwned;
+use serde::Serialize;
+
+/// Parses `text` as a `T`, with every error on one line (`line L, column C: message` or
+/// `key `K`: message`). Beyond what serde checks, a fixed-size array written with extra
+/// values is an error: serde reads the first N values of a longer TOML array and drops the
+/// rest without a word, which would let a typo such as a fourth gain pass unnoticed.
+pub fn parse_toml<T: DeserializeOwned + Serialize>(text: &str) -> Result<T, String> {
+    let parsed: T = toml::from_str(text).map_err(|e| toml_error_line(text, &e))?;
+    let written: toml::Value = text
+        .parse::<toml::Table>()
+        .map(toml::Value::Table)
+        .map_err(|e| toml_error_line(text, &e))?;
+    // What the typed value holds, as TOML; skipped optional keys simply do not appear.
+    let read = toml::Value::try_from(&parsed).map_err(|e| e.to_string())?;
+    check_lengths("", &written, &read)?;
+    Ok(parsed)
+}
+
+/// The first array in `written` longer or shorter than its counterpart in `read`, as an
+/// error naming its key; parts of the trees that differ in kind are not compared.
+fn check_lengths(key: &str, written: &toml::Value, read: &toml::Value) -> Result<(), String> {
+    match (written, read) {
+        (toml::Value::Table(w), toml::Value::Table(r)) => {
+            for (name, value) in w {
+                if let Some(counterpart) = r.get(name) {
+                    let key = if key.is_empty() {
+                        name.clone()
+                    } else {
+                        format!("{key}.{name}")
+                    };
+                    check_lengths(&key, value, counterpart)?;
+                }
+            }
+            Ok(())
+        }
+        (toml::Value::Array(w), toml::Value::Array(r)) => {
+            if w.len() != r.len() {
+                return Err(format!(
+                    "key `{key}`: {} values where {} are expected",
+                    w.len(),
+                    r.len()
+                ));
+            }
+            for (k, (w, r)) in w.iter().zip(r).enumerate() {
+                check_lengths(&format!("{key}[{k}]"), w, r)?;
+            }
+            Ok(())
+        }
+        _ => Ok(()),
+    }
+}
+
+/// A TOML parse error of `text` on one line, `line L, column C: message`: toml's own
+/// `Display` is a multi-line snippet, which breaks one-line error reports.
+pub fn toml_error_line(text: &str, e: &toml::de::Error) -> String {
+    let message = e.message().trim().replace('\n', "; ");
+    match e.span() {
+        Some(span) => {
+            let before = text.get(..span.start).unwrap_or(text);
+            let line = before.matches('\n').count() + 1;
+            let column = before.len() - before.rfind('\n').map_or(0, |k| k + 1) + 1;
+            format!("line {line}, column {column}: {message}")
+        }
+        None => message,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde::Deserialize;
+
+    #[derive(Debug, Deserialize, Serialize, PartialEq)]
+    #[serde(deny_unknown_fields)]
+    struct Sample {
+        v: [f64; 3],
+        points: Vec<[f64; 2]>,
+        inner: Option<Inner>,
+    }
+
+    #[derive(Debug, Deserialize, Serialize, PartialEq)]
+    #[serde(deny_unknown_fields)]
+    struct Inner {
+        w: [f64; 2],
+    }
+
+    #[test]
+    fn exact_lengths_parse() {
+        let s: Sample = parse_toml("v = [1, 2, 3]\npoints = [[1, 2], [3, 4]]\n").unwrap();
+        assert_eq!(s.v, [1.0, 2.0, 3.0]);
+        assert_eq!(s.points.len(), 2);
+        assert!(s.inner.is_none());
+    }
+
+    #[test]
+    fn extra_values_name_the_key() {
+        let long = |text| parse_toml::<Sample>(text).unwrap_err();
+        assert_eq!(
+            long("v = [1, 2, 3, 4]\npoints = []\n"),
+            "key `v`: 4 values where 3 are expected"
+        );
+        assert_eq!(
+            long("v = [1, 2, 3]\npoints = [[1, 2], [3, 4, 5]]\n"),
+            "key `points[1]`: 3 values where 2 are expected"
+        );
+        assert_eq!(
+            long("v = [1, 2, 3]\npoints = []\n[inner]\nw = [1, 2, 3]\n"),
+            "key `inner.w`: 3 values where 2 are expected"
+        );
+    }
+
+    #[test]
+    fn short_arrays_and_syntax_errors_stay_serde_errors_on_one_line() {
+        let e = parse_toml::<Sample>("v = [1, 2]\npoints = []\n").unwrap_err();
+        assert!(e.starts_with("line 1, column 5:"), "{e}");
+        let e = parse_toml::<Sample>("v = [1,\n").unwrap_err();
+        assert!(e.starts_with("line 2,") && !e.contains('\n'), "{e}");
+    }
+}
