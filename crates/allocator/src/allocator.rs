@@ -2,7 +2,7 @@
 //! dead-zone compensation and PWM, one sample per [`Allocator::step`].
 
 use nalgebra::Vector6;
-use rauv_geometry::{ColumnDerivatives, Robot};
+use rauv_geometry::{ColumnDerivatives, DeadZone, Robot};
 
 use crate::corrector::Corrector;
 use crate::error::{AllocError, ConfigError};
@@ -104,6 +104,8 @@ pub struct Allocator {
     pin_lo: Vec<f64>,
     pin_hi: Vec<f64>,
     corrected: Vec<f64>,
+    /// A re-solve with pinned thrusts, before it is kept as the output.
+    candidate: Vec<f64>,
     out: Allocation,
 }
 
@@ -165,6 +167,7 @@ impl Allocator {
             pin_lo: vec![min_n; n],
             pin_hi: vec![max_n; n],
             corrected: vec![0.0; n],
+            candidate: vec![0.0; n],
             robot,
             settings,
         })
@@ -395,7 +398,8 @@ impl Allocator {
 
     /// Corrector at `A(alpha_new)`, then dead-zone compensation: thrusts the thruster
     /// cannot produce are pinned at their rounded value and the corrector is solved once
-    /// more, so the other thrusters make up the difference.
+    /// more, so the other thrusters make up the difference; with `round-to-min` also with
+    /// them pinned at zero; and no thrust at all. The cheapest candidate is kept.
     fn correct(&mut self, wrench: &Vector6<f64>, status: &mut Status) {
         let w: [f64; WRENCH] = (*wrench).into();
         let cap = self.settings.corrector_max_iterations;
@@ -424,18 +428,56 @@ impl Allocator {
                 self.pin_hi[i] = self.f_hi[i];
             }
         }
-        let out = &mut self.out.forces_n;
-        out.copy_from_slice(&self.corrected);
+        self.out.forces_n.copy_from_slice(&self.corrected);
         // Without a pinned thrust every thrust is already its own compensation.
-        if any_pinned {
-            let second = self
-                .pinned
-                .solve(&self.a, &w, &self.pin_lo, &self.pin_hi, out, cap);
-            status.corrector_iterations += second.iterations;
-            status.iteration_limit_hit |= !second.converged;
-            for f in out.iter_mut() {
-                *f = thruster.compensate(*f);
+        if !any_pinned {
+            return;
+        }
+        self.resolve_pinned(&w, status);
+        std::mem::swap(&mut self.out.forces_n, &mut self.candidate);
+        if self.robot.thruster.dead_zone == DeadZone::RoundToMin {
+            // Rounding every small thrust up can overshoot a small demand by more than the
+            // demand itself (seven thrusters at their smallest thrust for a 0.5 N surge), so
+            // the same thrusts pinned at zero are tried too; of the candidates, the one with
+            // the lowest eq. (15) objective at the thrusts the thrusters make is kept.
+            for (lo, hi) in self.pin_lo.iter_mut().zip(&mut self.pin_hi) {
+                if lo == hi {
+                    (*lo, *hi) = (0.0, 0.0);
+                }
             }
+            self.resolve_pinned(&w, status);
+            self.keep_cheaper_candidate();
+        }
+        // A re-solve can push other thrusts into the dead zone, and their rounding can
+        // unbalance the rest (near a singular configuration, where they fight each other):
+        // no thrust at all is the last candidate.
+        self.candidate.fill(0.0);
+        self.keep_cheaper_candidate();
+    }
+
+    /// Keeps `candidate` as the output if eq. (15)'s objective is lower there.
+    fn keep_cheaper_candidate(&mut self) {
+        if self.pinned.objective(&self.candidate) < self.pinned.objective(&self.out.forces_n) {
+            std::mem::swap(&mut self.out.forces_n, &mut self.candidate);
+        }
+    }
+
+    /// The corrector re-solved from its first solution with the thrusts pinned in
+    /// `pin_lo`/`pin_hi`, compensated, in `candidate`.
+    fn resolve_pinned(&mut self, w: &[f64; WRENCH], status: &mut Status) {
+        self.candidate.copy_from_slice(&self.corrected);
+        let outcome = self.pinned.solve(
+            &self.a,
+            w,
+            &self.pin_lo,
+            &self.pin_hi,
+            &mut self.candidate,
+            self.settings.corrector_max_iterations,
+        );
+        status.corrector_iterations += outcome.iterations;
+        status.iteration_limit_hit |= !outcome.converged;
+        for f in &mut self.candidate {
+            *f = self.robot.thruster.compensate(*f);
         }
     }
 

@@ -104,6 +104,22 @@ impl Corrector {
         self.lsq.solve(&problem, forces, max_iterations)
     }
 
+    /// The objective `||W_F F||^2 + ||W_B (A F - w)||^2` of the last solved problem at
+    /// `forces`, e.g. at thrusts changed after the solve. Allocates nothing.
+    pub fn objective(&self, forces: &[f64]) -> f64 {
+        let rows = WRENCH + self.n;
+        (0..rows)
+            .map(|i| {
+                let mf: f64 = forces
+                    .iter()
+                    .enumerate()
+                    .map(|(j, f)| self.m[j * rows + i] * f)
+                    .sum();
+                (mf - self.b[i]).powi(2)
+            })
+            .sum()
+    }
+
     /// Gradient of `1/2` the objective at the last solution (see [`BoxLsq::gradient`]):
     /// the thrust-bound multipliers.
     pub fn gradient(&self) -> &[f64] {

@@ -9,7 +9,7 @@ use nalgebra::{DMatrix, DVector, Vector6};
 use proptest::prelude::*;
 use proptest::test_runner::FileFailurePersistence;
 use rauv_allocator::{Allocator, Mode, Settings};
-use rauv_geometry::Robot;
+use rauv_geometry::{DeadZone, Robot};
 
 fn allocator(robot: &Robot, mode: Mode) -> Allocator {
     let settings = Settings {
@@ -321,4 +321,69 @@ fn saturation_and_residual_are_reported() {
         .unwrap();
     assert!(out.saturated.iter().any(|&s| s));
     assert!(out.residual[0] > 500.0);
+}
+
+/// Eq. (15)'s objective `||W_F F||^2 + ||W_B (A F - w)||^2` at the thrusts `forces`.
+fn corrector_objective(robot: &Robot, alpha: &[f64], forces: &[f64], w: &Vector6<f64>) -> f64 {
+    let s = Settings::default();
+    let wrench_error = wrench_of(robot, alpha, forces) - w;
+    let thrust_part: f64 = forces.iter().map(|f| (s.thrust_weight * f).powi(2)).sum();
+    let wrench_part: f64 = wrench_error
+        .iter()
+        .zip(&s.wrench_weights)
+        .map(|(e, wb)| (wb * e).powi(2))
+        .sum();
+    thrust_part + wrench_part
+}
+
+proptest! {
+    #![proptest_config(config(96))]
+
+    /// Small demands, where thrusts fall in the dead zone or near it, are never served
+    /// worse in the corrector's objective than by commanding no thrust at all, in either
+    /// dead-zone mode: rounding every small thrust up to the smallest one the thruster
+    /// makes can overshoot by more than the demand, and rounding thrusts that cancel each
+    /// other (near a singular configuration) can unbalance the rest.
+    #[test]
+    fn dead_zone_compensation_never_does_worse_than_no_thrust(
+        start in prop::array::uniform2(fraction()),
+        u in prop::array::uniform6(-1.0f64..1.0),
+        scale in 0.0f64..3.0,
+        round_to_min in any::<bool>(),
+    ) {
+        let mut robot = karst();
+        robot.thruster.dead_zone = if round_to_min {
+            DeadZone::RoundToMin
+        } else {
+            DeadZone::RoundToZero
+        };
+        let alpha = angles(&robot, &start);
+        let w = Vector6::from(u) * scale;
+        let mut alloc = allocator(&robot, Mode::Fixed);
+        alloc.reset(&alpha).unwrap();
+        let out = alloc.step(&w).unwrap();
+        let served = corrector_objective(&robot, &alpha, &out.forces_n, &w);
+        let nothing = corrector_objective(&robot, &alpha, &[0.0; 7], &w);
+        prop_assert!(served <= nothing * (1.0 + 1e-12), "{served} > {nothing}");
+    }
+}
+
+/// Regression: a 0.5 N surge demand at 70/70 put all seven thrusters at their smallest
+/// thrust (0.39 N), making 2.49 N: a residual of 1.99 N, four times the demand.
+#[test]
+fn regression_small_surge_is_not_overshot() {
+    let robot = karst();
+    let alpha = [70f64.to_radians(); 2];
+    for surge in [1e-9, 0.1, 0.5, 1.0, 1.5, 2.0] {
+        let mut alloc = allocator(&robot, Mode::Fixed);
+        alloc.reset(&alpha).unwrap();
+        let out = alloc
+            .step(&Vector6::new(surge, 0.0, 0.0, 0.0, 0.0, 0.0))
+            .unwrap();
+        assert!(
+            out.residual.norm() <= surge * (1.0 + 1e-12),
+            "surge {surge} N: residual {}",
+            out.residual.norm()
+        );
+    }
 }
