@@ -24,7 +24,7 @@ pub struct SimArgs {
     #[arg(long)]
     pub case: Option<String>,
     /// Replace the scenario's duration (s), e.g. for a quick check.
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub duration_s: Option<f64>,
 }
 
@@ -35,8 +35,16 @@ fn scenario_path(given: &str) -> Result<PathBuf> {
     if as_given.is_file() || given.ends_with(".toml") {
         return Ok(as_given);
     }
+    let shipped_dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
+    let shipped_names = || shipped_scenarios(&shipped_dir).join(", ");
+    if as_given.is_dir() {
+        anyhow::bail!(
+            "`{given}` is a directory, not a scenario file (shipped: {})",
+            shipped_names()
+        );
+    }
     let relative = Path::new("scenarios").join(format!("{given}.toml"));
-    let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join(&relative);
+    let shipped = shipped_dir.join(format!("{given}.toml"));
     if relative.is_file() {
         Ok(relative)
     } else if shipped.is_file() {
@@ -44,7 +52,7 @@ fn scenario_path(given: &str) -> Result<PathBuf> {
     } else {
         anyhow::bail!(
             "no scenario `{given}`: not a file, and no scenarios/{given}.toml (shipped: {})",
-            shipped_scenarios(shipped.parent().unwrap_or(Path::new("."))).join(", ")
+            shipped_names()
         )
     }
 }

@@ -128,6 +128,23 @@ fn bad_input_is_a_one_line_error() {
 }
 
 /// The bench's JSON shape (timings themselves are never asserted).
+/// Regression: the residual of a huge but finite demand was printed as `null` (its sum of
+/// squares overflowed); every mode now reports it as a number, about the demand itself.
+#[test]
+fn huge_finite_demand_reports_a_finite_residual() {
+    let v = json(&[
+        "allocate",
+        "--mode",
+        "fixed",
+        "--alpha-deg",
+        "60,60",
+        "--wrench",
+        "1e160,0,0,0,0,0",
+    ]);
+    let residual = v["residual"].as_f64().expect("a number");
+    assert!((residual / 1e160 - 1.0).abs() < 1e-6, "{residual}");
+}
+
 #[test]
 fn bench_json_shape() {
     let v = json(&["bench", "--cases", "2", "--json"]);

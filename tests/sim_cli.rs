@@ -118,6 +118,8 @@ fn writes_the_table_summary_csv_and_figures() {
     );
     assert_eq!(cases[0]["name"], "fixed-70");
     assert_eq!(cases[0]["steps"], 50);
+    // 5 s end before the scenario's 30 s settling time: no tracking error is scored.
+    assert!(cases[0]["error_rms_m"].is_null(), "{}", cases[0]);
     assert_eq!(
         cases[0]["final_alpha_deg"].as_array().map(Vec::len),
         Some(2)

@@ -77,7 +77,7 @@ fn every_case_follows_the_path_after_the_approach() {
             r.name
         );
         // The summary reports the same statistic.
-        assert!((r.summary.error_max_m - worst).abs() < 1e-12);
+        assert!((r.summary.error_max_m.expect("scored") - worst).abs() < 1e-12);
         // And the robot really went round: the path starts at (60, 0) heading east, so the
         // west side (y < -50 m) comes after about three quarters of the lap.
         let y = r.log.column("y_m").expect("y");

@@ -19,7 +19,7 @@ pub struct Status {
     /// Active-set iterations spent on predictor QPs (summed over the SQP iterations in
     /// `converged` mode; 0 in `fixed` and `pinv`).
     pub predictor_iterations: usize,
-    /// Active-set iterations of the corrector, including the re-solve after dead-zone
+    /// Active-set iterations of the corrector, including the re-solves after dead-zone
     /// compensation (0 in `pinv`).
     pub corrector_iterations: usize,
     /// The QP with the exact Hessian was not convex enough (its Schur complement had an

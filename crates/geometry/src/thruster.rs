@@ -67,6 +67,13 @@ pub struct ThrusterModel {
 impl ThrusterModelFile {
     /// Reads the table this section names, relative to `base_dir`.
     pub fn load(&self, base_dir: &Path) -> Result<ThrusterModel, GeometryError> {
+        // The robot file's own keys first, so that their errors name that file, not the table.
+        check_dead_band(self.dead_band_us, self.neutral_us).map_err(|message| {
+            GeometryError::Parse {
+                path: PathBuf::new(),
+                message: format!("thruster_model.{message}"),
+            }
+        })?;
         let path = base_dir.join(&self.table);
         let text = std::fs::read_to_string(&path).map_err(|e| GeometryError::Io {
             path: path.clone(),
@@ -85,8 +92,25 @@ impl ThrusterModelFile {
     }
 }
 
+/// Checks the dead band and the neutral PWM: finite, increasing, neutral inside.
+fn check_dead_band([low, high]: [f64; 2], neutral_us: f64) -> Result<(), String> {
+    if !(low.is_finite() && high.is_finite() && low < high) {
+        return Err(format!(
+            "dead_band_us [{low}, {high}] must be finite and increasing"
+        ));
+    }
+    if !(low <= neutral_us && neutral_us <= high) {
+        return Err(format!(
+            "neutral_us {neutral_us} is outside dead_band_us [{low}, {high}]"
+        ));
+    }
+    Ok(())
+}
+
 /// Parses a CSV table with a header naming `pwm_us`, `force_kgf` and `power_w`.
 pub fn parse_table(text: &str) -> Result<Vec<TableRow>, String> {
+    // Spreadsheets often save CSV with a UTF-8 byte-order mark.
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let mut lines = text
         .lines()
         .enumerate()
@@ -165,12 +189,8 @@ impl ThrusterModel {
         {
             return Err("power_w must be positive wherever thrust is non-zero".into());
         }
+        check_dead_band(dead_band_us, neutral_us)?;
         let [low, high] = dead_band_us;
-        if !(low <= neutral_us && neutral_us <= high) {
-            return Err(format!(
-                "neutral_us {neutral_us} is outside dead_band_us [{low}, {high}]"
-            ));
-        }
         let last_reverse = rows
             .iter()
             .rposition(|r| r.thrust_n < 0.0 && r.pwm_us < low)
@@ -190,9 +210,9 @@ impl ThrusterModel {
             .iter()
             .any(|r| r.thrust_n != 0.0)
         {
-            return Err(
-                "the rows between the reverse and forward sides must have zero thrust".into(),
-            );
+            return Err(format!(
+                "the table has non-zero thrust inside dead_band_us [{low}, {high}]"
+            ));
         }
         Ok(Self {
             rows,

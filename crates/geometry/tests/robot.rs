@@ -600,3 +600,15 @@ fn duplicate_names_and_idle_joints_are_errors() {
         "{s:?}"
     );
 }
+
+/// Regression: an inverted dead band was reported against the thruster table, not the
+/// robot file that holds the key.
+#[test]
+fn bad_dead_band_names_the_robot_file_and_key() {
+    let text = robot_with_thruster(GOOD_THRUSTER).replace(
+        "dead_band_us = [1475.0, 1525.0]",
+        "dead_band_us = [1525.0, 1475.0]",
+    );
+    let (_, f, path) = both_errors(&text);
+    assert_names_file(&f, &path, &["thruster_model.dead_band_us", "1525"]);
+}

@@ -314,3 +314,13 @@ fn neutral_outside_dead_band_is_an_error() {
     let e = ThrusterModel::new(rows(), [1475.0, 1525.0], 1600.0, DeadZone::RoundToMin).unwrap_err();
     assert!(e.contains("neutral_us"), "{e}");
 }
+
+/// A table saved with a UTF-8 byte-order mark (as spreadsheets do) reads as without one.
+#[test]
+fn byte_order_mark_is_ignored() {
+    let text = table_text();
+    assert_eq!(
+        parse_table(&format!("\u{feff}{text}")).unwrap(),
+        parse_table(&text).unwrap()
+    );
+}

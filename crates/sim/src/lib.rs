@@ -74,14 +74,16 @@ pub fn comparison_table(results: &[CaseResult]) -> String {
                 .collect::<Vec<_>>()
                 .join("/")
         };
+        // No tracking statistic when the run ended before `metrics.settle_s`.
+        let error = |e: Option<f64>| e.map_or("-".to_string(), |e| format!("{e:.3}"));
         let _ = writeln!(
             out,
-            "{:<width$}  {:>12.1}  {:>9.3}  {:>9.3}  {:>9.3}  {:>13}  {:>7.1}  {:>9.3}  {:>7.2}",
+            "{:<width$}  {:>12.1}  {:>9.3}  {:>9}  {:>9}  {:>13}  {:>7.1}  {:>9.3}  {:>7.2}",
             r.name,
             s.energy_criterion,
             s.electrical_energy_wh,
-            s.error_rms_m,
-            s.error_max_m,
+            error(s.error_rms_m),
+            error(s.error_max_m),
             alpha,
             100.0 * s.saturated_fraction,
             s.residual_rms,

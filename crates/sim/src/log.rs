@@ -1,6 +1,5 @@
 //! Time-series logs: named columns filled one row per control sample, written as CSV.
 
-use std::fmt::Write as _;
 use std::path::Path;
 
 use crate::error::SimError;
@@ -67,10 +66,8 @@ impl Log {
                 if k > 0 {
                     out.push(',');
                 }
-                // Nine significant digits: far below any physical resolution here, and
-                // shortest-form output otherwise.
-                let v = column[r];
-                let _ = write!(out, "{}", round_sig(v, 9));
+                // Nine significant digits: far below any physical resolution here.
+                out.push_str(&csv_number(column[r], 9));
             }
             out.push('\n');
         }
@@ -86,13 +83,20 @@ impl Log {
     }
 }
 
-/// `v` rounded to `digits` significant digits (non-finite and zero unchanged).
-fn round_sig(v: f64, digits: i32) -> f64 {
+/// `v` rounded to `digits` significant digits, in the shortest form that reads back as the
+/// rounded value: plain decimals for ordinary magnitudes, exponent form for the very small
+/// and the very large (so no 300-digit fields); zero and non-finite values as Rust writes them.
+fn csv_number(v: f64, digits: usize) -> String {
     if v == 0.0 || !v.is_finite() {
-        return v;
+        return v.to_string();
     }
-    let scale = 10f64.powi(digits - 1 - v.abs().log10().floor() as i32);
-    (v * scale).round() / scale
+    // Rounding through the decimal text cannot overflow, unlike scaling by 10^k.
+    let rounded: f64 = format!("{v:.*e}", digits - 1).parse().unwrap_or(v);
+    if (1e-4..1e15).contains(&rounded.abs()) {
+        format!("{rounded}")
+    } else {
+        format!("{rounded:e}")
+    }
 }
 
 /// Fills a row buffer value by value in column order.
@@ -134,14 +138,21 @@ mod tests {
         log.push_row(&[0.1, -2.5e-7]);
         let csv = log.to_csv();
         let lines: Vec<&str> = csv.lines().collect();
-        assert_eq!(lines, ["t_s,x_m", "0,0.333333333", "0.1,-0.00000025"]);
+        assert_eq!(lines, ["t_s,x_m", "0,0.333333333", "0.1,-2.5e-7"]);
         assert_eq!(log.column("x_m").map(|c| c.len()), Some(2));
         assert!(log.column("y_m").is_none());
     }
 
     #[test]
     fn rounding_keeps_significant_digits() {
-        assert_eq!(round_sig(1234.56789, 6), 1234.57);
-        assert_eq!(round_sig(-0.000123456, 3), -0.000123);
+        assert_eq!(csv_number(1234.56789, 6), "1234.57");
+        assert_eq!(csv_number(-0.000123456, 3), "-0.000123");
+        assert_eq!(csv_number(0.0, 9), "0");
+        // Regressions: a subnormal became NaN (10^k overflowed), and tiny or huge values
+        // were written with every decimal digit.
+        assert_eq!(csv_number(1e-310, 9), "1e-310");
+        assert_eq!(csv_number(-1.643_113_951_2e-21, 9), "-1.64311395e-21");
+        assert_eq!(csv_number(1.5e300, 9), "1.5e300");
+        assert_eq!(csv_number(f64::NAN, 9), "NaN");
     }
 }

@@ -103,12 +103,13 @@ pub fn nice_ticks(lo: f64, hi: f64, target: usize) -> (Vec<f64>, f64, f64) {
 
 /// Tick label without spurious digits.
 fn tick_label(value: f64, step: f64) -> String {
-    let decimals = if step >= 1.0 {
-        0
-    } else {
-        (-step.log10().floor()) as usize
-            + usize::from((step / 10f64.powf(step.log10().floor()) - 2.5).abs() < 1e-9)
-    };
+    // As many decimals as the step itself has (2.5 -> 1, 0.25 -> 2, 200 -> 0).
+    let decimals = (0..12)
+        .find(|&d| {
+            let scaled = step * 10f64.powi(d);
+            (scaled - scaled.round()).abs() < 1e-9 * scaled.max(1.0)
+        })
+        .unwrap_or(12) as usize;
     format!("{value:.decimals$}")
 }
 
@@ -654,6 +655,9 @@ mod tests {
         assert_eq!(tick_label(0.25, 0.25), "0.25");
         assert_eq!(tick_label(0.4, 0.2), "0.4");
         assert_eq!(tick_label(1200.0, 200.0), "1200");
+        // Regression: a 2.5 step printed -7.5 as -8.
+        assert_eq!(tick_label(-7.5, 2.5), "-7.5");
+        assert_eq!(tick_label(5.0, 2.5), "5.0");
     }
 
     #[test]

@@ -486,9 +486,10 @@ impl Scenario {
     }
 }
 
-/// Most control samples a run may have: the logs hold every sample in memory (~600 bytes
-/// each for the karst robot), so this bounds a run's memory to a few GB.
-pub const MAX_STEPS: usize = 5_000_000;
+/// Most control samples a run may have (28 h at 0.1 s): the logs hold every sample in memory
+/// (about 1.1 kB each for the karst robot, measured), so this bounds a case's memory to about
+/// 1 GB.
+pub const MAX_STEPS: usize = 1_000_000;
 
 /// Most plant RK4 steps per control sample.
 pub const MAX_PLANT_SUBSTEPS: usize = 10_000;
@@ -609,10 +610,18 @@ fn control_fits(control: &ControlGains, mission: &Mission) -> Result<(), KeyErro
         Mission::PathFollowing(..) => (control.velocity.as_ref(), "control.velocity"),
         _ => (control.position.as_ref(), "control.position"),
     };
-    let gains = needed.ok_or_else(|| key_err(key, "this mission needs these gains"))?;
-    for (k, g) in gains.iter().enumerate() {
-        g.validate()
-            .map_err(|e| key_err(&format!("{key}[{k}]"), e.to_string()))?;
+    if needed.is_none() {
+        return Err(key_err(key, "this mission needs these gains"));
+    }
+    // Gains the mission does not use are checked too: a bad value is a mistake either way.
+    for (gains, key) in [
+        (&control.velocity, "control.velocity"),
+        (&control.position, "control.position"),
+    ] {
+        for (k, g) in gains.iter().flatten().enumerate() {
+            g.validate()
+                .map_err(|e| key_err(&format!("{key}[{k}]"), e.to_string()))?;
+        }
     }
     if !control
         .damping_feedforward_n_s2_m2

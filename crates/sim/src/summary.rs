@@ -12,10 +12,11 @@ pub struct CaseSummary {
     /// Electrical energy of the thrusters (Wh), from the bench table's power at the thrust
     /// each thruster produced.
     pub electrical_energy_wh: f64,
-    /// RMS of the tracking error after `metrics.settle_s` (m).
-    pub error_rms_m: f64,
-    /// Largest tracking error after `metrics.settle_s` (m).
-    pub error_max_m: f64,
+    /// RMS of the tracking error after `metrics.settle_s` (m); `None` (JSON `null`) when the
+    /// run ends before it.
+    pub error_rms_m: Option<f64>,
+    /// Largest tracking error after `metrics.settle_s` (m); `None` as for `error_rms_m`.
+    pub error_max_m: Option<f64>,
     /// Joint angles at the end (deg).
     pub final_alpha_deg: Vec<f64>,
     /// Fraction of samples with at least one thruster saturated.
@@ -86,12 +87,13 @@ impl SummaryBuilder {
         steps: usize,
     ) -> CaseSummary {
         let mean = |sum: f64, count: usize| if count == 0 { 0.0 } else { sum / count as f64 };
+        let scored = self.error_count > 0;
         CaseSummary {
             name: name.to_string(),
             energy_criterion,
             electrical_energy_wh,
-            error_rms_m: mean(self.error_sq, self.error_count).sqrt(),
-            error_max_m: self.error_max,
+            error_rms_m: scored.then(|| mean(self.error_sq, self.error_count).sqrt()),
+            error_max_m: scored.then_some(self.error_max),
             final_alpha_deg,
             saturated_fraction: mean(self.saturated as f64, self.samples),
             residual_rms: mean(self.residual_sq, self.samples).sqrt(),
@@ -111,9 +113,20 @@ mod tests {
         b.add(1.0, 3.0, 4.0, false);
         b.add(2.0, 4.0, 0.0, false);
         let s = b.finish("c", 1.0, 2.0, vec![45.0, 45.0], 3);
-        assert!((s.error_rms_m - 12.5f64.sqrt()).abs() < 1e-12);
-        assert_eq!(s.error_max_m, 4.0);
+        assert!((s.error_rms_m.unwrap() - 12.5f64.sqrt()).abs() < 1e-12);
+        assert_eq!(s.error_max_m, Some(4.0));
         assert!((s.saturated_fraction - 1.0 / 3.0).abs() < 1e-12);
         assert!((s.residual_rms - (25.0f64 / 3.0).sqrt()).abs() < 1e-12);
+    }
+
+    /// Regression: a run that ended before `settle_s` reported a tracking error of 0.
+    #[test]
+    fn no_error_statistic_without_a_sample_after_settling() {
+        let mut b = CaseSummary::builder(10.0);
+        b.add(0.0, 6.0, 0.0, false);
+        let s = b.finish("c", 1.0, 2.0, vec![], 1);
+        assert_eq!((s.error_rms_m, s.error_max_m), (None, None));
+        let json = serde_json::to_value(&s).unwrap();
+        assert!(json["error_rms_m"].is_null() && json["error_max_m"].is_null());
     }
 }
