@@ -270,7 +270,7 @@ impl Plant {
         };
         if !state.is_finite() {
             return Err(PlantError::NotFinite {
-                what: "state after step",
+                what: "state after the RK4 step (diverged: is dt_s / plant_substeps too long for the masses and damping?)",
             });
         }
         self.state = state;
