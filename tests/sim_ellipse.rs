@@ -89,22 +89,22 @@ fn every_case_follows_the_path_after_the_approach() {
     }
 }
 
+/// Figure 9's ordering of the totals: dynamic < fixed-70 < fixed-90. The first inequality
+/// is narrow on our robot (1.4%): the dynamic case starts at the singular 45/45 and repays
+/// its costlier approach only during the lap (docs/results.md).
 #[test]
-fn fixed_70_costs_less_than_fixed_90() {
+fn over_the_run_dynamic_costs_least_then_fixed_70_then_fixed_90() {
     let results = run(&ellipse());
-    let (f70, f90) = (case(&results, "fixed-70"), case(&results, "fixed-90"));
+    let total = |name| case(&results, name).summary.energy_criterion;
+    let (dynamic, f70, f90) = (total("dynamic"), total("fixed-70"), total("fixed-90"));
     assert!(
-        f70.summary.energy_criterion < f90.summary.energy_criterion,
-        "fixed-70 {} vs fixed-90 {}",
-        f70.summary.energy_criterion,
-        f90.summary.energy_criterion
+        dynamic < f70 && f70 < f90,
+        "energy criterion: dynamic {dynamic}, fixed-70 {f70}, fixed-90 {f90}"
     );
 }
 
 /// Figure 9's ordering of the slopes: once on the path, the dynamic configuration spends
-/// less per second than 70/70, which spends less than 90/90. (Over the whole run, with the
-/// approach from the singular 45/45 start, our dynamic case does not beat 70/70:
-/// docs/results.md.)
+/// less per second than 70/70, which spends less than 90/90.
 #[test]
 fn on_the_path_dynamic_spends_least_then_fixed_70_then_fixed_90() {
     let scenario = ellipse();
