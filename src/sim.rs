@@ -37,18 +37,17 @@ fn scenario_path(given: &str) -> Result<PathBuf> {
     }
     let shipped_dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
     let shipped_names = || shipped_scenarios(&shipped_dir).join(", ");
-    if as_given.is_dir() {
-        anyhow::bail!(
-            "`{given}` is a directory, not a scenario file (shipped: {})",
-            shipped_names()
-        );
-    }
     let relative = Path::new("scenarios").join(format!("{given}.toml"));
     let shipped = shipped_dir.join(format!("{given}.toml"));
     if relative.is_file() {
         Ok(relative)
     } else if shipped.is_file() {
         Ok(shipped)
+    } else if as_given.is_dir() {
+        anyhow::bail!(
+            "`{given}` is a directory, not a scenario file (shipped: {})",
+            shipped_names()
+        )
     } else {
         anyhow::bail!(
             "no scenario `{given}`: not a file, and no scenarios/{given}.toml (shipped: {})",

@@ -92,11 +92,12 @@ impl ThrusterModelFile {
     }
 }
 
-/// Checks the dead band and the neutral PWM: finite, increasing, neutral inside.
+/// Checks the dead band and the neutral PWM: finite, ordered, neutral inside.
 fn check_dead_band([low, high]: [f64; 2], neutral_us: f64) -> Result<(), String> {
-    if !(low.is_finite() && high.is_finite() && low < high) {
+    // low == high is an ESC without a dead band.
+    if !(low.is_finite() && high.is_finite() && low <= high) {
         return Err(format!(
-            "dead_band_us [{low}, {high}] must be finite and increasing"
+            "dead_band_us [{low}, {high}] must be finite with low <= high"
         ));
     }
     if !(low <= neutral_us && neutral_us <= high) {
@@ -211,7 +212,8 @@ impl ThrusterModel {
             .any(|r| r.thrust_n != 0.0)
         {
             return Err(format!(
-                "the table has non-zero thrust inside dead_band_us [{low}, {high}]"
+                "the rows between the reverse side (below dead_band_us [{low}, {high}]) and \
+                 the forward side (above it) must have zero thrust"
             ));
         }
         Ok(Self {

@@ -324,3 +324,16 @@ fn byte_order_mark_is_ignored() {
         parse_table(&text).unwrap()
     );
 }
+
+/// An ESC without a dead band (`low == high`) is a valid model; an inverted band is not.
+#[test]
+fn zero_width_dead_band_loads_and_inverted_does_not() {
+    let rows = || parse_table(&table_text()).unwrap();
+    let model = ThrusterModel::new(rows(), [1500.0, 1500.0], 1500.0, DeadZone::RoundToZero)
+        .expect("zero-width band");
+    assert_eq!(model.pwm_us(0.0), 1500.0);
+    assert!(model.pwm_us(5.0) > 1500.0 && model.pwm_us(-5.0) < 1500.0);
+    let e =
+        ThrusterModel::new(rows(), [1525.0, 1475.0], 1500.0, DeadZone::RoundToZero).unwrap_err();
+    assert!(e.contains("dead_band_us [1525, 1475]"), "{e}");
+}

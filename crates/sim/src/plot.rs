@@ -103,13 +103,15 @@ pub fn nice_ticks(lo: f64, hi: f64, target: usize) -> (Vec<f64>, f64, f64) {
 
 /// Tick label without spurious digits.
 fn tick_label(value: f64, step: f64) -> String {
-    // As many decimals as the step itself has (2.5 -> 1, 0.25 -> 2, 200 -> 0).
-    let decimals = (0..12)
+    // As many decimals as the step itself has (2.5 -> 1, 0.25 -> 2, 200 -> 0, 1e-10 -> 10):
+    // at least those of its leading digit, then more until the step is a whole number.
+    let first = (-step.log10().floor()).max(0.0) as i32;
+    let decimals = (first..first + 12)
         .find(|&d| {
             let scaled = step * 10f64.powi(d);
-            (scaled - scaled.round()).abs() < 1e-9 * scaled.max(1.0)
+            (scaled - scaled.round()).abs() < 1e-9 * scaled
         })
-        .unwrap_or(12) as usize;
+        .unwrap_or(first) as usize;
     format!("{value:.decimals$}")
 }
 
@@ -658,6 +660,9 @@ mod tests {
         // Regression: a 2.5 step printed -7.5 as -8.
         assert_eq!(tick_label(-7.5, 2.5), "-7.5");
         assert_eq!(tick_label(5.0, 2.5), "5.0");
+        // Steps far below 1 keep their digits (an axis that barely moves).
+        assert_eq!(tick_label(3e-10, 1e-10), "0.0000000003");
+        assert_eq!(tick_label(4e-12, 2e-12), "0.000000000004");
     }
 
     #[test]
