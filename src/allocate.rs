@@ -80,22 +80,11 @@ pub fn allocate(args: AllocateArgs) -> Result<()> {
         forces_n: out.forces_n.clone(),
         pwm_us: out.pwm_us.clone(),
         wrench_achieved: out.wrench_achieved.iter().copied().collect(),
-        residual: scaled_norm(&out.residual),
+        residual: out.residual_norm(),
         energy: out.energy,
         saturated: out.saturated.clone(),
         steps,
     };
     println!("{}", serde_json::to_string(&report)?);
     Ok(())
-}
-
-/// The Euclidean norm computed on `v / max|v_i|`, so that it stays finite for every finite
-/// `v` (the plain sum of squares overflows from about 1e154).
-fn scaled_norm(v: &nalgebra::Vector6<f64>) -> f64 {
-    let largest = v.amax();
-    if largest == 0.0 {
-        0.0
-    } else {
-        largest * (v / largest).norm()
-    }
 }

@@ -58,6 +58,20 @@ pub struct Allocation {
     pub status: Status,
 }
 
+impl Allocation {
+    /// `||residual||`, computed on the residual scaled by its largest component, so that it
+    /// stays finite for every finite demand (the plain sum of squares overflows from about
+    /// 1e154).
+    pub fn residual_norm(&self) -> f64 {
+        let largest = self.residual.amax();
+        if largest == 0.0 {
+            0.0
+        } else {
+            largest * (self.residual / largest).norm()
+        }
+    }
+}
+
 /// Energy-efficient configuration and control allocation for one robot.
 ///
 /// The state carried from sample to sample is the primal-dual point `(alpha, F, lambda)`

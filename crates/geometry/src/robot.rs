@@ -100,18 +100,23 @@ impl Robot {
                 });
             }
         }
-        first_duplicate(joints.iter().map(|j| j.name.as_str())).map_or(Ok(()), |name| {
-            Err(GeometryError::DuplicateName {
-                kind: "joint",
-                name: name.into(),
-            })
-        })?;
-        first_duplicate(mounts.iter().map(|m| m.name.as_str())).map_or(Ok(()), |name| {
-            Err(GeometryError::DuplicateName {
-                kind: "thruster",
-                name: name.into(),
-            })
-        })?;
+        for (kind, duplicate) in [
+            (
+                "joint",
+                first_duplicate(joints.iter().map(|j| j.name.as_str())),
+            ),
+            (
+                "thruster",
+                first_duplicate(mounts.iter().map(|m| m.name.as_str())),
+            ),
+        ] {
+            if let Some(name) = duplicate {
+                return Err(GeometryError::DuplicateName {
+                    kind,
+                    name: name.into(),
+                });
+            }
+        }
         for mount in &mounts {
             if let Some(j) = mount.joint {
                 if j >= joints.len() {

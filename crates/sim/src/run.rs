@@ -212,7 +212,7 @@ pub fn run_case(
         summary.add(
             time_s,
             command.error_m,
-            alloc.residual.norm(),
+            alloc.residual_norm(),
             any_saturated,
         );
 
