@@ -442,9 +442,9 @@ impl Allocator {
                 self.pin_hi[i] = self.f_hi[i];
             }
         }
-        self.out.forces_n.copy_from_slice(&self.corrected);
         // Without a pinned thrust every thrust is already its own compensation.
         if !any_pinned {
+            self.out.forces_n.copy_from_slice(&self.corrected);
             return;
         }
         self.resolve_pinned(&w, status);
