@@ -158,9 +158,10 @@ pub fn bench(args: BenchArgs) -> Result<()> {
         .with_context(|| format!("--cases: `{}` is not a whole number >= 1", args.cases))?;
     let robot = load_robot(args.robot)?;
     let cases = cases(&robot, count);
-    let methods: [(&'static str, Mode, StepFn); 4] = [
+    let methods: [(&'static str, Mode, StepFn); 5] = [
         ("dynamic", Mode::Dynamic, dense),
-        ("dynamic-clarabel", Mode::Dynamic, clarabel),
+        ("local", Mode::Local, dense),
+        ("local-clarabel", Mode::Local, clarabel),
         ("corrector", Mode::Fixed, dense),
         ("pinv", Mode::Pinv, dense),
     ];

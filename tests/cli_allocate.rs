@@ -62,8 +62,9 @@ fn pure_surge_at_45_45_is_the_minimum_norm_answer() {
     let c = gram.lu().solve(&Vector3::new(fx, 0.0, 0.0)).unwrap();
     let expected: Vec<f64> = basis.iter().map(|b| b.dot(&c)).collect();
     assert!(expected.iter().all(|f| *f > 1.0), "outside the dead zone");
-    // (`converged` is left out: it moves the angles within the first sample.)
-    for mode in ["dynamic", "fixed", "pinv"] {
+    // (`converged` is left out: it moves the angles within the first sample; `dynamic`
+    // leaves the singular corner, whose unreachable directions its supervisor prices.)
+    for mode in ["local", "fixed", "pinv"] {
         let v = json(&["allocate", "--wrench", "20,0,0,0,0,0", "--mode", mode]);
         assert_eq!(v["mode"], mode);
         for (got, want) in numbers(&v["forces_n"]).iter().zip(&expected) {
@@ -158,5 +159,8 @@ fn bench_json_shape() {
             m["name"].as_str().unwrap()
         })
         .collect();
-    assert_eq!(names, ["dynamic", "dynamic-clarabel", "corrector", "pinv"]);
+    assert_eq!(
+        names,
+        ["dynamic", "local", "local-clarabel", "corrector", "pinv"]
+    );
 }

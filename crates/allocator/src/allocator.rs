@@ -1,7 +1,7 @@
 //! The allocator: predictor (SQP step on the angles), corrector (eq. 15 for the thrusts),
 //! dead-zone compensation and PWM, one sample per [`Allocator::step`].
 
-use nalgebra::Vector6;
+use nalgebra::{Matrix6, Vector6};
 use rauv_geometry::{ColumnDerivatives, DeadZone, Robot};
 
 use crate::corrector::Corrector;
@@ -9,6 +9,7 @@ use crate::error::{AllocError, ConfigError};
 use crate::lsq::LsqOutcome;
 use crate::predictor::{Linearisation, Predictor};
 use crate::settings::{Mode, Settings};
+use crate::supervisor::{Plan, Supervisor};
 
 /// Rows of a wrench.
 const WRENCH: usize = 6;
@@ -32,6 +33,15 @@ pub struct Status {
     /// An iteration cap was reached (a QP solve, or the SQP loop of `converged` mode); the
     /// outputs still satisfy every bound.
     pub iteration_limit_hit: bool,
+    /// `dynamic` mode: the joints are travelling to the supervisor's target at their rate
+    /// limits (the predictor rests).
+    pub travelling: bool,
+    /// `dynamic` mode: the supervisor moved its target this sample.
+    pub target_moved: bool,
+    /// `dynamic` mode, while travelling: meeting the demand would have cost more than the
+    /// multiplier limit per unit of wrench (near a singular configuration), so the part
+    /// priced above it was left in the residual.
+    pub price_capped: bool,
 }
 
 /// The result of one step. Its vectors are allocated in [`Allocator::new`] and overwritten
@@ -90,6 +100,8 @@ impl Allocation {
 pub struct Allocator {
     robot: Robot,
     settings: Settings,
+    /// `Settings::multiplier_limit`, or the limit derived from the robot.
+    multiplier_limit: f64,
     thrust_box_n: [f64; 2],
     /// Current angles, linearisation thrusts and multipliers.
     alpha: Vec<f64>,
@@ -98,6 +110,7 @@ pub struct Allocator {
     /// Target angles of `fixed` and `pinv` modes.
     target: Vec<f64>,
     predictor: Predictor,
+    supervisor: Supervisor,
     /// Columns of A and their derivatives at `alpha` (for the next predictor step) and at
     /// `alpha_new` (for this step's corrector); swapped when the step is committed.
     columns: Vec<ColumnDerivatives>,
@@ -121,6 +134,58 @@ pub struct Allocator {
     /// A re-solve with pinned thrusts, before it is kept as the output.
     candidate: Vec<f64>,
     out: Allocation,
+}
+
+/// The least-squares estimate of the NLP's multipliers from the stationarity of its
+/// Lagrangian, `A^T lambda = 2 F`, at thrusts `forces`: `lambda = 2 (A A^T + W_B^-2)^-1 A F`
+/// (`a` column-major 6 x n). For eq. (15)'s optimum with no thrust at a limit this is
+/// exactly `2 W_B^2 (w - A F)`, which itself is too sensitive to rounding to use (`W_B^2`
+/// is 1e10 by default).
+fn multiplier_estimate(a: &[f64], forces: &[f64], wrench_weights: &[f64; 6]) -> Vector6<f64> {
+    let mut gram = Matrix6::from_diagonal(&Vector6::from_fn(|i, _| wrench_weights[i].powi(-2)));
+    let mut made = Vector6::zeros();
+    for (i, &f) in forces.iter().enumerate() {
+        let col = Vector6::from_column_slice(&a[i * WRENCH..(i + 1) * WRENCH]);
+        gram.ger(1.0, &col, &col, 1.0);
+        made += col * f;
+    }
+    // Positive definite: at least W_B^-2 > 0 (validated); only non-finite input fails.
+    gram.cholesky()
+        .map_or_else(Vector6::zeros, |c| 2.0 * c.solve(&made))
+}
+
+/// Cap on the iterations of the 6 x 6 symmetric eigen-solver (it converges in well under
+/// 30 for any 6 x 6 matrix; the cap only bounds the work).
+const EIGEN_MAX_ITERATIONS: usize = 100;
+
+/// The part of `wrench` whose price stays within `limit`: along each eigenvector `u_k` of
+/// `A A^T` (eigenvalue `s_k^2`), making the component `d_k = u_k . w` costs `d_k^2 / s_k^2`
+/// of `||F||^2`, so its price is `2 d_k / s_k^2`; components are clipped to
+/// `|d_k| <= limit s_k^2 / 2` (the exact penalty `limit ||A F - w||` per direction).
+/// `None` when the eigen-solver does not converge within its cap.
+fn affordable_demand(a: &[f64], wrench: &Vector6<f64>, limit: f64) -> Option<Vector6<f64>> {
+    let mut gram = Matrix6::zeros();
+    for col in a.chunks_exact(WRENCH) {
+        let col = Vector6::from_column_slice(col);
+        gram.ger(1.0, &col, &col, 1.0);
+    }
+    let eigen = gram.try_symmetric_eigen(f64::EPSILON, EIGEN_MAX_ITERATIONS)?;
+    let mut shaped = Vector6::zeros();
+    for (k, &s2) in eigen.eigenvalues.iter().enumerate() {
+        let u = eigen.eigenvectors.column(k);
+        let reach = 0.5 * limit * s2.max(0.0);
+        shaped += u * u.dot(wrench).clamp(-reach, reach);
+    }
+    Some(shaped)
+}
+
+/// Which angles `fixed`, `pinv` and a `dynamic` transfer move toward.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Target {
+    /// [`Allocator::set_target_angles`].
+    Set,
+    /// The supervisor's.
+    Supervisor,
 }
 
 /// Which solver the predictor QP goes to.
@@ -148,7 +213,10 @@ impl Allocator {
         let thrust_weights = vec![settings.thrust_weight; n];
         let corrector = Corrector::new(n, &thrust_weights, &settings.wrench_weights);
         let columns: Vec<ColumnDerivatives> = (0..n).map(|i| robot.column(i, &alpha)).collect();
+        let multiplier_limit = settings.multiplier_limit.unwrap_or(2.0 * max_n.max(-min_n));
         Ok(Self {
+            multiplier_limit,
+            supervisor: Supervisor::new(&robot, &settings, &alpha),
             columns_new: columns.clone(),
             columns,
             predictor: Predictor::new(&robot),
@@ -201,6 +269,7 @@ impl Allocator {
         self.forces.fill(0.0);
         self.lambda = Vector6::zeros();
         self.forget_active_sets();
+        self.supervisor.reset(alpha_rad);
         Ok(())
     }
 
@@ -284,15 +353,31 @@ impl Allocator {
         let mut status = Status::default();
         self.lambda_new = self.lambda;
         match self.settings.mode {
-            Mode::Dynamic => self.predict(wrench, solver, 1, &mut status)?,
+            Mode::Dynamic => {
+                let (plan, moved) =
+                    self.supervisor
+                        .plan(&self.robot, wrench, &self.alpha, &self.columns);
+                status.target_moved = moved;
+                match plan {
+                    Plan::Travel => {
+                        status.travelling = true;
+                        self.move_toward(Target::Supervisor);
+                    }
+                    Plan::Refine => self.predict(wrench, solver, 1, true, &mut status)?,
+                }
+            }
+            Mode::Local => self.predict(wrench, solver, 1, false, &mut status)?,
             Mode::Converged => {
                 let cap = self.settings.converged_max_iterations;
-                self.predict(wrench, solver, cap, &mut status)?;
+                self.predict(wrench, solver, cap, false, &mut status)?;
             }
-            Mode::Fixed | Mode::Pinv => self.move_toward_target(),
+            Mode::Fixed | Mode::Pinv => self.move_toward(Target::Set),
         }
         self.robot
             .columns_into(&self.alpha_new, &mut self.columns_new);
+        if self.settings.mode == Mode::Dynamic && !status.travelling {
+            self.filter_predictor_step();
+        }
         for (i, c) in self.columns_new.iter().enumerate() {
             self.a[i * WRENCH..(i + 1) * WRENCH].copy_from_slice(c.column.as_slice());
         }
@@ -301,26 +386,65 @@ impl Allocator {
         } else {
             self.correct(wrench, &mut status);
         }
+        if status.travelling {
+            self.estimate_multipliers();
+        }
         self.finish(wrench, status)
     }
 
-    /// `fixed`/`pinv`: the angles move toward the target at most the rate limit.
-    fn move_toward_target(&mut self) {
+    /// `dynamic`: the predictor's step is kept if the supervisor accepts it (the regime's
+    /// expected cost does not rise), else half of it, else the angles hold. Leaves
+    /// `alpha_new` and `columns_new` consistent.
+    fn filter_predictor_step(&mut self) {
+        if self.supervisor.accepts(&self.columns, &self.columns_new) {
+            return;
+        }
+        for (new, old) in self.alpha_new.iter_mut().zip(&self.alpha) {
+            *new = 0.5 * (*new + old);
+        }
+        self.robot
+            .columns_into(&self.alpha_new, &mut self.columns_new);
+        if self.supervisor.accepts(&self.columns, &self.columns_new) {
+            return;
+        }
+        self.alpha_new.copy_from_slice(&self.alpha);
+        self.columns_new.copy_from_slice(&self.columns);
+    }
+
+    /// The angles move toward a target by at most the rate limit.
+    fn move_toward(&mut self, target: Target) {
+        let target = match target {
+            Target::Set => &self.target,
+            Target::Supervisor => self.supervisor.target(),
+        };
         for (j, joint) in self.robot.joints.iter().enumerate() {
             let limit = joint.rate_max_rad_s * self.settings.dt_s;
-            let step = (self.target[j] - self.alpha[j]).clamp(-limit, limit);
+            let step = (target[j] - self.alpha[j]).clamp(-limit, limit);
             self.alpha_new[j] = (self.alpha[j] + step).clamp(joint.min_rad, joint.max_rad);
         }
     }
 
-    /// SQP iterations from `(alpha, F, lambda)`: one in `dynamic` mode, until the step is
-    /// small or `cap` in `converged` mode. Leaves the angles in `alpha_new` and the
+    /// While the predictor rests, the multipliers it will start from: the estimate of
+    /// [`multiplier_estimate`] at the corrector's thrusts, projected as the predictor's are.
+    fn estimate_multipliers(&mut self) {
+        self.lambda_new =
+            multiplier_estimate(&self.a, &self.corrected, &self.settings.wrench_weights);
+        let norm = self.lambda_new.norm();
+        if norm > self.multiplier_limit {
+            self.lambda_new *= self.multiplier_limit / norm;
+        }
+    }
+
+    /// SQP iterations from `(alpha, F, lambda)`: one in `dynamic` and `local` modes, until
+    /// the step is small or `cap` in `converged` mode; with `in_basin` within the
+    /// supervisor's basin around its target. Leaves the angles in `alpha_new` and the
     /// multipliers in `lambda_new`.
     fn predict(
         &mut self,
         wrench: &Vector6<f64>,
         solver: QpSolver,
         cap: usize,
+        in_basin: bool,
         status: &mut Status,
     ) -> Result<(), AllocError> {
         let s = &self.settings;
@@ -330,13 +454,17 @@ impl Allocator {
         let mut small_step = false;
         // The slack weight is chosen at the sample's first linearisation and then held, so
         // that the SQP iterations of `converged` mode solve one fixed problem.
-        let (mut rho, mut limit) = (s.slack_weight, s.multiplier_limit);
+        let (mut rho, mut limit) = (s.slack_weight, self.multiplier_limit);
         for iteration in 0..cap {
             // The angle box intersected with the rate box around this sample's start angle.
             for (j, joint) in self.robot.joints.iter().enumerate() {
                 let limit = joint.rate_max_rad_s * s.dt_s;
-                let lo = joint.min_rad.max(self.alpha[j] - limit);
-                let hi = joint.max_rad.min(self.alpha[j] + limit);
+                let mut lo = joint.min_rad.max(self.alpha[j] - limit);
+                let mut hi = joint.max_rad.min(self.alpha[j] + limit);
+                if in_basin {
+                    let [basin_lo, basin_hi] = self.supervisor.basin(j);
+                    (lo, hi) = (lo.max(basin_lo), hi.min(basin_hi));
+                }
                 self.dalpha_lo[j] = (lo - self.alpha_new[j]).min(0.0);
                 self.dalpha_hi[j] = (hi - self.alpha_new[j]).max(0.0);
             }
@@ -399,8 +527,8 @@ impl Allocator {
         // Project the carried multipliers onto ||lambda|| <= limit: see
         // Settings::multiplier_limit.
         let norm = self.lambda_new.norm();
-        if norm > s.multiplier_limit {
-            self.lambda_new *= s.multiplier_limit / norm;
+        if norm > self.multiplier_limit {
+            self.lambda_new *= self.multiplier_limit / norm;
         }
         status.slack_active = self
             .predictor
@@ -415,19 +543,27 @@ impl Allocator {
     /// more, so the other thrusters make up the difference; with `round-to-min` also with
     /// them pinned at zero; and no thrust at all. The cheapest candidate is kept.
     fn correct(&mut self, wrench: &Vector6<f64>, status: &mut Status) {
-        let w: [f64; WRENCH] = (*wrench).into();
-        let cap = self.settings.corrector_max_iterations;
+        let mut w: [f64; WRENCH] = (*wrench).into();
         self.corrected.copy_from_slice(&self.forces);
-        let first = self.corrector.solve(
-            &self.a,
-            &w,
-            &self.f_lo,
-            &self.f_hi,
-            &mut self.corrected,
-            cap,
-        );
-        status.corrector_iterations = first.iterations;
-        status.iteration_limit_hit |= !first.converged;
+        status.corrector_iterations = 0;
+        self.solve_main(&w, status);
+        // While the joints travel to a new basin they pass through configurations where
+        // meeting the demand can cost far more than it does at either end (near a singular
+        // configuration thrusters fight each other for a tiny torque). There the part of
+        // the demand priced above the multiplier limit per unit (dJ/dw = lambda) is left to
+        // the residual for those samples and the rest is met exactly.
+        let price = if status.travelling {
+            multiplier_estimate(&self.a, &self.corrected, &self.settings.wrench_weights).norm()
+        } else {
+            0.0
+        };
+        if price > self.multiplier_limit {
+            if let Some(shaped) = affordable_demand(&self.a, wrench, self.multiplier_limit) {
+                w = shaped.into();
+                self.solve_main(&w, status);
+                status.price_capped = true;
+            }
+        }
         let thruster = &self.robot.thruster;
         let mut any_pinned = false;
         for i in 0..self.corrected.len() {
@@ -467,6 +603,21 @@ impl Allocator {
         // no thrust at all is the last candidate.
         self.candidate.fill(0.0);
         self.keep_cheaper_candidate();
+    }
+
+    /// The main corrector at `A(alpha_new)` for the demand `w`, from `corrected` (the warm
+    /// start) into `corrected`.
+    fn solve_main(&mut self, w: &[f64; WRENCH], status: &mut Status) {
+        let outcome = self.corrector.solve(
+            &self.a,
+            w,
+            &self.f_lo,
+            &self.f_hi,
+            &mut self.corrected,
+            self.settings.corrector_max_iterations,
+        );
+        status.corrector_iterations += outcome.iterations;
+        status.iteration_limit_hit |= !outcome.converged;
     }
 
     /// Keeps `candidate` as the output if eq. (15)'s objective is lower there.

@@ -25,7 +25,8 @@ mod allocator;
 mod error;
 pub mod predictor;
 mod settings;
+mod supervisor;
 
 pub use allocator::{Allocation, Allocator, Status};
 pub use error::{AllocError, ConfigError};
-pub use settings::{Mode, Settings};
+pub use settings::{Mode, Settings, SupervisorSettings};

@@ -11,10 +11,15 @@ use crate::error::ConfigError;
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Mode {
-    /// The paper's scheme: one SQP iteration moves the angles (predictor), then the
-    /// box-constrained weighted least squares of eq. (15) gives the thrusts (corrector).
+    /// The configuration supervisor keeps the robot in the best basin of the joint box for
+    /// the demand regime (see [`SupervisorSettings`]); within it, the paper's predictor and
+    /// corrector.
     #[default]
     Dynamic,
+    /// The paper's scheme alone: one SQP iteration moves the angles (predictor), then the
+    /// box-constrained weighted least squares of eq. (15) gives the thrusts (corrector).
+    /// Local: it can stall at a singular configuration or settle in a poor basin.
+    Local,
     /// Corrector only: the angles are held, or moved toward the target set with
     /// [`Allocator::set_target_angles`](crate::Allocator::set_target_angles) at the joint rate
     /// limit (the paper's fixed 70/70 and 90/90 cases).
@@ -30,12 +35,19 @@ pub enum Mode {
 
 impl Mode {
     /// Every mode, in the order of the enum.
-    pub const ALL: [Mode; 4] = [Mode::Dynamic, Mode::Fixed, Mode::Pinv, Mode::Converged];
+    pub const ALL: [Mode; 5] = [
+        Mode::Dynamic,
+        Mode::Local,
+        Mode::Fixed,
+        Mode::Pinv,
+        Mode::Converged,
+    ];
 
     /// The name used in files and on the command line (kebab-case).
     pub fn name(self) -> &'static str {
         match self {
             Mode::Dynamic => "dynamic",
+            Mode::Local => "local",
             Mode::Fixed => "fixed",
             Mode::Pinv => "pinv",
             Mode::Converged => "converged",
@@ -57,7 +69,7 @@ impl FromStr for Mode {
             .into_iter()
             .find(|m| m.name() == s)
             .ok_or_else(|| {
-                format!("unknown mode `{s}` (expected dynamic, fixed, pinv or converged)")
+                format!("unknown mode `{s}` (expected dynamic, local, fixed, pinv or converged)")
             })
     }
 }
@@ -85,8 +97,10 @@ pub struct Settings {
     /// `||lambda|| <= lambda_max`: without it, far from attainable wrenches (e.g. heave at
     /// 45/45) give multipliers of order rho and the step rushes to poor corners or
     /// overflows. It must exceed the multipliers of the optima that matter (then near them
-    /// the QP is exact): on karst they are tens of N. Default 100.
-    pub multiplier_limit: f64,
+    /// the QP is exact): on karst they are tens of N. Default (`None`): derived from the
+    /// robot as `2 max|F|`, the slope of `||F||^2` along a force axis that every thruster
+    /// pushes at full thrust (103 N on karst).
+    pub multiplier_limit: Option<f64>,
     /// Corrector thrust weight W_F (same for every thruster, 1/N scale). Default 1.
     pub thrust_weight: f64,
     /// Corrector wrench weights W_B for (Fx, Fy, Fz, Tx, Ty, Tz). Large values make
@@ -107,6 +121,56 @@ pub struct Settings {
     /// The status reports the predictor's slack as active when one of its components
     /// exceeds this (N or N m). It is never exactly zero: `s = -lambda / rho`. Default 1e-3.
     pub slack_active_threshold: f64,
+    /// `dynamic` mode: the configuration supervisor.
+    pub supervisor: SupervisorSettings,
+}
+
+/// The configuration supervisor of `dynamic` mode (see `docs/allocator.md`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SupervisorSettings {
+    /// Time constant (s) of the demand statistics the configuration follows: the regime,
+    /// not each sample. Default 5.
+    pub demand_window_s: f64,
+    /// A demand larger than this many times the RMS demand so far enters the statistics
+    /// scaled down to it, so that a short pulse does not move the joints. Default 3.
+    pub outlier_gate: f64,
+    /// Every wrench direction is priced as if it carried this fraction of the demand's mean
+    /// power, so that configurations which cannot make a direction at all (a singular
+    /// corner) are not chosen because the window saw no demand there lately. Default 1e-4.
+    pub direction_floor: f64,
+    /// How long (s) the expected demand is assumed to last when a move is weighed against
+    /// staying. Default 10.
+    pub horizon_s: f64,
+    /// A move must save more than this fraction of the cost of staying over the horizon,
+    /// after paying for the travel. Default 0.01.
+    pub hysteresis: f64,
+    /// Spacing (deg) of the map's grid over the joint box. Default 5.
+    pub map_step_deg: f64,
+    /// Most grid points of the map (the spacing widens to stay within it). Default 400.
+    pub max_map_points: usize,
+    /// Grid points priced per sample: the supervisor's work budget (the whole map on the
+    /// first sample after a start). Default 25.
+    pub scan_points_per_step: usize,
+    /// The predictor refines within this distance (deg) of the supervisor's target, per
+    /// joint. Default 10.
+    pub basin_radius_deg: f64,
+}
+
+impl Default for SupervisorSettings {
+    fn default() -> Self {
+        Self {
+            demand_window_s: 5.0,
+            outlier_gate: 3.0,
+            direction_floor: 1e-4,
+            horizon_s: 10.0,
+            hysteresis: 0.01,
+            map_step_deg: 5.0,
+            max_map_points: 400,
+            scan_points_per_step: 25,
+            basin_radius_deg: 10.0,
+        }
+    }
 }
 
 impl Default for Settings {
@@ -116,7 +180,7 @@ impl Default for Settings {
             dt_s: 0.1,
             slack_weight: 1e6,
             hessian_min_eigenvalue: 1e-3,
-            multiplier_limit: 100.0,
+            multiplier_limit: None,
             thrust_weight: 1.0,
             wrench_weights: [1e5; 6],
             predictor_max_iterations: 50,
@@ -125,6 +189,7 @@ impl Default for Settings {
             converged_step_tolerance: 1e-9,
             pinv_damping: 1e-12,
             slack_active_threshold: 1e-3,
+            supervisor: SupervisorSettings::default(),
         }
     }
 }
@@ -146,7 +211,9 @@ impl Settings {
         positive("dt_s", self.dt_s)?;
         positive("slack_weight", self.slack_weight)?;
         positive("hessian_min_eigenvalue", self.hessian_min_eigenvalue)?;
-        positive("multiplier_limit", self.multiplier_limit)?;
+        if let Some(limit) = self.multiplier_limit {
+            positive("multiplier_limit", limit)?;
+        }
         positive("thrust_weight", self.thrust_weight)?;
         for &w in &self.wrench_weights {
             positive("wrench_weights", w)?;
@@ -168,6 +235,26 @@ impl Settings {
         at_least_one("predictor_max_iterations", self.predictor_max_iterations)?;
         at_least_one("corrector_max_iterations", self.corrector_max_iterations)?;
         at_least_one("converged_max_iterations", self.converged_max_iterations)?;
+        let sup = &self.supervisor;
+        positive("supervisor.demand_window_s", sup.demand_window_s)?;
+        positive("supervisor.outlier_gate", sup.outlier_gate)?;
+        positive("supervisor.horizon_s", sup.horizon_s)?;
+        positive("supervisor.map_step_deg", sup.map_step_deg)?;
+        positive("supervisor.basin_radius_deg", sup.basin_radius_deg)?;
+        for (name, value) in [
+            ("supervisor.hysteresis", sup.hysteresis),
+            ("supervisor.direction_floor", sup.direction_floor),
+        ] {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(ConfigError::InvalidSetting {
+                    name,
+                    value,
+                    reason: "must be finite and not negative",
+                });
+            }
+        }
+        at_least_one("supervisor.max_map_points", sup.max_map_points)?;
+        at_least_one("supervisor.scan_points_per_step", sup.scan_points_per_step)?;
         Ok(())
     }
 }

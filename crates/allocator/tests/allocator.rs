@@ -145,12 +145,13 @@ proptest! {
     /// A wrench attainable with margin at the current angles (w = A F0, F0 well inside the
     /// box and outside the dead zone) is met to 1e-6, unless the dead zone rounded more
     /// thrusts than the redundancy (7 - 6 = 1 on karst) can make up for (none for `pinv`,
-    /// which does not re-solve after rounding). `converged` is not
-    /// included: it moves the angles within the sample, so attainability at the start says
-    /// nothing. `dynamic` starts from `F = 0, lambda = 0`, where its angle step is zero.
+    /// which does not re-solve after rounding). `converged` and `dynamic` are not
+    /// included: they may move the angles within the sample (the supervisor may start a
+    /// travel to another basin), so attainability at the start says nothing. `local` starts
+    /// from `F = 0, lambda = 0`, where its angle step is zero.
     #[test]
     fn attainable_wrench_is_met(
-        mode in prop::sample::select(vec![Mode::Dynamic, Mode::Fixed, Mode::Pinv]),
+        mode in prop::sample::select(vec![Mode::Local, Mode::Fixed, Mode::Pinv]),
         start in prop::array::uniform2(0.0f64..1.0),
         magnitude in prop::array::uniform7(1.0f64..15.0),
         sign in prop::array::uniform7(any::<bool>()),
@@ -263,8 +264,9 @@ fn dynamic_settles_at_a_kkt_point() {
     }
 }
 
-/// For a surge-heavy wrench the dynamic mode settles at an energy below the fixed 90/90
-/// configuration's, and the converged mode reaches the same point.
+/// For a surge-heavy wrench the dynamic and local modes settle at an energy below the fixed
+/// 90/90 configuration's, the converged mode reaches the local mode's point, and the
+/// supervisor's basin is as good to 1 %.
 #[test]
 fn dynamic_beats_fixed_90_90_on_surge() {
     let robot = karst();
@@ -279,17 +281,28 @@ fn dynamic_beats_fixed_90_90_on_surge() {
         out
     };
     let fixed = settle(Mode::Fixed, 90.0);
+    let local = settle(Mode::Local, 45.0);
     let dynamic = settle(Mode::Dynamic, 45.0);
     let converged = settle(Mode::Converged, 45.0);
-    assert!(dynamic.residual.norm() < 1e-6 && fixed.residual.norm() < 1e-6);
+    for out in [&fixed, &local, &dynamic] {
+        assert!(out.residual.norm() < 1e-6, "{out:?}");
+    }
     assert!(
-        dynamic.energy < fixed.energy,
-        "dynamic {} vs fixed 90/90 {}",
-        dynamic.energy,
+        local.energy < fixed.energy,
+        "local {} vs fixed 90/90 {}",
+        local.energy,
         fixed.energy
     );
     assert!(!converged.status.iteration_limit_hit);
-    assert!((converged.energy - dynamic.energy).abs() < 1e-6 * dynamic.energy);
+    assert!((converged.energy - local.energy).abs() < 1e-6 * local.energy);
+    // Within 1 %: the supervisor prices every direction a little (`direction_floor`), which
+    // keeps it slightly further from the rank-deficient corner than the local optimum.
+    assert!(
+        dynamic.energy <= local.energy * 1.01,
+        "dynamic {} vs local {}",
+        dynamic.energy,
+        local.energy
+    );
 }
 
 /// Fixed mode moves toward a scheduled target at exactly the rate limit, then holds it.

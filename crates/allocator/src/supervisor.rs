@@ -1,0 +1,530 @@
+//! The configuration supervisor: which basin of the joint box the predictor works in.
+//!
+//! The one-iteration SQP (the predictor) is local: from the singular start or after a change
+//! of demand it can stall or settle in a poor basin. The supervisor looks at the whole joint
+//! box through a map made once in [`Supervisor::new`]: at every point `g` of a grid over the
+//! box, the matrix
+//!
+//! `P_g = (A_g W_F^-2 A_g^T + W_B^-2)^-1`,
+//!
+//! for which `w^T P_g w` is the exact optimum of the corrector's eq. (15) at those angles
+//! when no thrust is at a limit (`min_F ||W_F F||^2 + ||W_B (A F - w)||^2` is the
+//! regularised least-norm problem; it is a lower bound of eq. (15) with limits). It prices
+//! the demand *regime* rather than one sample: with `Sigma` an exponentially weighted second
+//! moment of the demand (window `demand_window_s`, outliers beyond `outlier_gate` RMS
+//! clipped, so a 0.1 s pulse barely moves it), the expected cost per second at `g` is
+//! `tr(P_g Sigma)`, 21 multiply-adds per grid point.
+//!
+//! Each sample scans `scan_points_per_step` grid points (the whole map on the first sample);
+//! after a full sweep it compares the best point with the current angles (`P` there from a
+//! 6 x 6 Cholesky factorisation). It moves the target when, over `horizon_s`, the saving
+//! beats the cost of getting there (the joints travel at their rate limits; the cost along
+//! the way is sampled on the map) by more than `hysteresis` of the cost of staying, and the
+//! move still pays once both ends are priced by the exact corrector (thrust limits) at the
+//! mean demand. While the joints travel, the allocator moves them toward the target at the
+//! rate limit; then the predictor refines within `basin_radius_deg` of the target.
+//!
+//! # Memory
+//! [`Supervisor::new`] allocates the map and every buffer; the rest allocates nothing.
+
+use nalgebra::{Matrix6, Vector6};
+use rauv_geometry::{ColumnDerivatives, Robot};
+
+use crate::corrector::Corrector;
+use crate::settings::{Settings, SupervisorSettings};
+
+/// Rows of a wrench.
+const WRENCH: usize = 6;
+/// Entries of a packed symmetric 6 x 6 matrix (upper triangle, row by row).
+const PACKED: usize = 21;
+/// Fractions of the travel time at which the cost along the way is sampled (with both ends,
+/// five samples of a path that takes at most a few seconds).
+const PATH_FRACTIONS: [f64; 3] = [0.25, 0.5, 0.75];
+
+/// A grid over the joint box and `P_g` at every point.
+#[derive(Clone, Debug)]
+struct ConfigurationMap {
+    /// Grid values of each joint (rad), increasing.
+    axes: Vec<Vec<f64>>,
+    /// Angles of every point, `joints` per point, the last joint varying fastest.
+    points: Vec<f64>,
+    /// `P_g` of every point, packed, off-diagonal entries doubled so that
+    /// `tr(P Sigma)` is a plain dot product with packed `Sigma`.
+    prices: Vec<[f64; PACKED]>,
+}
+
+/// Packs a symmetric matrix, doubling the off-diagonal entries.
+fn pack_doubled(m: &Matrix6<f64>) -> [f64; PACKED] {
+    let mut out = [0.0; PACKED];
+    let mut k = 0;
+    for i in 0..WRENCH {
+        for j in i..WRENCH {
+            out[k] = if i == j { m[(i, j)] } else { 2.0 * m[(i, j)] };
+            k += 1;
+        }
+    }
+    out
+}
+
+fn dot(a: &[f64; PACKED], b: &[f64; PACKED]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// The grid values of one joint: `step` apart from `min` to `max`, both included, at most
+/// `count` of them (evenly spread when the step would give more); a fixed range gives one.
+fn joint_axis(min: f64, max: f64, step: f64, count: usize) -> Vec<f64> {
+    let by_step = ((max - min) / step).ceil() as usize + 1;
+    let n = by_step.min(count).max(1);
+    if n == 1 || max <= min {
+        return vec![0.5 * (min + max)];
+    }
+    (0..n)
+        .map(|k| min + (max - min) * k as f64 / (n - 1) as f64)
+        .collect()
+}
+
+/// Regularised Gram matrix `A W_F^-2 A^T + W_B^-2` from the columns of A.
+fn gram(
+    columns: &[ColumnDerivatives],
+    inv_thrust_sq: f64,
+    inv_wrench_sq: &[f64; 6],
+) -> Matrix6<f64> {
+    let mut g = Matrix6::from_diagonal(&Vector6::from_column_slice(inv_wrench_sq));
+    for c in columns {
+        g.ger(inv_thrust_sq, &c.column, &c.column, 1.0);
+    }
+    g
+}
+
+/// `P = gram^-1`, packed and doubled; `None` if the factorisation fails (only for
+/// non-finite input: the Gram matrix is at least `W_B^-2 > 0`).
+fn price(gram: Matrix6<f64>) -> Option<[f64; PACKED]> {
+    let inverse = gram.cholesky()?.inverse();
+    Some(pack_doubled(&inverse))
+}
+
+/// Exponentially weighted mean and second moment of the demand.
+#[derive(Clone, Debug)]
+struct DemandWindow {
+    /// Weight kept per sample, `exp(-dt / window)`.
+    decay: f64,
+    /// Demands larger than this many times the RMS so far are scaled down to it.
+    gate: f64,
+    /// Sum of the weights so far (the estimates are divided by it: unbiased from sample 1).
+    weight: f64,
+    mean: Vector6<f64>,
+    second: Matrix6<f64>,
+}
+
+impl DemandWindow {
+    fn clear(&mut self) {
+        self.weight = 0.0;
+        self.mean = Vector6::zeros();
+        self.second = Matrix6::zeros();
+    }
+
+    fn observe(&mut self, w: &Vector6<f64>) {
+        let mut w = *w;
+        if self.weight > 0.0 {
+            let rms = (self.second.trace() / self.weight).sqrt();
+            let norm = w.norm();
+            if norm > self.gate * rms && norm > 0.0 {
+                w *= self.gate * rms / norm;
+            }
+        }
+        let keep = self.decay;
+        self.weight = keep * self.weight + (1.0 - keep);
+        self.mean = keep * self.mean + (1.0 - keep) * w;
+        self.second.ger(1.0 - keep, &w, &w, keep);
+    }
+
+    /// The mean demand.
+    fn mean(&self) -> Vector6<f64> {
+        if self.weight > 0.0 {
+            self.mean / self.weight
+        } else {
+            Vector6::zeros()
+        }
+    }
+
+    /// The second moment, packed.
+    fn second_packed(&self) -> [f64; PACKED] {
+        let mut out = [0.0; PACKED];
+        if self.weight > 0.0 {
+            let mut k = 0;
+            for i in 0..WRENCH {
+                for j in i..WRENCH {
+                    out[k] = self.second[(i, j)] / self.weight;
+                    k += 1;
+                }
+            }
+        }
+        out
+    }
+}
+
+/// What the supervisor decided for this sample.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Plan {
+    /// The joints travel toward [`Supervisor::target`] at their rate limits.
+    Travel,
+    /// The predictor refines within [`Supervisor::basin`] of the target.
+    Refine,
+}
+
+/// The configuration supervisor (see the module docs).
+#[derive(Clone, Debug)]
+pub(crate) struct Supervisor {
+    settings: SupervisorSettings,
+    map: ConfigurationMap,
+    window: DemandWindow,
+    /// Packed second moment of this sample.
+    sigma: [f64; PACKED],
+    /// Next grid point to scan, and the best of the sweep so far (index, cost).
+    cursor: usize,
+    best: Option<(usize, f64)>,
+    /// The whole map is scanned on the first sample after `new`/`reset`.
+    first_sweep: bool,
+    target: Vec<f64>,
+    travelling: bool,
+    /// `P` at the current angles, once computed (kept while the angles only move through
+    /// [`Supervisor::accepts`]).
+    here: Option<[f64; PACKED]>,
+    rate_rad_s: Vec<f64>,
+    inv_thrust_sq: f64,
+    inv_wrench_sq: [f64; WRENCH],
+    // Exact check at the mean demand.
+    corrector: Corrector,
+    a: Vec<f64>,
+    forces: Vec<f64>,
+    thrust_lo: Vec<f64>,
+    thrust_hi: Vec<f64>,
+    max_iterations: usize,
+    // Scratch.
+    probe: Vec<f64>,
+    candidate: Vec<f64>,
+    columns: Vec<ColumnDerivatives>,
+}
+
+impl Supervisor {
+    /// Builds the map over the robot's joint box (validated settings) and starts at `alpha`.
+    pub(crate) fn new(robot: &Robot, settings: &Settings, alpha: &[f64]) -> Self {
+        let s = settings.supervisor.clone();
+        let nj = robot.joint_count();
+        let n = robot.thruster_count();
+        // Points per joint so that the product stays within the cap.
+        let per_joint = if nj == 0 {
+            1
+        } else {
+            ((s.max_map_points as f64).powf(1.0 / nj as f64).floor() as usize).max(1)
+        };
+        let step = s.map_step_deg.to_radians();
+        let axes: Vec<Vec<f64>> = robot
+            .joints
+            .iter()
+            .map(|j| joint_axis(j.min_rad, j.max_rad, step, per_joint))
+            .collect();
+        let count: usize = axes.iter().map(Vec::len).product();
+        let inv_thrust_sq = settings.thrust_weight.powi(-2);
+        let inv_wrench_sq = settings.wrench_weights.map(|w| w.powi(-2));
+        let mut points = Vec::with_capacity(count * nj);
+        let mut prices = Vec::with_capacity(count);
+        let mut columns: Vec<ColumnDerivatives> = (0..n).map(|i| robot.column(i, alpha)).collect();
+        let mut probe = vec![0.0; nj];
+        for index in 0..count {
+            grid_point(&axes, index, &mut probe);
+            points.extend_from_slice(&probe);
+            robot.columns_into(&probe, &mut columns);
+            let p = price(gram(&columns, inv_thrust_sq, &inv_wrench_sq))
+                .expect("a finite robot gives a positive definite Gram matrix");
+            prices.push(p);
+        }
+        let thrust_box = [robot.thruster.min_thrust_n(), robot.thruster.max_thrust_n()];
+        Self {
+            window: DemandWindow {
+                decay: (-settings.dt_s / s.demand_window_s).exp(),
+                gate: s.outlier_gate,
+                weight: 0.0,
+                mean: Vector6::zeros(),
+                second: Matrix6::zeros(),
+            },
+            map: ConfigurationMap {
+                axes,
+                points,
+                prices,
+            },
+            sigma: [0.0; PACKED],
+            cursor: 0,
+            best: None,
+            first_sweep: true,
+            target: alpha.to_vec(),
+            travelling: false,
+            here: None,
+            rate_rad_s: robot.joints.iter().map(|j| j.rate_max_rad_s).collect(),
+            inv_thrust_sq,
+            inv_wrench_sq,
+            corrector: Corrector::new(
+                n,
+                &vec![settings.thrust_weight; n],
+                &settings.wrench_weights,
+            ),
+            a: vec![0.0; WRENCH * n],
+            forces: vec![0.0; n],
+            thrust_lo: vec![thrust_box[0]; n],
+            thrust_hi: vec![thrust_box[1]; n],
+            max_iterations: settings.corrector_max_iterations,
+            candidate: probe.clone(),
+            probe,
+            columns,
+            settings: s,
+        }
+    }
+
+    /// Restarts at `alpha`: target there, demand statistics cleared, a full sweep next.
+    pub(crate) fn reset(&mut self, alpha: &[f64]) {
+        self.target.copy_from_slice(alpha);
+        self.travelling = false;
+        self.here = None;
+        self.window.clear();
+        self.cursor = 0;
+        self.best = None;
+        self.first_sweep = true;
+        self.forces.fill(0.0);
+        self.corrector.forget_active_set();
+    }
+
+    /// Number of grid points of the map.
+    pub(crate) fn map_len(&self) -> usize {
+        self.map.prices.len()
+    }
+
+    /// The target angles (rad).
+    pub(crate) fn target(&self) -> &[f64] {
+        &self.target
+    }
+
+    /// The box the predictor refines in around the target for joint `j` (rad).
+    pub(crate) fn basin(&self, j: usize) -> [f64; 2] {
+        let r = self.settings.basin_radius_deg.to_radians();
+        [self.target[j] - r, self.target[j] + r]
+    }
+
+    /// Takes in this sample's demand, scans its share of the map, and after a full sweep
+    /// decides whether to move the target. `alpha` and `columns` are the current angles and
+    /// the columns of A there. Returns what the joints do this sample; `true` in the second
+    /// field when a move started this sample.
+    pub(crate) fn plan(
+        &mut self,
+        robot: &Robot,
+        wrench: &Vector6<f64>,
+        alpha: &[f64],
+        columns: &[ColumnDerivatives],
+    ) -> (Plan, bool) {
+        self.window.observe(wrench);
+        self.sigma = self.window.second_packed();
+        // Every direction gets a small share of the demand's power, so that a configuration
+        // which cannot make some direction at all is priced for the demands the window has
+        // not seen lately (singularity avoidance in the units of the cost).
+        let diagonal = [0, 6, 11, 15, 18, 20];
+        let trace: f64 = diagonal.iter().map(|&k| self.sigma[k]).sum();
+        for k in diagonal {
+            self.sigma[k] += self.settings.direction_floor * trace / WRENCH as f64;
+        }
+        if self.travelling {
+            let arrived = alpha.iter().zip(&self.target).all(|(a, t)| a == t);
+            if arrived {
+                self.travelling = false;
+            }
+        }
+        let len = self.map_len();
+        let budget = if self.first_sweep {
+            len
+        } else {
+            self.settings.scan_points_per_step.min(len)
+        };
+        let mut swept = false;
+        for _ in 0..budget {
+            let cost = dot(&self.map.prices[self.cursor], &self.sigma);
+            if self.best.is_none_or(|(_, c)| cost < c) {
+                self.best = Some((self.cursor, cost));
+            }
+            self.cursor += 1;
+            if self.cursor == len {
+                self.cursor = 0;
+                swept = true;
+                break;
+            }
+        }
+        self.first_sweep = false;
+        let mut moved = false;
+        if swept {
+            if let Some((index, _)) = self.best.take() {
+                if !self.travelling {
+                    moved = self.consider(robot, index, alpha, columns);
+                }
+            }
+        }
+        let plan = if self.travelling {
+            // The angles move without `accepts`: price them afresh after the travel.
+            self.here = None;
+            Plan::Travel
+        } else {
+            Plan::Refine
+        };
+        (plan, moved)
+    }
+
+    /// `P` at the current angles (columns of A there), from the cache when it is valid.
+    fn price_here(&mut self, columns: &[ColumnDerivatives]) -> Option<[f64; PACKED]> {
+        if self.here.is_none() {
+            self.here = price(gram(columns, self.inv_thrust_sq, &self.inv_wrench_sq));
+        }
+        self.here
+    }
+
+    /// Whether the predictor may move the angles from `columns` (the current angles) to
+    /// `proposed` (the columns of A at its step): the regime's expected cost `tr(P Sigma)`
+    /// must not rise. The predictor follows each sample's demand; this keeps it from
+    /// trading the regime's cost for one sample's (drifting into a singular corner between
+    /// two small roll demands, or swinging with each sample's direction).
+    pub(crate) fn accepts(
+        &mut self,
+        columns: &[ColumnDerivatives],
+        proposed: &[ColumnDerivatives],
+    ) -> bool {
+        let Some(here) = self.price_here(columns) else {
+            return false;
+        };
+        let Some(there) = price(gram(proposed, self.inv_thrust_sq, &self.inv_wrench_sq)) else {
+            return false;
+        };
+        if dot(&there, &self.sigma) <= dot(&here, &self.sigma) {
+            self.here = Some(there);
+            true
+        } else {
+            false
+        }
+    }
+
+    /// Moves the target to grid point `index` if that pays (see the module docs).
+    fn consider(
+        &mut self,
+        robot: &Robot,
+        index: usize,
+        alpha: &[f64],
+        columns: &[ColumnDerivatives],
+    ) -> bool {
+        let nj = alpha.len();
+        self.candidate
+            .copy_from_slice(&self.map.points[index * nj..(index + 1) * nj]);
+        let travel_s = alpha
+            .iter()
+            .zip(&self.candidate)
+            .zip(&self.rate_rad_s)
+            .map(|((a, c), rate)| (c - a).abs() / rate)
+            .fold(0.0, f64::max);
+        let horizon = self.settings.horizon_s;
+        if travel_s == 0.0 || travel_s >= horizon {
+            return false;
+        }
+        let Some(here) = self.price_here(columns) else {
+            return false;
+        };
+        let stay = dot(&here, &self.sigma);
+        let there = dot(&self.map.prices[index], &self.sigma);
+        let mut along = stay + there;
+        for fraction in PATH_FRACTIONS {
+            for (((p, a), c), rate) in self
+                .probe
+                .iter_mut()
+                .zip(alpha)
+                .zip(&self.candidate)
+                .zip(&self.rate_rad_s)
+            {
+                let reach = rate * travel_s * fraction;
+                *p = a + (c - a).clamp(-reach, reach);
+            }
+            let k = nearest(&self.map.axes, &self.probe);
+            along += dot(&self.map.prices[k], &self.sigma);
+        }
+        along /= (PATH_FRACTIONS.len() + 2) as f64;
+        let hysteresis = self.settings.hysteresis;
+        let pays = |stay: f64, along: f64, there: f64| {
+            let moving = travel_s * along + (horizon - travel_s) * there;
+            horizon * stay - moving > hysteresis * horizon * stay
+        };
+        if !pays(stay, along, there) {
+            return false;
+        }
+        // Thrust limits: price both ends by the exact corrector at the mean demand.
+        let mean = self.window.mean();
+        fill_matrix(columns, &mut self.a);
+        let excess_here = self.limit_excess(&mean, &here);
+        robot.columns_into(&self.candidate, &mut self.columns);
+        fill_matrix(&self.columns, &mut self.a);
+        let there_price = self.map.prices[index];
+        let excess_there = self.limit_excess(&mean, &there_price);
+        let (stay, there) = (stay + excess_here, there + excess_there);
+        let along = along + 0.5 * (excess_here + excess_there);
+        if !pays(stay, along, there) {
+            return false;
+        }
+        self.target.copy_from_slice(&self.candidate);
+        self.travelling = true;
+        true
+    }
+
+    /// Exact corrector cost at the mean demand for the matrix in `self.a`, minus its
+    /// limit-free lower bound `m^T P m`.
+    fn limit_excess(&mut self, mean: &Vector6<f64>, price: &[f64; PACKED]) -> f64 {
+        let w: [f64; WRENCH] = (*mean).into();
+        self.forces.fill(0.0);
+        self.corrector.solve(
+            &self.a,
+            &w,
+            &self.thrust_lo,
+            &self.thrust_hi,
+            &mut self.forces,
+            self.max_iterations,
+        );
+        let exact = self.corrector.objective(&self.forces);
+        let mut outer = [0.0; PACKED];
+        let mut k = 0;
+        for i in 0..WRENCH {
+            for j in i..WRENCH {
+                outer[k] = mean[i] * mean[j];
+                k += 1;
+            }
+        }
+        (exact - dot(price, &outer)).max(0.0)
+    }
+}
+
+/// Copies the columns of A into a column-major 6 x n slice.
+fn fill_matrix(columns: &[ColumnDerivatives], a: &mut [f64]) {
+    for (i, c) in columns.iter().enumerate() {
+        a[i * WRENCH..(i + 1) * WRENCH].copy_from_slice(c.column.as_slice());
+    }
+}
+
+/// Index of the grid point nearest to `alpha`.
+fn nearest(axes: &[Vec<f64>], alpha: &[f64]) -> usize {
+    let mut index = 0;
+    for (axis, a) in axes.iter().zip(alpha) {
+        let k = axis
+            .iter()
+            .enumerate()
+            .min_by(|(_, x), (_, y)| (*x - a).abs().total_cmp(&(*y - a).abs()))
+            .map_or(0, |(k, _)| k);
+        index = index * axis.len() + k;
+    }
+    index
+}
+
+/// The angles of grid point `index` (the last joint varying fastest).
+fn grid_point(axes: &[Vec<f64>], mut index: usize, out: &mut [f64]) {
+    for (j, axis) in axes.iter().enumerate().rev() {
+        out[j] = axis[index % axis.len()];
+        index /= axis.len();
+    }
+}
