@@ -99,7 +99,7 @@ fn writes_the_table_summary_csv_and_figures() {
     assert_eq!(top, ["cases", "scenario"]);
     assert_eq!(summary["scenario"], "ellipse");
     let cases = summary["cases"].as_array().expect("cases");
-    assert_eq!(cases.len(), 3);
+    assert_eq!(cases.len(), 4);
     let mut keys: Vec<&String> = cases[0].as_object().expect("case").keys().collect();
     keys.sort();
     assert_eq!(
@@ -110,6 +110,7 @@ fn writes_the_table_summary_csv_and_figures() {
             "error_max_m",
             "error_rms_m",
             "final_alpha_deg",
+            "joint_travel_deg",
             "name",
             "residual_rms",
             "saturated_fraction",

@@ -47,21 +47,22 @@ pub fn comparison_table(results: &[CaseResult]) -> String {
         .max(4);
     let _ = writeln!(
         out,
-        "{:<width$}  {:>12}  {:>9}  {:>9}  {:>9}  {:>13}  {:>7}  {:>9}  {:>7}",
+        "{:<width$}  {:>12}  {:>9}  {:>9}  {:>9}  {:>13}  {:>8}  {:>7}  {:>9}  {:>7}",
         "case",
         "sum|F|^2dt",
         "energy",
         "err rms",
         "err max",
         "final alpha",
+        "travel",
         "sat",
         "res rms",
         "wall",
     );
     let _ = writeln!(
         out,
-        "{:<width$}  {:>12}  {:>9}  {:>9}  {:>9}  {:>13}  {:>7}  {:>9}  {:>7}",
-        "", "(N^2 s)", "(Wh)", "(m)", "(m)", "(deg)", "(%)", "(N, N m)", "(s)",
+        "{:<width$}  {:>12}  {:>9}  {:>9}  {:>9}  {:>13}  {:>8}  {:>7}  {:>9}  {:>7}",
+        "", "(N^2 s)", "(Wh)", "(m)", "(m)", "(deg)", "(deg)", "(%)", "(N, N m)", "(s)",
     );
     for r in results {
         let s = &r.summary;
@@ -78,13 +79,14 @@ pub fn comparison_table(results: &[CaseResult]) -> String {
         let error = |e: Option<f64>| e.map_or("-".to_string(), |e| format!("{e:.3}"));
         let _ = writeln!(
             out,
-            "{:<width$}  {:>12.1}  {:>9.3}  {:>9}  {:>9}  {:>13}  {:>7.1}  {:>9.3}  {:>7.2}",
+            "{:<width$}  {:>12.1}  {:>9.3}  {:>9}  {:>9}  {:>13}  {:>8.1}  {:>7.1}  {:>9.3}  {:>7.2}",
             r.name,
             s.energy_criterion,
             s.electrical_energy_wh,
             error(s.error_rms_m),
             error(s.error_max_m),
             alpha,
+            s.joint_travel_deg,
             100.0 * s.saturated_fraction,
             s.residual_rms,
             r.wall_time_s,

@@ -122,6 +122,7 @@ pub fn allocator_mode(mode: CaseMode) -> Mode {
     match mode {
         CaseMode::Fixed | CaseMode::Scheduled => Mode::Fixed,
         CaseMode::Dynamic => Mode::Dynamic,
+        CaseMode::Local => Mode::Local,
         CaseMode::Pinv => Mode::Pinv,
         CaseMode::Converged => Mode::Converged,
     }
@@ -168,7 +169,7 @@ pub fn run_case(
     let aw = &file.anti_windup;
     let substep = dt / file.plant_substeps as f64;
     let (mut energy, mut wh, mut legs_done) = (0.0, 0.0, 0);
-    let mut summary = CaseSummary::builder(file.metrics.settle_s);
+    let mut summary = CaseSummary::builder(file.metrics.settle_s, allocator.alpha_rad());
 
     for k in 0..steps {
         let time_s = k as f64 * dt;
@@ -215,6 +216,7 @@ pub fn run_case(
             alloc.residual_norm(),
             any_saturated,
         );
+        summary.add_angles(&alloc.alpha_rad);
 
         let p = state.position_ned_m;
         let q = state.attitude.quaternion();

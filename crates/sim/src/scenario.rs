@@ -236,8 +236,10 @@ impl Default for Metrics {
 pub enum CaseMode {
     /// Angles held at `alpha_deg`; thrusts by the corrector.
     Fixed,
-    /// The paper's predictor-corrector, from `alpha_deg`.
+    /// The configuration supervisor over the paper's predictor-corrector, from `alpha_deg`.
     Dynamic,
+    /// The paper's predictor-corrector alone (local), from `alpha_deg`.
+    Local,
     /// Pseudo-inverse with clipping at `alpha_deg`.
     Pinv,
     /// SQP iterated to convergence every sample, from `alpha_deg`.

@@ -19,6 +19,9 @@ pub struct CaseSummary {
     pub error_max_m: Option<f64>,
     /// Joint angles at the end (deg).
     pub final_alpha_deg: Vec<f64>,
+    /// Total joint travel (deg): the sum over samples and joints of the angle change, what a
+    /// joint motor wears and spends energy on.
+    pub joint_travel_deg: f64,
     /// Fraction of samples with at least one thruster saturated.
     pub saturated_fraction: f64,
     /// RMS over all samples of the allocation residual norm `||w_d - A F||` (N and N m
@@ -47,11 +50,15 @@ pub struct SummaryBuilder {
     residual_sq: f64,
     saturated: usize,
     samples: usize,
+    /// Angles of the last sample (rad) and the travel so far (rad).
+    last_alpha_rad: Vec<f64>,
+    travel_rad: f64,
 }
 
 impl CaseSummary {
-    /// Starts accumulating; errors before `settle_s` are left out.
-    pub fn builder(settle_s: f64) -> SummaryBuilder {
+    /// Starts accumulating from the joint angles `alpha_rad`; errors before `settle_s` are
+    /// left out.
+    pub fn builder(settle_s: f64, alpha_rad: &[f64]) -> SummaryBuilder {
         SummaryBuilder {
             settle_s,
             error_sq: 0.0,
@@ -60,6 +67,8 @@ impl CaseSummary {
             residual_sq: 0.0,
             saturated: 0,
             samples: 0,
+            last_alpha_rad: alpha_rad.to_vec(),
+            travel_rad: 0.0,
         }
     }
 }
@@ -75,6 +84,14 @@ impl SummaryBuilder {
         self.residual_sq += residual_norm * residual_norm;
         self.saturated += usize::from(saturated);
         self.samples += 1;
+    }
+
+    /// Adds one sample's joint angles (rad) to the joint travel.
+    pub fn add_angles(&mut self, alpha_rad: &[f64]) {
+        for (last, a) in self.last_alpha_rad.iter_mut().zip(alpha_rad) {
+            self.travel_rad += (a - *last).abs();
+            *last = *a;
+        }
     }
 
     /// The summary, with the run's totals.
@@ -95,6 +112,7 @@ impl SummaryBuilder {
             error_rms_m: scored.then(|| mean(self.error_sq, self.error_count).sqrt()),
             error_max_m: scored.then_some(self.error_max),
             final_alpha_deg,
+            joint_travel_deg: self.travel_rad.to_degrees(),
             saturated_fraction: mean(self.saturated as f64, self.samples),
             residual_rms: mean(self.residual_sq, self.samples).sqrt(),
             steps,
@@ -108,8 +126,10 @@ mod tests {
 
     #[test]
     fn statistics_leave_out_the_approach() {
-        let mut b = CaseSummary::builder(1.0);
+        let mut b = CaseSummary::builder(1.0, &[0.0, 1.0]);
         b.add(0.0, 100.0, 3.0, true);
+        b.add_angles(&[0.5, 0.5]);
+        b.add_angles(&[0.25, 1.0]);
         b.add(1.0, 3.0, 4.0, false);
         b.add(2.0, 4.0, 0.0, false);
         let s = b.finish("c", 1.0, 2.0, vec![45.0, 45.0], 3);
@@ -117,12 +137,14 @@ mod tests {
         assert_eq!(s.error_max_m, Some(4.0));
         assert!((s.saturated_fraction - 1.0 / 3.0).abs() < 1e-12);
         assert!((s.residual_rms - (25.0f64 / 3.0).sqrt()).abs() < 1e-12);
+        // |0.5| + |-0.5| + |-0.25| + |0.5| rad.
+        assert!((s.joint_travel_deg - 1.75f64.to_degrees()).abs() < 1e-12);
     }
 
     /// Regression: a run that ended before `settle_s` reported a tracking error of 0.
     #[test]
     fn no_error_statistic_without_a_sample_after_settling() {
-        let mut b = CaseSummary::builder(10.0);
+        let mut b = CaseSummary::builder(10.0, &[]);
         b.add(0.0, 6.0, 0.0, false);
         let s = b.finish("c", 1.0, 2.0, vec![], 1);
         assert_eq!((s.error_rms_m, s.error_max_m), (None, None));
