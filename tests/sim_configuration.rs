@@ -1,0 +1,104 @@
+//! The supervised dynamic configuration on the shipped missions, with the allocator's
+//! default settings: energy against the fixed configurations and the paper's local scheme,
+//! insensitivity to the corrector weights, and joint travel (docs/results.md, "Local and
+//! global configuration").
+
+use std::path::Path;
+use std::sync::atomic::AtomicUsize;
+
+use rauv_sim::{run_cases, CaseResult, Scenario};
+
+fn shipped(name: &str) -> (String, std::path::PathBuf) {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("scenarios/{name}.toml"));
+    (std::fs::read_to_string(&path).expect("reads"), path)
+}
+
+/// Runs a shipped scenario, its text edited by `edit`.
+fn run(name: &str, edit: impl Fn(String) -> String) -> Vec<CaseResult> {
+    let (text, path) = shipped(name);
+    let scenario = Scenario::from_toml_str(&edit(text), &path).expect("loads");
+    let progress: Vec<AtomicUsize> = scenario.cases.iter().map(|_| AtomicUsize::new(0)).collect();
+    run_cases(&scenario, 2, &progress)
+        .into_iter()
+        .collect::<Result<_, _>>()
+        .expect("every case runs")
+}
+
+fn total(results: &[CaseResult], name: &str) -> (f64, f64) {
+    let r = results
+        .iter()
+        .find(|r| r.name == name)
+        .unwrap_or_else(|| panic!("case {name}"));
+    (r.summary.energy_criterion, r.summary.joint_travel_deg)
+}
+
+/// The ellipse at default weights: dynamic spends at most 95 % of fixed-70 (seen 92 %),
+/// less than the local scheme, and moves its joints far less than the local scheme does.
+#[test]
+fn ellipse_dynamic_spends_at_most_95_percent_of_fixed_70() {
+    let results = run("ellipse", |t| t);
+    let (dynamic, dynamic_travel) = total(&results, "dynamic");
+    let (local, local_travel) = total(&results, "local");
+    let (f70, _) = total(&results, "fixed-70");
+    assert!(dynamic <= 0.95 * f70, "dynamic {dynamic} vs fixed-70 {f70}");
+    assert!(dynamic < local, "dynamic {dynamic} vs local {local}");
+    // Seen: 149 deg against the local scheme's 591 (most of it on the approach).
+    assert!(
+        dynamic_travel < 0.5 * local_travel,
+        "joint travel: dynamic {dynamic_travel} deg, local {local_travel} deg"
+    );
+}
+
+/// The corrector weights W_B change the dynamic case's energy by under 1 % over
+/// 100..1e5 (seen 598.8, 602.8, 601.0 N^2 s), and it stays ahead of fixed-70 at each.
+#[test]
+fn ellipse_dynamic_beats_fixed_70_for_every_wrench_weight() {
+    let mut seen = Vec::new();
+    for weight in ["100.0", "1000.0", "100000.0"] {
+        let results = run("ellipse", |t| {
+            t.replace(
+                "[allocator]\n",
+                &format!("[allocator]\nwrench_weights = [{weight}, {weight}, {weight}, {weight}, {weight}, {weight}]\n"),
+            )
+        });
+        let (dynamic, _) = total(&results, "dynamic");
+        let (f70, _) = total(&results, "fixed-70");
+        assert!(
+            dynamic < f70,
+            "W_B {weight}: dynamic {dynamic} vs fixed-70 {f70}"
+        );
+        seen.push(dynamic);
+    }
+    assert_eq!(seen.len(), 3);
+    let (lo, hi) = seen.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), e| {
+        (lo.min(*e), hi.max(*e))
+    });
+    assert!(hi <= 1.01 * lo, "dynamic energies over W_B: {seen:?}");
+}
+
+/// The pool: no more than 250 N^2 s (seen 191) and 400 deg of joint travel (seen 182;
+/// the local scheme travels 1362 deg).
+#[test]
+fn pool_dynamic_is_cheap_and_its_joints_do_not_chatter() {
+    let results = run("pool", |t| t);
+    let (dynamic, travel) = total(&results, "dynamic");
+    let (_, local_travel) = total(&results, "local");
+    assert!(dynamic <= 250.0, "pool dynamic {dynamic} N^2 s");
+    assert!(travel <= 400.0, "pool dynamic joint travel {travel} deg");
+    assert!(
+        travel < local_travel,
+        "dynamic {travel} vs local {local_travel}"
+    );
+}
+
+/// Station keeping: the joints go once from 45/45 to 90/90 (90 deg of travel, bound 120)
+/// and the dynamic case spends less than the local scheme. It does not reach fixed-90's
+/// energy (docs/results.md says why).
+#[test]
+fn station_keeping_dynamic_travels_once_and_beats_local() {
+    let results = run("station-keep", |t| t);
+    let (dynamic, travel) = total(&results, "dynamic");
+    let (local, _) = total(&results, "local");
+    assert!(travel <= 120.0, "station keeping joint travel {travel} deg");
+    assert!(dynamic < local, "dynamic {dynamic} vs local {local}");
+}
