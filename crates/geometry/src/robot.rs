@@ -431,10 +431,10 @@ mod tests {
     }
 
     /// `columns_into` shares the half-angle sine and cosine per joint: the same bits as
-    /// `column`, thruster by thruster (karst: all on joints; bluerov2-heavy: none).
+    /// `column`, thruster by thruster (karst and tilt3: all on joints; bluerov2-heavy: none).
     #[test]
     fn columns_into_equals_column() {
-        for name in ["karst.toml", "bluerov2-heavy.toml"] {
+        for name in ["karst.toml", "tilt3.toml", "bluerov2-heavy.toml"] {
             let robot = robot(name);
             let n = robot.thruster_count();
             let angles: Vec<Vec<f64>> = (0..5)

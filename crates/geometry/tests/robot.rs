@@ -360,6 +360,109 @@ fn bluerov2_heavy_matches_hand_computation() {
 }
 
 // ---------------------------------------------------------------------------------------
+// tilt3: three joints, four thrusters, the wrench space reached only by tilting.
+
+fn tilt3() -> Robot {
+    Robot::from_file(scenario("robots/tilt3.toml")).expect("tilt3.toml loads")
+}
+
+/// Angle triples (deg) spread over tilt3's box: a fixed lattice offset from the grid lines,
+/// so no component is a special angle.
+fn tilt3_angles() -> Vec<[f64; 3]> {
+    let values = [-83.0, -41.0, -7.0, 23.0, 58.0, 89.0];
+    let mut out = Vec::new();
+    for (i, &a) in values.iter().enumerate() {
+        for (j, &b) in values.iter().enumerate() {
+            out.push([a, b, values[(i + 2 * j) % values.len()]]);
+        }
+    }
+    out
+}
+
+/// The file against a hand computation: each pod pivots about its own centre, so its
+/// position is fixed and its direction is `cos(theta) e_x + sin(theta) (h x e_x)` for its
+/// hinge axis `h` (perpendicular to e_x): the front pods about e_y, the rear pods about
+/// axes leaning 20 deg outboard from e_z.
+#[test]
+fn tilt3_matches_hand_computation() {
+    let robot = tilt3();
+    assert_eq!((robot.joint_count(), robot.thruster_count()), (3, 4));
+    for j in &robot.joints {
+        assert_eq!(
+            (j.min_rad, j.max_rad),
+            (-90f64.to_radians(), 90f64.to_radians())
+        );
+        assert_eq!(
+            (j.rate_max_rad_s, j.reference_rad),
+            (30f64.to_radians(), 0.0)
+        );
+    }
+    let (s20, c20) = 20f64.to_radians().sin_cos();
+    // (joint, position, hinge axis)
+    let pods = [
+        (0, [0.30, -0.20, -0.05], [0.0, 1.0, 0.0]),
+        (1, [0.30, 0.20, -0.05], [0.0, 1.0, 0.0]),
+        (2, [-0.30, -0.15, 0.08], [0.0, -s20, c20]),
+        (2, [-0.30, 0.15, 0.08], [0.0, s20, c20]),
+    ];
+    let mut checked = 0;
+    for alpha_deg in tilt3_angles() {
+        let alpha = alpha_deg.map(f64::to_radians);
+        let a = robot.configuration_matrix(&alpha);
+        for (i, (joint, r, h)) in pods.iter().enumerate() {
+            let (r, h) = (Vector3::from(*r), Vector3::from(*h));
+            let (s, c) = alpha[*joint].sin_cos();
+            let u = Vector3::x() * c + h.cross(&Vector3::x()) * s;
+            let expected = to6(u, r.cross(&u));
+            assert!(
+                (a.column(i) - expected).amax() < 1e-12,
+                "pod {i} at {alpha_deg:?}"
+            );
+            checked += 1;
+        }
+    }
+    assert_eq!(checked, 4 * 36);
+}
+
+/// At 0/0/0 every thrust is along x: rank 3 (surge, pitch, yaw; no sway, heave or roll).
+/// Elsewhere A has rank 4 (four thrusters), so a 6-D demand is never attainable at fixed
+/// angles in general, but the map `(alpha, F) -> A(alpha) F` has a Jacobian
+/// `[sum_i a_i' F_i per joint, A]` of rank 6: near such a point every wrench is
+/// attainable, with the joints moving.
+#[test]
+fn tilt3_reaches_the_wrench_space_only_by_tilting() {
+    let robot = tilt3();
+    let a = robot.configuration_matrix(&[0.0; 3]);
+    assert_eq!(rank(&a), 3, "{:?}", singular_values(&a));
+    for row in [1, 2, 3] {
+        assert!(a.row(row).amax() < 1e-15, "row {row} is {}", a.row(row));
+    }
+    let forces = [7.0, -5.0, 11.0, 3.0];
+    let mut checked = 0;
+    for alpha_deg in tilt3_angles() {
+        let alpha = alpha_deg.map(f64::to_radians);
+        let a = robot.configuration_matrix(&alpha);
+        assert_eq!(rank(&a), 4, "at {alpha_deg:?}: {:?}", singular_values(&a));
+        let mut jacobian = DMatrix::zeros(6, 7);
+        for (i, f) in forces.iter().enumerate() {
+            let joint = robot.mounts[i].joint.expect("every pod is on a joint");
+            let first = robot.column(i, &alpha).first * *f;
+            let mut col = jacobian.column_mut(joint);
+            col += first;
+        }
+        jacobian.view_mut((0, 3), (6, 4)).copy_from(&a);
+        assert_eq!(
+            rank(&jacobian),
+            6,
+            "at {alpha_deg:?}: {:?}",
+            singular_values(&jacobian)
+        );
+        checked += 1;
+    }
+    assert_eq!(checked, 36);
+}
+
+// ---------------------------------------------------------------------------------------
 // Errors of malformed robot files.
 
 /// Writes `text` as a robot file in a fresh temp dir (with the T200 table beside it) and
