@@ -10,6 +10,7 @@ use serde::Serialize;
 
 mod allocate;
 mod bench;
+mod map;
 mod sim;
 
 /// The shipped reference robot, relative to the workspace root.
@@ -45,6 +46,9 @@ enum Command {
     Allocate(allocate::AllocateArgs),
     /// Time one allocation step per method over random wrench sequences.
     Bench(bench::BenchArgs),
+    /// Map the configuration space over a grid of joint angles: largest force and torque per
+    /// axis, unit-demand effort, priority regions; writes map.json and SVG heat maps.
+    Map(map::MapArgs),
 }
 
 fn main() -> ExitCode {
@@ -54,6 +58,7 @@ fn main() -> ExitCode {
         Command::Sim(args) => sim::sim(args),
         Command::Allocate(args) => allocate::allocate(args),
         Command::Bench(args) => bench::bench(args),
+        Command::Map(args) => map::map(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -59,4 +59,37 @@ pub enum SimError {
         /// The component's error.
         message: String,
     },
+    /// A configuration-map grid step that is not a finite number > 0.
+    #[error("step {step_deg} deg must be a finite number > 0")]
+    MapStep {
+        /// The step asked for (deg).
+        step_deg: f64,
+    },
+    /// A configuration-map grid with more points than the limit.
+    #[error(
+        "a step of {step_deg} deg gives {points:.0} grid points, more than the limit of \
+         {max_points}: take a larger step"
+    )]
+    MapTooLarge {
+        /// Points the grid would have (a float: it may exceed any integer).
+        points: f64,
+        /// The limit.
+        max_points: usize,
+        /// The step asked for (deg).
+        step_deg: f64,
+    },
+    /// A configuration-map region factor that is not a finite number >= 1.
+    #[error("region factor {factor} must be a finite number >= 1")]
+    MapRegionFactor {
+        /// The factor asked for.
+        factor: f64,
+    },
+    /// The LP or QP solver failed at a configuration-map point.
+    #[error("map point at {alpha_deg:?} deg: {message}")]
+    MapSolver {
+        /// The point's joint angles (deg).
+        alpha_deg: Vec<f64>,
+        /// The solver's message.
+        message: String,
+    },
 }

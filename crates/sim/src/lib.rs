@@ -18,6 +18,7 @@
 //! println!("{}", rauv_sim::comparison_table(&results));
 //! ```
 
+pub mod config_map;
 mod error;
 pub mod figures;
 pub mod log;

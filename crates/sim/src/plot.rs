@@ -637,6 +637,531 @@ pub fn view_3d(
     )
 }
 
+/// Colour stops of the sequential scale of heat maps, low to high: the five anchor colours
+/// of viridis (van der Walt and Smith, CC0), perceptually uniform and colour-blind safe.
+const HEAT_STOPS: [[u8; 3]; 5] = [
+    [0x44, 0x01, 0x54],
+    [0x3b, 0x52, 0x8b],
+    [0x21, 0x91, 0x8c],
+    [0x5e, 0xc9, 0x62],
+    [0xfd, 0xe7, 0x25],
+];
+/// Fill of heat-map cells without a value.
+const MISSING_COLOR: &str = "#d0d0d0";
+/// Margins of a heat map's plot area inside its cell: left, right (colour bar or legend),
+/// top, bottom (px).
+const HEAT_MARGIN_PX: [f64; 4] = [64.0, 124.0, 28.0, 44.0];
+/// Width of a colour bar and side of a legend swatch (px).
+const SWATCH_PX: f64 = 14.0;
+/// Gap between the plot area and the colour bar or legend (px).
+const BAR_GAP_PX: f64 = 12.0;
+/// Wanted number of tick intervals on a colour bar.
+const BAR_TICK_TARGET: usize = 5;
+
+/// A heat map: one value per cell of a rectangular grid, colour-coded with a colour bar.
+#[derive(Clone, Debug, Default)]
+pub struct HeatMap {
+    /// Title above the plot area.
+    pub title: String,
+    /// x-axis label, with unit.
+    pub x_label: String,
+    /// y-axis label, with unit.
+    pub y_label: String,
+    /// Cell centres along x, increasing (cell edges lie halfway between them).
+    pub x: Vec<f64>,
+    /// Cell centres along y, increasing.
+    pub y: Vec<f64>,
+    /// Cell values, `values[ix * y.len() + iy]`; `None` (or a non-finite value) is drawn in
+    /// the missing colour.
+    pub values: Vec<Option<f64>>,
+    /// Colour-bar label, with unit.
+    pub value_label: String,
+    /// Colour by log10 of the value (for quantities spanning decades); values <= 0 are drawn
+    /// as missing.
+    pub log_scale: bool,
+    /// Legend text of the missing colour (shown when a cell has no value).
+    pub missing_label: String,
+}
+
+/// A map of categories: one category (or none) per cell, with a legend.
+#[derive(Clone, Debug, Default)]
+pub struct CategoryMap {
+    /// Title above the plot area.
+    pub title: String,
+    /// x-axis label, with unit.
+    pub x_label: String,
+    /// y-axis label, with unit.
+    pub y_label: String,
+    /// Cell centres along x, increasing.
+    pub x: Vec<f64>,
+    /// Cell centres along y, increasing.
+    pub y: Vec<f64>,
+    /// Category index per cell, `cells[ix * y.len() + iy]`; `None` is drawn missing.
+    pub cells: Vec<Option<usize>>,
+    /// Label and SVG colour of each category.
+    pub categories: Vec<(String, String)>,
+    /// Legend text of the missing colour (shown when a cell has no category).
+    pub missing_label: String,
+}
+
+/// One panel of a [`panels`] figure.
+#[derive(Clone, Debug)]
+pub enum Panel {
+    /// A heat map with its colour bar.
+    Heat(HeatMap),
+    /// A category map with its legend.
+    Categories(CategoryMap),
+}
+
+/// Cell edges around increasing centres: halfway between neighbours, and half a spacing
+/// beyond the ends (a unit cell for a single centre).
+fn cell_edges(centres: &[f64]) -> Vec<f64> {
+    match centres {
+        [] => vec![0.0, 1.0],
+        [c] => vec![c - 0.5, c + 0.5],
+        _ => {
+            let n = centres.len();
+            let mut edges = vec![centres[0] - (centres[1] - centres[0]) / 2.0];
+            edges.extend(centres.windows(2).map(|w| (w[0] + w[1]) / 2.0));
+            edges.push(centres[n - 1] + (centres[n - 1] - centres[n - 2]) / 2.0);
+            edges
+        }
+    }
+}
+
+/// The colour of `f` in [0, 1] on the heat scale (clamped), as `#rrggbb`.
+fn heat_color(f: f64) -> String {
+    let f = if f.is_finite() {
+        f.clamp(0.0, 1.0)
+    } else {
+        0.5
+    };
+    let scaled = f * (HEAT_STOPS.len() - 1) as f64;
+    let k = (scaled.floor() as usize).min(HEAT_STOPS.len() - 2);
+    let t = scaled - k as f64;
+    let (a, b) = (HEAT_STOPS[k], HEAT_STOPS[k + 1]);
+    let mix = |i: usize| (f64::from(a[i]) + t * (f64::from(b[i]) - f64::from(a[i]))).round() as u8;
+    format!("#{:02x}{:02x}{:02x}", mix(0), mix(1), mix(2))
+}
+
+/// Width of text in the tick font (px), estimated from its length (no font metrics here).
+fn text_width_px(text: &str) -> f64 {
+    text.chars().count() as f64 * TICK_FONT_PX * 0.6
+}
+
+impl Panel {
+    /// Room the panel needs right of its plot area (px): its colour bar or its legend.
+    fn right_margin_px(&self) -> f64 {
+        match self {
+            Panel::Heat(_) => HEAT_MARGIN_PX[1],
+            Panel::Categories(map) => {
+                let labels = map.categories.iter().map(|(label, _)| label.as_str());
+                let longest = labels
+                    .chain([map.missing_label.as_str()])
+                    .map(text_width_px)
+                    .fold(0.0, f64::max);
+                (BAR_GAP_PX + SWATCH_PX + 5.0 + longest + 8.0).max(HEAT_MARGIN_PX[1])
+            }
+        }
+    }
+}
+
+/// What every map panel draws the same way: cells, frame, ticks, axis labels, title.
+struct MapFrame<'a> {
+    title: &'a str,
+    x_label: &'a str,
+    y_label: &'a str,
+    x_edges: Vec<f64>,
+    y_edges: Vec<f64>,
+}
+
+impl MapFrame<'_> {
+    /// Page position of data (x, y) in the area (left, top, side).
+    fn page(&self, (left, top, side): (f64, f64, f64), x: f64, y: f64) -> (f64, f64) {
+        let (xa, xb) = (self.x_edges[0], self.x_edges[self.x_edges.len() - 1]);
+        let (ya, yb) = (self.y_edges[0], self.y_edges[self.y_edges.len() - 1]);
+        (
+            left + (x - xa) / (xb - xa) * side,
+            top + side - (y - ya) / (yb - ya) * side,
+        )
+    }
+
+    /// Draws the cells with their fills (`None`: missing); they tile the area.
+    fn cells(&self, svg: &mut String, area: (f64, f64, f64), fills: &[Option<String>]) {
+        let ny = self.y_edges.len() - 1;
+        // Edges on whole pixels, shared by neighbours: no anti-aliasing seams between cells.
+        let _ = writeln!(svg, "<g shape-rendering=\"crispEdges\">");
+        for (ix, column) in fills.chunks(ny).enumerate() {
+            // One rectangle per run of equal fills up the column (category maps are mostly
+            // runs), which keeps the file small.
+            let mut start = 0;
+            while start < column.len() {
+                let fill = &column[start];
+                let end = (start..column.len())
+                    .find(|&iy| column[iy] != *fill)
+                    .unwrap_or(column.len());
+                let (xl, yt) = self.page(area, self.x_edges[ix], self.y_edges[end]);
+                let (xr, yb) = self.page(area, self.x_edges[ix + 1], self.y_edges[start]);
+                let (xl, yt, xr, yb) = (xl.round(), yt.round(), xr.round(), yb.round());
+                let fill = fill.as_deref().unwrap_or(MISSING_COLOR);
+                let _ = writeln!(
+                    svg,
+                    "<rect x=\"{xl}\" y=\"{yt}\" width=\"{}\" height=\"{}\" fill=\"{fill}\"/>",
+                    xr - xl,
+                    yb - yt
+                );
+                start = end;
+            }
+        }
+        let _ = writeln!(svg, "</g>");
+    }
+
+    /// Frame, ticks, axis labels and title; `y0` is the top of the cell.
+    fn axes(&self, svg: &mut String, area: (f64, f64, f64), y0: f64) {
+        let (left, top, side) = area;
+        let inside = |edges: &[f64]| {
+            let (lo, hi) = (edges[0], edges[edges.len() - 1]);
+            let (ticks, _, _) = nice_ticks(lo, hi, TICK_TARGET);
+            let step = ticks.get(1).map_or(1.0, |t| t - ticks[0]);
+            let eps = 1e-9 * (hi - lo);
+            let kept: Vec<f64> = ticks
+                .into_iter()
+                .filter(|t| *t >= lo - eps && *t <= hi + eps)
+                .collect();
+            (kept, step)
+        };
+        let (xt, xstep) = inside(&self.x_edges);
+        let (yt, ystep) = inside(&self.y_edges);
+        let y_any = self.y_edges[0];
+        let x_any = self.x_edges[0];
+        for t in xt {
+            let (x, _) = self.page(area, t, y_any);
+            let _ = writeln!(
+                svg,
+                "<line x1=\"{x:.1}\" y1=\"{:.1}\" x2=\"{x:.1}\" y2=\"{:.1}\" stroke=\"#333\"/>",
+                top + side,
+                top + side + 4.0
+            );
+            text(
+                svg,
+                x,
+                top + side + 16.0,
+                TICK_FONT_PX,
+                "middle",
+                "",
+                &tick_label(t, xstep),
+            );
+        }
+        for t in yt {
+            let (_, y) = self.page(area, x_any, t);
+            let _ = writeln!(
+                svg,
+                "<line x1=\"{:.1}\" y1=\"{y:.1}\" x2=\"{left:.1}\" y2=\"{y:.1}\" stroke=\"#333\"/>",
+                left - 4.0
+            );
+            text(
+                svg,
+                left - 6.0,
+                y + 4.0,
+                TICK_FONT_PX,
+                "end",
+                "",
+                &tick_label(t, ystep),
+            );
+        }
+        let _ = writeln!(svg, "<rect x=\"{left:.1}\" y=\"{top:.1}\" width=\"{side:.1}\" height=\"{side:.1}\" fill=\"none\" stroke=\"#333\"/>");
+        text(
+            svg,
+            left + side / 2.0,
+            top + side + 36.0,
+            LABEL_FONT_PX,
+            "middle",
+            "",
+            self.x_label,
+        );
+        let (lx, ly) = (left - 48.0, top + side / 2.0);
+        text(
+            svg,
+            lx,
+            ly,
+            LABEL_FONT_PX,
+            "middle",
+            &format!(" transform=\"rotate(-90 {lx:.1} {ly:.1})\""),
+            self.y_label,
+        );
+        text(
+            svg,
+            left + side / 2.0,
+            y0 + 18.0,
+            TITLE_FONT_PX,
+            "middle",
+            " font-weight=\"bold\"",
+            self.title,
+        );
+    }
+}
+
+/// A legend swatch with its label, top-left corner at (left, top).
+fn swatch(svg: &mut String, left: f64, top: f64, color: &str, label: &str) {
+    let _ = writeln!(
+        svg,
+        "<rect x=\"{left:.1}\" y=\"{top:.1}\" width=\"{SWATCH_PX}\" height=\"{SWATCH_PX}\" fill=\"{color}\" stroke=\"#999\"/>"
+    );
+    text(
+        svg,
+        left + SWATCH_PX + 5.0,
+        top + SWATCH_PX - 2.0,
+        TICK_FONT_PX,
+        "start",
+        "",
+        label,
+    );
+}
+
+/// Colour-bar ticks over [lo, hi] (of log10 values when `log`): decades (with 2 and 5 when
+/// the range spans at most two) on a log bar that spans one, round values otherwise.
+/// Returns (position in bar units, label).
+fn bar_ticks(lo: f64, hi: f64, log: bool) -> Vec<(f64, String)> {
+    let eps = 1e-9 * (hi - lo).abs().max(f64::MIN_POSITIVE);
+    let within = |p: f64| p >= lo - eps && p <= hi + eps;
+    if log && hi - lo >= 1.0 {
+        let mantissas: &[f64] = if hi - lo <= 2.0 {
+            &[1.0, 2.0, 5.0]
+        } else {
+            &[1.0]
+        };
+        let mut ticks = Vec::new();
+        for decade in (lo.floor() as i32)..=(hi.ceil() as i32) {
+            for m in mantissas {
+                let value = m * 10f64.powi(decade);
+                let p = value.log10();
+                if within(p) {
+                    ticks.push((p, tick_label(value, 10f64.powi(decade))));
+                }
+            }
+        }
+        return ticks;
+    }
+    let (vlo, vhi) = if log {
+        (10f64.powf(lo), 10f64.powf(hi))
+    } else {
+        (lo, hi)
+    };
+    let (ticks, _, _) = nice_ticks(vlo, vhi, BAR_TICK_TARGET);
+    let step = ticks.get(1).map_or(1.0, |t| t - ticks[0]);
+    ticks
+        .into_iter()
+        .filter(|&t| !log || t > 0.0)
+        .map(|t| (if log { t.log10() } else { t }, tick_label(t, step)))
+        .filter(|(p, _)| within(*p))
+        .collect()
+}
+
+impl HeatMap {
+    /// Draws the heat map in the square plot area (left, top, side) px, its colour bar to the
+    /// right; `y0` is the top of its cell.
+    fn draw(&self, svg: &mut String, area: (f64, f64, f64), y0: f64) {
+        let (left, top, side) = area;
+        let frame = MapFrame {
+            title: &self.title,
+            x_label: &self.x_label,
+            y_label: &self.y_label,
+            x_edges: cell_edges(&self.x),
+            y_edges: cell_edges(&self.y),
+        };
+        // The value that sets a cell's colour: log10 on a log scale; None when missing.
+        let scaled: Vec<Option<f64>> = self
+            .values
+            .iter()
+            .map(|v| {
+                let v = v.filter(|v| v.is_finite())?;
+                if self.log_scale {
+                    (v > 0.0).then(|| v.log10())
+                } else {
+                    Some(v)
+                }
+            })
+            .collect();
+        let data_range = range(scaled.iter().flatten().copied());
+        let (lo, hi) = data_range.unwrap_or((0.0, 1.0));
+        let fraction = |v: f64| if hi > lo { (v - lo) / (hi - lo) } else { 0.5 };
+        let fills: Vec<Option<String>> = scaled
+            .iter()
+            .map(|v| v.map(|v| heat_color(fraction(v))))
+            .collect();
+        frame.cells(svg, area, &fills);
+        frame.axes(svg, area, y0);
+        let bar_left = left + side + BAR_GAP_PX;
+        let missing = scaled.iter().any(Option::is_none);
+        let bar_height = if missing {
+            side - 2.0 * SWATCH_PX - 8.0
+        } else {
+            side
+        };
+        if data_range.is_some() {
+            let id = format!("bar{}", svg.len());
+            let _ = writeln!(
+                svg,
+                "<defs><linearGradient id=\"{id}\" x1=\"0\" y1=\"1\" x2=\"0\" y2=\"0\">"
+            );
+            for (k, _) in HEAT_STOPS.iter().enumerate() {
+                let f = k as f64 / (HEAT_STOPS.len() - 1) as f64;
+                let _ = writeln!(
+                    svg,
+                    "<stop offset=\"{f:.3}\" stop-color=\"{}\"/>",
+                    heat_color(f)
+                );
+            }
+            let _ = writeln!(svg, "</linearGradient></defs>");
+            let _ = writeln!(
+                svg,
+                "<rect x=\"{bar_left:.1}\" y=\"{top:.1}\" width=\"{SWATCH_PX}\" height=\"{bar_height:.1}\" fill=\"url(#{id})\" stroke=\"#333\"/>"
+            );
+            let bar_y = |p: f64| top + bar_height - fraction(p) * bar_height;
+            let ticks = if hi > lo {
+                bar_ticks(lo, hi, self.log_scale)
+            } else {
+                // One value: a single tick at the middle of the bar.
+                let value = if self.log_scale { 10f64.powf(lo) } else { lo };
+                vec![(lo, format!("{value}"))]
+            };
+            for (p, label) in ticks {
+                let y = bar_y(p);
+                let _ = writeln!(
+                    svg,
+                    "<line x1=\"{:.1}\" y1=\"{y:.1}\" x2=\"{:.1}\" y2=\"{y:.1}\" stroke=\"#333\"/>",
+                    bar_left + SWATCH_PX,
+                    bar_left + SWATCH_PX + 4.0
+                );
+                text(
+                    svg,
+                    bar_left + SWATCH_PX + 6.0,
+                    y + 4.0,
+                    TICK_FONT_PX,
+                    "start",
+                    "",
+                    &label,
+                );
+            }
+            let (lx, ly) = (bar_left + SWATCH_PX + 62.0, top + bar_height / 2.0);
+            text(
+                svg,
+                lx,
+                ly,
+                LABEL_FONT_PX,
+                "middle",
+                &format!(" transform=\"rotate(-90 {lx:.1} {ly:.1})\""),
+                &self.value_label,
+            );
+        }
+        if missing {
+            swatch(
+                svg,
+                bar_left,
+                top + side - SWATCH_PX,
+                MISSING_COLOR,
+                &self.missing_label,
+            );
+        }
+    }
+}
+
+impl CategoryMap {
+    /// Draws the map in the square plot area (left, top, side) px, its legend to the right;
+    /// `y0` is the top of its cell.
+    fn draw(&self, svg: &mut String, area: (f64, f64, f64), y0: f64) {
+        let (left, top, side) = area;
+        let frame = MapFrame {
+            title: &self.title,
+            x_label: &self.x_label,
+            y_label: &self.y_label,
+            x_edges: cell_edges(&self.x),
+            y_edges: cell_edges(&self.y),
+        };
+        let fills: Vec<Option<String>> = self
+            .cells
+            .iter()
+            .map(|c| {
+                c.and_then(|c| self.categories.get(c))
+                    .map(|(_, color)| color.clone())
+            })
+            .collect();
+        frame.cells(svg, area, &fills);
+        frame.axes(svg, area, y0);
+        let legend_left = left + side + BAR_GAP_PX;
+        for (k, (label, color)) in self.categories.iter().enumerate() {
+            swatch(
+                svg,
+                legend_left,
+                top + k as f64 * LEGEND_ROW_PX,
+                color,
+                label,
+            );
+        }
+        if fills.iter().any(Option::is_none) {
+            let row = self.categories.len() as f64;
+            swatch(
+                svg,
+                legend_left,
+                top + row * LEGEND_ROW_PX,
+                MISSING_COLOR,
+                &self.missing_label,
+            );
+        }
+    }
+}
+
+/// Renders map panels on a grid of `columns` columns, each cell `cell` = (width, height) px.
+/// Every panel gets the same square plot area: the largest that leaves each its colour bar
+/// or legend.
+///
+/// # Panics
+/// If a panel's values (cells) are not one per pair of centres.
+pub fn panels(title: &str, panels: &[Panel], columns: usize, cell: (f64, f64)) -> String {
+    let columns = columns.max(1);
+    let rows = panels.len().div_ceil(columns);
+    let [ml, _, mt, mb] = HEAT_MARGIN_PX;
+    let side = panels
+        .iter()
+        .map(|p| cell.0 - ml - p.right_margin_px())
+        .fold(cell.1 - mt - mb, f64::min)
+        .max(1.0);
+    let mut body = String::new();
+    for (k, panel) in panels.iter().enumerate() {
+        let (x0, y0) = ((k % columns) as f64 * cell.0, (k / columns) as f64 * cell.1);
+        let area = (x0 + ml, y0 + mt, side);
+        match panel {
+            Panel::Heat(map) => {
+                assert_eq!(
+                    map.values.len(),
+                    map.x.len() * map.y.len(),
+                    "one value per cell"
+                );
+                map.draw(&mut body, area, y0);
+            }
+            Panel::Categories(map) => {
+                assert_eq!(
+                    map.cells.len(),
+                    map.x.len() * map.y.len(),
+                    "one category per cell"
+                );
+                map.draw(&mut body, area, y0);
+            }
+        }
+    }
+    let top = if title.is_empty() {
+        0.0
+    } else {
+        FIGURE_TITLE_PX
+    };
+    document(
+        columns as f64 * cell.0,
+        rows as f64 * cell.1 + top,
+        title,
+        &body,
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -683,5 +1208,123 @@ mod tests {
         assert!(svg.contains("t &lt;1&gt;"));
         // The NaN splits the series: the lone first point draws nothing, the rest one line.
         assert_eq!(svg.matches("<polyline").count(), 1);
+    }
+
+    #[test]
+    fn cell_edges_lie_halfway() {
+        assert_eq!(
+            cell_edges(&[45.0, 46.0, 47.0]),
+            vec![44.5, 45.5, 46.5, 47.5]
+        );
+        // A shorter last step (the upper limit off the step) keeps edges between centres.
+        assert_eq!(
+            cell_edges(&[80.0, 85.0, 90.0]),
+            vec![77.5, 82.5, 87.5, 92.5]
+        );
+        assert_eq!(
+            cell_edges(&[85.0, 90.0, 92.0]),
+            vec![82.5, 87.5, 91.0, 93.0]
+        );
+        assert_eq!(cell_edges(&[3.0]), vec![2.5, 3.5]);
+    }
+
+    #[test]
+    fn heat_colors_run_from_the_first_to_the_last_stop() {
+        assert_eq!(heat_color(0.0), "#440154");
+        assert_eq!(heat_color(1.0), "#fde725");
+        assert_eq!(heat_color(-3.0), "#440154", "clamped");
+        assert_eq!(heat_color(0.5), "#21918c", "the middle stop");
+    }
+
+    #[test]
+    fn log_bar_ticks_are_decades() {
+        let ticks = bar_ticks(-0.5, 3.2, true);
+        let labels: Vec<&str> = ticks.iter().map(|(_, l)| l.as_str()).collect();
+        assert_eq!(labels, ["1", "10", "100", "1000"]);
+        assert!(ticks.iter().all(|(p, _)| p.fract() == 0.0));
+        // Within two decades: 1-2-5.
+        let labels: Vec<String> = bar_ticks(0.0, 1.5, true)
+            .into_iter()
+            .map(|(_, l)| l)
+            .collect();
+        assert_eq!(labels, ["1", "2", "5", "10", "20"]);
+        // Less than a decade: round values, placed at their logarithm.
+        let ticks = bar_ticks(0.0, 2f64.log10(), true);
+        assert!(
+            ticks.len() >= 3
+                && ticks
+                    .iter()
+                    .all(|(p, _)| *p >= 0.0 && *p <= 2f64.log10() + 1e-12)
+        );
+        let labels: Vec<String> = bar_ticks(0.0, 50.0, false)
+            .into_iter()
+            .map(|(_, l)| l)
+            .collect();
+        assert_eq!(labels, ["0", "10", "20", "30", "40", "50"]);
+    }
+
+    fn map_2x3(values: Vec<Option<f64>>, log_scale: bool) -> Panel {
+        Panel::Heat(HeatMap {
+            title: "t".into(),
+            x_label: "alpha_F (deg)".into(),
+            y_label: "alpha_B (deg)".into(),
+            x: vec![45.0, 90.0],
+            y: vec![45.0, 67.5, 90.0],
+            values,
+            value_label: "effort (N^2)".into(),
+            log_scale,
+            missing_label: "unattainable".into(),
+        })
+    }
+
+    #[test]
+    fn heat_map_draws_every_cell_a_bar_and_the_missing_swatch() {
+        let values = vec![
+            Some(1.0),
+            Some(10.0),
+            None,
+            Some(100.0),
+            Some(100.0),
+            Some(0.0),
+        ];
+        let svg = panels("", &[map_2x3(values, true)], 1, (460.0, 400.0));
+        assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
+        // Two columns: (1, 10, none) three runs, (100, 100, 0 -> missing on a log scale) two.
+        let body = &svg[svg.find("crispEdges").unwrap()..svg.find("</g>").unwrap()];
+        assert_eq!(body.matches("<rect").count(), 5);
+        assert_eq!(body.matches(MISSING_COLOR).count(), 2);
+        assert!(body.contains(&heat_color(0.0)) && body.contains(&heat_color(1.0)));
+        assert!(svg.contains("linearGradient") && svg.contains("unattainable"));
+        assert!(svg.contains(">alpha_F (deg)<") && svg.contains(">effort (N^2)<"));
+        // Without missing values there is no swatch.
+        let full = vec![Some(1.0); 6];
+        let svg = panels("", &[map_2x3(full, false)], 1, (460.0, 400.0));
+        assert!(!svg.contains("unattainable"));
+    }
+
+    #[test]
+    fn category_map_has_a_legend_entry_per_category() {
+        let map = CategoryMap {
+            title: "regions".into(),
+            x_label: "x (deg)".into(),
+            y_label: "y (deg)".into(),
+            x: vec![1.0, 2.0],
+            y: vec![1.0],
+            cells: vec![Some(0), None],
+            categories: vec![
+                ("surge".into(), PALETTE[0].into()),
+                ("a much longer label".into(), PALETTE[1].into()),
+            ],
+            missing_label: "none".into(),
+        };
+        let panel = Panel::Categories(map);
+        assert!(
+            panel.right_margin_px() > HEAT_MARGIN_PX[1],
+            "room for the long label"
+        );
+        let svg = panels("title", &[panel], 1, (460.0, 400.0));
+        for label in [">surge<", ">a much longer label<", ">none<", ">title<"] {
+            assert!(svg.contains(label), "{label}");
+        }
     }
 }
