@@ -107,6 +107,9 @@ pub struct Allocator {
     alpha: Vec<f64>,
     forces: Vec<f64>,
     lambda: Vector6<f64>,
+    /// The last corrector solution met its demand (before dead-zone rounding) to
+    /// `slack_active_threshold` on every axis.
+    demand_met: bool,
     /// Target angles of `fixed` and `pinv` modes.
     target: Vec<f64>,
     predictor: Predictor,
@@ -216,7 +219,8 @@ impl Allocator {
         let multiplier_limit = settings.multiplier_limit.unwrap_or(2.0 * max_n.max(-min_n));
         Ok(Self {
             multiplier_limit,
-            supervisor: Supervisor::new(&robot, &settings, &alpha),
+            demand_met: false,
+            supervisor: Supervisor::new(&robot, &settings, multiplier_limit, &alpha),
             columns_new: columns.clone(),
             columns,
             predictor: Predictor::new(&robot),
@@ -268,6 +272,7 @@ impl Allocator {
         self.robot.columns_into(alpha_rad, &mut self.columns);
         self.forces.fill(0.0);
         self.lambda = Vector6::zeros();
+        self.demand_met = false;
         self.forget_active_sets();
         self.supervisor.reset(alpha_rad);
         Ok(())
@@ -317,6 +322,12 @@ impl Allocator {
     /// The settings.
     pub fn settings(&self) -> &Settings {
         &self.settings
+    }
+
+    /// The multiplier limit in use (N scale): [`Settings::multiplier_limit`], or the one
+    /// derived from the robot's thrust limits when that is `None`.
+    pub fn multiplier_limit(&self) -> f64 {
+        self.multiplier_limit
     }
 
     /// The current joint angles (rad).
@@ -375,7 +386,9 @@ impl Allocator {
         }
         self.robot
             .columns_into(&self.alpha_new, &mut self.columns_new);
-        if self.settings.mode == Mode::Dynamic && !status.travelling {
+        // The filter holds the angles only once the corrector meets the demand: while it
+        // does not, the predictor's step is how the angles find where it can be made.
+        if self.settings.mode == Mode::Dynamic && !status.travelling && self.demand_met {
             self.filter_predictor_step();
         }
         for (i, c) in self.columns_new.iter().enumerate() {
@@ -393,17 +406,9 @@ impl Allocator {
     }
 
     /// `dynamic`: the predictor's step is kept if the supervisor accepts it (the regime's
-    /// expected cost does not rise), else half of it, else the angles hold. Leaves
-    /// `alpha_new` and `columns_new` consistent.
+    /// expected cost does not rise), else the angles hold. Leaves `alpha_new` and
+    /// `columns_new` consistent.
     fn filter_predictor_step(&mut self) {
-        if self.supervisor.accepts(&self.columns, &self.columns_new) {
-            return;
-        }
-        for (new, old) in self.alpha_new.iter_mut().zip(&self.alpha) {
-            *new = 0.5 * (*new + old);
-        }
-        self.robot
-            .columns_into(&self.alpha_new, &mut self.columns_new);
         if self.supervisor.accepts(&self.columns, &self.columns_new) {
             return;
         }
@@ -679,6 +684,11 @@ impl Allocator {
         std::mem::swap(&mut self.columns, &mut self.columns_new);
         self.forces.copy_from_slice(&self.corrected);
         self.lambda = self.lambda_new;
+        let mut unmet = *wrench;
+        for (i, &f) in self.corrected.iter().enumerate() {
+            unmet -= Vector6::from_column_slice(&self.a[i * WRENCH..(i + 1) * WRENCH]) * f;
+        }
+        self.demand_met = unmet.amax() <= self.settings.slack_active_threshold;
 
         let out = &mut self.out;
         let [f_min, f_max] = self.thrust_box_n;

@@ -37,6 +37,8 @@ use crate::settings::{Settings, SupervisorSettings};
 const WRENCH: usize = 6;
 /// Entries of a packed symmetric 6 x 6 matrix (upper triangle, row by row).
 const PACKED: usize = 21;
+/// Positions of the diagonal entries in the packed order.
+const DIAGONAL: [usize; WRENCH] = [0, 6, 11, 15, 18, 20];
 /// Fractions of the travel time at which the cost along the way is sampled (with both ends,
 /// five samples of a path that takes at most a few seconds).
 const PATH_FRACTIONS: [f64; 3] = [0.25, 0.5, 0.75];
@@ -51,6 +53,8 @@ struct ConfigurationMap {
     /// `P_g` of every point, packed, off-diagonal entries doubled so that
     /// `tr(P Sigma)` is a plain dot product with packed `Sigma`.
     prices: Vec<[f64; PACKED]>,
+    /// `tr(P_g)` of every point: the price of the direction floor.
+    traces: Vec<f64>,
 }
 
 /// Packs a symmetric matrix, doubling the off-diagonal entries.
@@ -66,8 +70,41 @@ fn pack_doubled(m: &Matrix6<f64>) -> [f64; PACKED] {
     out
 }
 
+/// `m m^T`, packed (not doubled).
+fn pack_outer(m: &Vector6<f64>) -> [f64; PACKED] {
+    let mut out = [0.0; PACKED];
+    let mut k = 0;
+    for i in 0..WRENCH {
+        for j in i..WRENCH {
+            out[k] = m[i] * m[j];
+            k += 1;
+        }
+    }
+    out
+}
+
+/// The symmetric matrix of a packed (not doubled) upper triangle.
+fn unpack(packed: &[f64; PACKED]) -> Matrix6<f64> {
+    let mut m = Matrix6::zeros();
+    let mut k = 0;
+    for i in 0..WRENCH {
+        for j in i..WRENCH {
+            m[(i, j)] = packed[k];
+            m[(j, i)] = packed[k];
+            k += 1;
+        }
+    }
+    m
+}
+
+/// `sum a_k b_k`, in three independent partial sums of seven terms: the map scan is this
+/// dot product for every grid point, and a single running sum would wait on each add.
 fn dot(a: &[f64; PACKED], b: &[f64; PACKED]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
+    let mut partial = [0.0; 3];
+    for (k, (x, y)) in a.iter().zip(b).enumerate() {
+        partial[k % 3] += x * y;
+    }
+    partial[0] + partial[1] + partial[2]
 }
 
 /// The grid values of one joint: `step` apart from `min` to `max`, both included, at most
@@ -96,11 +133,43 @@ fn gram(
     g
 }
 
-/// `P = gram^-1`, packed and doubled; `None` if the factorisation fails (only for
-/// non-finite input: the Gram matrix is at least `W_B^-2 > 0`).
+/// `P = gram^-1`, packed and doubled (for the map); `None` if the factorisation fails
+/// (only for non-finite input: the Gram matrix is at least `W_B^-2 > 0`).
 fn price(gram: Matrix6<f64>) -> Option<[f64; PACKED]> {
     let inverse = gram.cholesky()?.inverse();
     Some(pack_doubled(&inverse))
+}
+
+/// The lower Cholesky factor `L` of the Gram matrix at some angles (`G = L L^T`): prices
+/// demands there without forming `P = G^-1`.
+#[derive(Clone, Copy, Debug)]
+struct Factor(Matrix6<f64>);
+
+impl Factor {
+    fn new(gram: Matrix6<f64>) -> Option<Self> {
+        Some(Self(gram.cholesky()?.unpack()))
+    }
+
+    /// `tr(G^-1 Sigma) = ||L^-1 R||_F^2` for `Sigma = R R^T` (R lower triangular).
+    fn expected(&self, sigma_factor: &Matrix6<f64>) -> f64 {
+        self.0
+            .solve_lower_triangular(sigma_factor)
+            .map_or(f64::INFINITY, |x| x.norm_squared())
+    }
+
+    /// `tr(G^-1) = ||L^-1||_F^2`.
+    fn inverse_trace(&self) -> f64 {
+        self.0
+            .solve_lower_triangular(&Matrix6::identity())
+            .map_or(f64::INFINITY, |x| x.norm_squared())
+    }
+
+    /// `m^T G^-1 m = ||L^-1 m||^2`.
+    fn quadratic(&self, m: &Vector6<f64>) -> f64 {
+        self.0
+            .solve_lower_triangular(m)
+            .map_or(f64::INFINITY, |x| x.norm_squared())
+    }
 }
 
 /// Exponentially weighted mean and second moment of the demand.
@@ -178,8 +247,14 @@ pub(crate) struct Supervisor {
     settings: SupervisorSettings,
     map: ConfigurationMap,
     window: DemandWindow,
-    /// Packed second moment of this sample.
+    /// Second moment of this sample (with the direction floor), packed for the map, and
+    /// its lower Cholesky factor (positive definite with a positive floor; the zero matrix
+    /// before any demand).
     sigma: [f64; PACKED],
+    sigma_factor: Matrix6<f64>,
+    /// The direction floor's demand power per direction, and the most it may cost.
+    floor_power: f64,
+    floor_cap: f64,
     /// Next grid point to scan, and the best of the sweep so far (index, cost).
     cursor: usize,
     best: Option<(usize, f64)>,
@@ -189,7 +264,7 @@ pub(crate) struct Supervisor {
     travelling: bool,
     /// `P` at the current angles, once computed (kept while the angles only move through
     /// [`Supervisor::accepts`]).
-    here: Option<[f64; PACKED]>,
+    here: Option<Factor>,
     rate_rad_s: Vec<f64>,
     inv_thrust_sq: f64,
     inv_wrench_sq: [f64; WRENCH],
@@ -200,6 +275,9 @@ pub(crate) struct Supervisor {
     thrust_lo: Vec<f64>,
     thrust_hi: Vec<f64>,
     max_iterations: usize,
+    /// While travelling the corrector pays at most this per unit of wrench (see
+    /// `Allocator`), so the cost along the way is at most it times the RMS demand.
+    multiplier_limit: f64,
     // Scratch.
     probe: Vec<f64>,
     candidate: Vec<f64>,
@@ -208,7 +286,12 @@ pub(crate) struct Supervisor {
 
 impl Supervisor {
     /// Builds the map over the robot's joint box (validated settings) and starts at `alpha`.
-    pub(crate) fn new(robot: &Robot, settings: &Settings, alpha: &[f64]) -> Self {
+    pub(crate) fn new(
+        robot: &Robot,
+        settings: &Settings,
+        multiplier_limit: f64,
+        alpha: &[f64],
+    ) -> Self {
         let s = settings.supervisor.clone();
         let nj = robot.joint_count();
         let n = robot.thruster_count();
@@ -229,6 +312,7 @@ impl Supervisor {
         let inv_wrench_sq = settings.wrench_weights.map(|w| w.powi(-2));
         let mut points = Vec::with_capacity(count * nj);
         let mut prices = Vec::with_capacity(count);
+        let mut traces = Vec::with_capacity(count);
         let mut columns: Vec<ColumnDerivatives> = (0..n).map(|i| robot.column(i, alpha)).collect();
         let mut probe = vec![0.0; nj];
         for index in 0..count {
@@ -237,6 +321,7 @@ impl Supervisor {
             robot.columns_into(&probe, &mut columns);
             let p = price(gram(&columns, inv_thrust_sq, &inv_wrench_sq))
                 .expect("a finite robot gives a positive definite Gram matrix");
+            traces.push(DIAGONAL.iter().map(|&k| p[k]).sum());
             prices.push(p);
         }
         let thrust_box = [robot.thruster.min_thrust_n(), robot.thruster.max_thrust_n()];
@@ -252,8 +337,12 @@ impl Supervisor {
                 axes,
                 points,
                 prices,
+                traces,
             },
             sigma: [0.0; PACKED],
+            sigma_factor: Matrix6::zeros(),
+            floor_power: 0.0,
+            floor_cap: 0.0,
             cursor: 0,
             best: None,
             first_sweep: true,
@@ -273,6 +362,7 @@ impl Supervisor {
             thrust_lo: vec![thrust_box[0]; n],
             thrust_hi: vec![thrust_box[1]; n],
             max_iterations: settings.corrector_max_iterations,
+            multiplier_limit,
             candidate: probe.clone(),
             probe,
             columns,
@@ -303,9 +393,17 @@ impl Supervisor {
         &self.target
     }
 
-    /// The box the predictor refines in around the target for joint `j` (rad).
+    /// The box the predictor refines in around the target for joint `j` (rad): the basin
+    /// radius, or the map's spacing on that joint where it is coarser (the map cannot
+    /// tell basins apart any closer).
     pub(crate) fn basin(&self, j: usize) -> [f64; 2] {
-        let r = self.settings.basin_radius_deg.to_radians();
+        let axis = &self.map.axes[j];
+        let spacing = if axis.len() > 1 {
+            axis[1] - axis[0]
+        } else {
+            0.0
+        };
+        let r = self.settings.basin_radius_deg.to_radians().max(spacing);
         [self.target[j] - r, self.target[j] + r]
     }
 
@@ -324,12 +422,17 @@ impl Supervisor {
         self.sigma = self.window.second_packed();
         // Every direction gets a small share of the demand's power, so that a configuration
         // which cannot make some direction at all is priced for the demands the window has
-        // not seen lately (singularity avoidance in the units of the cost).
-        let diagonal = [0, 6, 11, 15, 18, 20];
-        let trace: f64 = diagonal.iter().map(|&k| self.sigma[k]).sum();
-        for k in diagonal {
-            self.sigma[k] += self.settings.direction_floor * trace / WRENCH as f64;
+        // not seen lately (singularity avoidance in the units of the cost). Like any demand
+        // while the joints travel, that share is priced at most `multiplier_limit` per unit.
+        let trace: f64 = DIAGONAL.iter().map(|&k| self.sigma[k]).sum();
+        self.floor_power = self.settings.direction_floor * trace / WRENCH as f64;
+        self.floor_cap = WRENCH as f64 * self.multiplier_limit * self.floor_power.sqrt();
+        for k in DIAGONAL {
+            self.sigma[k] += self.floor_power;
         }
+        self.sigma_factor = unpack(&self.sigma)
+            .cholesky()
+            .map_or_else(Matrix6::zeros, |c| c.unpack());
         if self.travelling {
             let arrived = alpha.iter().zip(&self.target).all(|(a, t)| a == t);
             if arrived {
@@ -344,7 +447,7 @@ impl Supervisor {
         };
         let mut swept = false;
         for _ in 0..budget {
-            let cost = dot(&self.map.prices[self.cursor], &self.sigma);
+            let cost = self.grid_cost(self.cursor);
             if self.best.is_none_or(|(_, c)| cost < c) {
                 self.best = Some((self.cursor, cost));
             }
@@ -374,10 +477,27 @@ impl Supervisor {
         (plan, moved)
     }
 
-    /// `P` at the current angles (columns of A there), from the cache when it is valid.
-    fn price_here(&mut self, columns: &[ColumnDerivatives]) -> Option<[f64; PACKED]> {
+    /// The regime's cost from `tr(P Sigma)` with the floor included and `tr(P)`: the
+    /// floor's part capped.
+    fn capped_floor(&self, with_floor: f64, inverse_trace: f64) -> f64 {
+        let floor = self.floor_power * inverse_trace;
+        with_floor - floor + floor.min(self.floor_cap)
+    }
+
+    /// The regime's cost at grid point `k`.
+    fn grid_cost(&self, k: usize) -> f64 {
+        self.capped_floor(dot(&self.map.prices[k], &self.sigma), self.map.traces[k])
+    }
+
+    /// The regime's cost at the angles of a factor.
+    fn factor_cost(&self, factor: &Factor) -> f64 {
+        self.capped_floor(factor.expected(&self.sigma_factor), factor.inverse_trace())
+    }
+
+    /// The factor at the current angles (columns of A there), from the cache when valid.
+    fn factor_here(&mut self, columns: &[ColumnDerivatives]) -> Option<Factor> {
         if self.here.is_none() {
-            self.here = price(gram(columns, self.inv_thrust_sq, &self.inv_wrench_sq));
+            self.here = Factor::new(gram(columns, self.inv_thrust_sq, &self.inv_wrench_sq));
         }
         self.here
     }
@@ -392,13 +512,14 @@ impl Supervisor {
         columns: &[ColumnDerivatives],
         proposed: &[ColumnDerivatives],
     ) -> bool {
-        let Some(here) = self.price_here(columns) else {
+        let Some(here) = self.factor_here(columns) else {
             return false;
         };
-        let Some(there) = price(gram(proposed, self.inv_thrust_sq, &self.inv_wrench_sq)) else {
+        let Some(there) = Factor::new(gram(proposed, self.inv_thrust_sq, &self.inv_wrench_sq))
+        else {
             return false;
         };
-        if dot(&there, &self.sigma) <= dot(&here, &self.sigma) {
+        if self.factor_cost(&there) <= self.factor_cost(&here) {
             self.here = Some(there);
             true
         } else {
@@ -427,12 +548,14 @@ impl Supervisor {
         if travel_s == 0.0 || travel_s >= horizon {
             return false;
         }
-        let Some(here) = self.price_here(columns) else {
+        let Some(here) = self.factor_here(columns) else {
             return false;
         };
-        let stay = dot(&here, &self.sigma);
-        let there = dot(&self.map.prices[index], &self.sigma);
-        let mut along = stay + there;
+        let stay = self.factor_cost(&here);
+        let there = self.grid_cost(index);
+        let diagonal_trace: f64 = DIAGONAL.iter().map(|&k| self.sigma[k]).sum();
+        let capped = self.multiplier_limit * diagonal_trace.sqrt();
+        let mut along = stay.min(capped) + there.min(capped);
         for fraction in PATH_FRACTIONS {
             for (((p, a), c), rate) in self
                 .probe
@@ -445,7 +568,7 @@ impl Supervisor {
                 *p = a + (c - a).clamp(-reach, reach);
             }
             let k = nearest(&self.map.axes, &self.probe);
-            along += dot(&self.map.prices[k], &self.sigma);
+            along += self.grid_cost(k).min(capped);
         }
         along /= (PATH_FRACTIONS.len() + 2) as f64;
         let hysteresis = self.settings.hysteresis;
@@ -459,11 +582,11 @@ impl Supervisor {
         // Thrust limits: price both ends by the exact corrector at the mean demand.
         let mean = self.window.mean();
         fill_matrix(columns, &mut self.a);
-        let excess_here = self.limit_excess(&mean, &here);
+        let excess_here = self.limit_excess(&mean, here.quadratic(&mean));
         robot.columns_into(&self.candidate, &mut self.columns);
         fill_matrix(&self.columns, &mut self.a);
-        let there_price = self.map.prices[index];
-        let excess_there = self.limit_excess(&mean, &there_price);
+        let bound_there = dot(&self.map.prices[index], &pack_outer(&mean));
+        let excess_there = self.limit_excess(&mean, bound_there);
         let (stay, there) = (stay + excess_here, there + excess_there);
         let along = along + 0.5 * (excess_here + excess_there);
         if !pays(stay, along, there) {
@@ -475,8 +598,8 @@ impl Supervisor {
     }
 
     /// Exact corrector cost at the mean demand for the matrix in `self.a`, minus its
-    /// limit-free lower bound `m^T P m`.
-    fn limit_excess(&mut self, mean: &Vector6<f64>, price: &[f64; PACKED]) -> f64 {
+    /// limit-free lower bound `m^T P m` (given).
+    fn limit_excess(&mut self, mean: &Vector6<f64>, bound: f64) -> f64 {
         let w: [f64; WRENCH] = (*mean).into();
         self.forces.fill(0.0);
         self.corrector.solve(
@@ -487,16 +610,7 @@ impl Supervisor {
             &mut self.forces,
             self.max_iterations,
         );
-        let exact = self.corrector.objective(&self.forces);
-        let mut outer = [0.0; PACKED];
-        let mut k = 0;
-        for i in 0..WRENCH {
-            for j in i..WRENCH {
-                outer[k] = mean[i] * mean[j];
-                k += 1;
-            }
-        }
-        (exact - dot(price, &outer)).max(0.0)
+        (self.corrector.objective(&self.forces) - bound).max(0.0)
     }
 }
 

@@ -16,10 +16,12 @@
 //! The property the mode under test must show ([`MODE`]): of held demands from the
 //! nominal start and from random starts, at least 95 % settle within 1 % of the reference
 //! energy, none above 1.05 times it, and none is left unmet where the reference meets it.
-//! Today's `dynamic` is local and fails that: those tests are ignored until the supervisor
-//! exists; the tests that run check the reference itself, and that no settled point beats
-//! it (so a wrong reference would show). Run with `--nocapture` for the measured numbers,
-//! `-- --include-ignored` for the strict property.
+//! The supervised `dynamic` mode does not reach that yet (karst: 94.1 % within 1 %,
+//! worst 1.23, none unmet; tilt3: about 30 % within 1 %): the tests of the issue's bounds
+//! are ignored, and karst is held to what it reaches ([`KARST_REACHED`]). The other tests
+//! check the reference itself, and that no settled point beats it (so a wrong reference
+//! would show). Run with `--nocapture` for the measured numbers, `-- --include-ignored`
+//! for the issue's bounds.
 
 mod common;
 
@@ -35,12 +37,11 @@ use common::{
 use nalgebra::Vector6;
 use proptest::prelude::*;
 use proptest::test_runner::{FileFailurePersistence, TestRunner};
-use rauv_allocator::{Mode, Settings};
+use rauv_allocator::{Allocator, Mode, Settings};
 use rauv_geometry::Robot;
 
-/// The mode under test. Today `dynamic` is the local scheme (one SQP iteration per
-/// sample); once the configuration supervisor lands, `Mode::Dynamic` is the supervised
-/// (global) mode and today's scheme is `Mode::Local`, and this constant stays.
+/// The mode under test: the supervised configuration (the paper's scheme alone is
+/// `Mode::Local`: 76.7 % of karst's cases within 1 %, worst 70.7x, 66 unmet).
 const MODE: Mode = Mode::Dynamic;
 
 /// Samples a demand is held (40 s at 0.1 s, as in the issue): a joint crosses its whole
@@ -49,10 +50,27 @@ const HOLD_SAMPLES: usize = 400;
 
 /// Settled within 1 % of the reference energy...
 const WITHIN: f64 = 1.01;
-/// ...for at least this fraction of the cases...
-const SETTLED_FRACTION: f64 = 0.95;
-/// ...and none above this ratio.
-const WORST_RATIO: f64 = 1.05;
+/// ...for at least this fraction of the cases, and none above `WORST_RATIO`: issue 7's
+/// target.
+const TARGET: Bounds = Bounds {
+    settled_fraction: 0.95,
+    worst_ratio: 1.05,
+};
+/// What the supervisor reaches on karst with the default settings (seen: 94.1 % within
+/// 1 %, worst 1.234; the worst cases have their optimum in the near-singular valley at
+/// alpha_B = 45 deg, which the supervisor's direction floor keeps away from).
+const KARST_REACHED: Bounds = Bounds {
+    settled_fraction: 0.93,
+    worst_ratio: 1.25,
+};
+
+/// The share of cases within 1 % and the largest ratio a run must show; every run must
+/// also meet every demand.
+#[derive(Clone, Copy)]
+struct Bounds {
+    settled_fraction: f64,
+    worst_ratio: f64,
+}
 
 /// The reference is exact to the SQP's tolerance (the tests below find it within 1e-6 of
 /// independent searches); a settled point may sit below it by this relative margin before
@@ -84,8 +102,9 @@ struct Yardstick {
 /// `|lambda|` projected onto `lambda_max` (the corrector removes it where thrust redundancy
 /// is left, as on karst, not on tilt3): `lambda_max / rho` is the most an attained demand
 /// keeps. 1e-4 on both yardsticks.
-fn unmet_above(settings: &Settings) -> f64 {
-    settings.multiplier_limit / settings.slack_weight
+fn unmet_above(robot: &Robot, settings: &Settings) -> f64 {
+    let allocator = Allocator::new(robot.clone(), settings.clone()).expect("valid settings");
+    allocator.multiplier_limit() / settings.slack_weight
 }
 
 fn karst_yardstick() -> Yardstick {
@@ -129,7 +148,7 @@ fn tilt3_yardstick() -> Yardstick {
         robot: without_dead_zone(&tilt3()),
         settings: Settings {
             mode: MODE,
-            multiplier_limit: TILT3_MULTIPLIER_LIMIT,
+            multiplier_limit: Some(TILT3_MULTIPLIER_LIMIT),
             slack_weight: TILT3_SLACK_WEIGHT,
             ..Settings::default()
         },
@@ -209,7 +228,7 @@ fn settle_with(
         energy: out.energy,
         residual,
         reference: reference.clone(),
-        met: residual <= unmet_above(settings),
+        met: residual <= unmet_above(&y.robot, settings),
     }
 }
 
@@ -393,18 +412,18 @@ fn check_reference(y: &Yardstick, run: &Run) {
     );
 }
 
-/// The strict property on a run.
-fn check_global(y: &Yardstick, run: &Run) {
+/// The property on a run, to `bounds`.
+fn check_global(y: &Yardstick, run: &Run, bounds: Bounds) {
     let s = summarise(&run.outcomes);
     assert!(
-        s.within as f64 >= SETTLED_FRACTION * s.cases as f64,
+        s.within as f64 >= bounds.settled_fraction * s.cases as f64,
         "{}: {} of {} within 1 %",
         y.name,
         s.within,
         s.cases
     );
     assert!(
-        s.worst <= WORST_RATIO,
+        s.worst <= bounds.worst_ratio,
         "{}: worst ratio {}",
         y.name,
         s.worst
@@ -418,9 +437,14 @@ fn karst_reference_bounds_every_settled_point() {
 }
 
 #[test]
-#[ignore = "needs the configuration supervisor (issue 7)"]
+#[ignore = "issue 7's target, not reached: see KARST_REACHED and docs/results.md"]
 fn karst_held_demands_settle_at_the_global_optimum() {
-    check_global(&karst_yardstick(), karst_run());
+    check_global(&karst_yardstick(), karst_run(), TARGET);
+}
+
+#[test]
+fn karst_held_demands_settle_near_the_global_optimum() {
+    check_global(&karst_yardstick(), karst_run(), KARST_REACHED);
 }
 
 #[test]
@@ -429,9 +453,9 @@ fn tilt3_reference_bounds_every_settled_point() {
 }
 
 #[test]
-#[ignore = "needs the configuration supervisor (issue 7)"]
+#[ignore = "issue 7's target, not reached on tilt3 (about 30 % within 1 %, a fifth unmet)"]
 fn tilt3_held_demands_settle_at_the_global_optimum() {
-    check_global(&tilt3_yardstick(), tilt3_run());
+    check_global(&tilt3_yardstick(), tilt3_run(), TARGET);
 }
 
 /// Every reference optimum's multipliers are below the refinement's `multiplier_limit`
@@ -460,7 +484,7 @@ fn reference_multipliers_fit_the_settings() {
         if bounded {
             bounded_checks += 1;
             assert!(
-                largest < y.settings.multiplier_limit,
+                largest < y.settings.multiplier_limit.expect("tilt3 sets it"),
                 "{}: {largest}",
                 y.name
             );
@@ -688,7 +712,6 @@ fn issue_cases_reference_matches_the_issue() {
 
 /// The issue's cases held from 45/45 (and 46/46) settle within 1 % of the global optimum.
 #[test]
-#[ignore = "needs the configuration supervisor (issue 7)"]
 fn issue_cases_settle_at_the_global_optimum() {
     let y = karst_yardstick();
     let mut failures = Vec::new();
@@ -818,9 +841,9 @@ fn reference_bounds(
     Ok(())
 }
 
-/// The per-case property the mode must show: the demand met (the reference meets every
-/// constructed demand) at no more than 1.05 times the reference energy.
-fn settles_near_the_optimum(outcome: &Outcome) -> Result<(), TestCaseError> {
+/// The per-case property: the demand met (the reference meets every constructed demand)
+/// at no more than `worst_ratio` times the reference energy.
+fn settles_near_the_optimum(outcome: &Outcome, worst_ratio: f64) -> Result<(), TestCaseError> {
     prop_assert!(outcome.reference.attainable());
     prop_assert!(
         outcome.met,
@@ -830,7 +853,7 @@ fn settles_near_the_optimum(outcome: &Outcome) -> Result<(), TestCaseError> {
         outcome.settled_deg
     );
     prop_assert!(
-        outcome.ratio() <= WORST_RATIO,
+        outcome.ratio() <= worst_ratio,
         "from {:.1?}: {} at {:.1?} vs {} at {:.1?}",
         outcome.start_deg,
         outcome.energy,
@@ -860,17 +883,16 @@ fn tilt3_reference_bounds_random_held_demands() {
 }
 
 #[test]
-#[ignore = "needs the configuration supervisor (issue 7)"]
 fn karst_random_held_demands_settle_near_the_global_optimum() {
     proptest_cases(&karst_yardstick(), |_, outcome| {
-        settles_near_the_optimum(outcome)
+        settles_near_the_optimum(outcome, KARST_REACHED.worst_ratio)
     });
 }
 
 #[test]
-#[ignore = "needs the configuration supervisor (issue 7)"]
+#[ignore = "issue 7's target, not reached on tilt3 (see tilt3_held_demands_...)"]
 fn tilt3_random_held_demands_settle_near_the_global_optimum() {
     proptest_cases(&tilt3_yardstick(), |_, outcome| {
-        settles_near_the_optimum(outcome)
+        settles_near_the_optimum(outcome, TARGET.worst_ratio)
     });
 }

@@ -409,7 +409,7 @@ pub fn refinement_settings(settings: &Settings) -> Settings {
     Settings {
         mode: Mode::Converged,
         slack_weight: 2.0 * w_b * w_b,
-        multiplier_limit: REFINEMENT_MULTIPLIER_LIMIT,
+        multiplier_limit: Some(REFINEMENT_MULTIPLIER_LIMIT),
         ..settings.clone()
     }
 }
