@@ -365,9 +365,13 @@ impl Allocator {
         self.lambda_new = self.lambda;
         match self.settings.mode {
             Mode::Dynamic => {
-                let (plan, moved) =
-                    self.supervisor
-                        .plan(&self.robot, wrench, &self.alpha, &self.columns);
+                let (plan, moved) = self.supervisor.plan(
+                    &self.robot,
+                    wrench,
+                    self.demand_met,
+                    &self.alpha,
+                    &self.columns,
+                );
                 status.target_moved = moved;
                 match plan {
                     Plan::Travel => {

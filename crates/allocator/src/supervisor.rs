@@ -37,6 +37,8 @@ use crate::settings::{Settings, SupervisorSettings};
 const WRENCH: usize = 6;
 /// Entries of a packed symmetric 6 x 6 matrix (upper triangle, row by row).
 const PACKED: usize = 21;
+/// The window's weight after one time constant of samples, `1 - 1/e`.
+const WINDOW_FILLED: f64 = 1.0 - 1.0 / std::f64::consts::E;
 /// Positions of the diagonal entries in the packed order.
 const DIAGONAL: [usize; WRENCH] = [0, 6, 11, 15, 18, 20];
 /// Fractions of the travel time at which the cost along the way is sampled (with both ends,
@@ -140,33 +142,36 @@ fn price(gram: Matrix6<f64>) -> Option<[f64; PACKED]> {
     Some(pack_doubled(&inverse))
 }
 
-/// The lower Cholesky factor `L` of the Gram matrix at some angles (`G = L L^T`): prices
-/// demands there without forming `P = G^-1`.
+/// The lower Cholesky factor `L` of the Gram matrix at some angles (`G = L L^T`), and
+/// `tr(G^-1) = ||L^-1||_F^2`: prices demands there without forming `P = G^-1`.
 #[derive(Clone, Copy, Debug)]
-struct Factor(Matrix6<f64>);
+struct Factor {
+    lower: Matrix6<f64>,
+    inverse_trace: f64,
+}
 
 impl Factor {
     fn new(gram: Matrix6<f64>) -> Option<Self> {
-        Some(Self(gram.cholesky()?.unpack()))
+        let lower = gram.cholesky()?.unpack();
+        let inverse_trace = lower
+            .solve_lower_triangular(&Matrix6::identity())?
+            .norm_squared();
+        Some(Self {
+            lower,
+            inverse_trace,
+        })
     }
 
     /// `tr(G^-1 Sigma) = ||L^-1 R||_F^2` for `Sigma = R R^T` (R lower triangular).
     fn expected(&self, sigma_factor: &Matrix6<f64>) -> f64 {
-        self.0
+        self.lower
             .solve_lower_triangular(sigma_factor)
-            .map_or(f64::INFINITY, |x| x.norm_squared())
-    }
-
-    /// `tr(G^-1) = ||L^-1||_F^2`.
-    fn inverse_trace(&self) -> f64 {
-        self.0
-            .solve_lower_triangular(&Matrix6::identity())
             .map_or(f64::INFINITY, |x| x.norm_squared())
     }
 
     /// `m^T G^-1 m = ||L^-1 m||^2`.
     fn quadratic(&self, m: &Vector6<f64>) -> f64 {
-        self.0
+        self.lower
             .solve_lower_triangular(m)
             .map_or(f64::INFINITY, |x| x.norm_squared())
     }
@@ -415,6 +420,7 @@ impl Supervisor {
         &mut self,
         robot: &Robot,
         wrench: &Vector6<f64>,
+        demand_met: bool,
         alpha: &[f64],
         columns: &[ColumnDerivatives],
     ) -> (Plan, bool) {
@@ -461,8 +467,12 @@ impl Supervisor {
         self.first_sweep = false;
         let mut moved = false;
         if swept {
+            // A move waits until the window holds one time constant of demand (a first
+            // sample says little about the regime), unless the demand is not being met
+            // here: then the joints must go where it can be.
+            let settled = self.window.weight >= WINDOW_FILLED;
             if let Some((index, _)) = self.best.take() {
-                if !self.travelling {
+                if !self.travelling && (settled || !demand_met) {
                     moved = self.consider(robot, index, alpha, columns);
                 }
             }
@@ -491,7 +501,7 @@ impl Supervisor {
 
     /// The regime's cost at the angles of a factor.
     fn factor_cost(&self, factor: &Factor) -> f64 {
-        self.capped_floor(factor.expected(&self.sigma_factor), factor.inverse_trace())
+        self.capped_floor(factor.expected(&self.sigma_factor), factor.inverse_trace)
     }
 
     /// The factor at the current angles (columns of A there), from the cache when valid.
