@@ -13,6 +13,9 @@
 //! - [`corrector`]: eq. (15) as such a problem.
 //! - [`reference`](mod@reference): the same problem through Clarabel, for tests and benchmarks.
 //! - [`predictor`]: the SQP step on the angles (exact Hessian, slack, convexification).
+//! - the configuration supervisor of [`Mode::Dynamic`] (private): a map of the joint box
+//!   priced by the demand regime chooses the basin the predictor refines in
+//!   ([`SupervisorSettings`]).
 //! - [`Allocator`]: one sample per [`Allocator::step`] in the [`Mode`] chosen in
 //!   [`Settings`], returning an [`Allocation`]; see `docs/allocator.md`.
 

@@ -72,6 +72,13 @@ fn pack_doubled(m: &Matrix6<f64>) -> [f64; PACKED] {
     out
 }
 
+/// The regime's cost from `tr(P Sigma)` with the direction floor included (`floor` per
+/// direction) and `tr(P)`: the floor's part capped at `cap`.
+fn capped_floor(with_floor: f64, inverse_trace: f64, floor: f64, cap: f64) -> f64 {
+    let floor_cost = floor * inverse_trace;
+    with_floor - floor_cost + floor_cost.min(cap)
+}
+
 /// `m m^T`, packed (not doubled).
 fn pack_outer(m: &Vector6<f64>) -> [f64; PACKED] {
     let mut out = [0.0; PACKED];
@@ -451,19 +458,19 @@ impl Supervisor {
         } else {
             self.settings.scan_points_per_step.min(len)
         };
-        let mut swept = false;
-        for _ in 0..budget {
-            let cost = self.grid_cost(self.cursor);
+        let end = (self.cursor + budget).min(len);
+        let (floor, cap) = (self.floor_power, self.floor_cap);
+        let points = self.map.prices[self.cursor..end]
+            .iter()
+            .zip(&self.map.traces[self.cursor..end]);
+        for (k, (price, trace)) in (self.cursor..end).zip(points) {
+            let cost = capped_floor(dot(price, &self.sigma), *trace, floor, cap);
             if self.best.is_none_or(|(_, c)| cost < c) {
-                self.best = Some((self.cursor, cost));
-            }
-            self.cursor += 1;
-            if self.cursor == len {
-                self.cursor = 0;
-                swept = true;
-                break;
+                self.best = Some((k, cost));
             }
         }
+        let swept = end == len;
+        self.cursor = if swept { 0 } else { end };
         self.first_sweep = false;
         let mut moved = false;
         if swept {
@@ -487,21 +494,24 @@ impl Supervisor {
         (plan, moved)
     }
 
-    /// The regime's cost from `tr(P Sigma)` with the floor included and `tr(P)`: the
-    /// floor's part capped.
-    fn capped_floor(&self, with_floor: f64, inverse_trace: f64) -> f64 {
-        let floor = self.floor_power * inverse_trace;
-        with_floor - floor + floor.min(self.floor_cap)
-    }
-
     /// The regime's cost at grid point `k`.
     fn grid_cost(&self, k: usize) -> f64 {
-        self.capped_floor(dot(&self.map.prices[k], &self.sigma), self.map.traces[k])
+        capped_floor(
+            dot(&self.map.prices[k], &self.sigma),
+            self.map.traces[k],
+            self.floor_power,
+            self.floor_cap,
+        )
     }
 
     /// The regime's cost at the angles of a factor.
     fn factor_cost(&self, factor: &Factor) -> f64 {
-        self.capped_floor(factor.expected(&self.sigma_factor), factor.inverse_trace)
+        capped_floor(
+            factor.expected(&self.sigma_factor),
+            factor.inverse_trace,
+            self.floor_power,
+            self.floor_cap,
+        )
     }
 
     /// The factor at the current angles (columns of A there), from the cache when valid.
