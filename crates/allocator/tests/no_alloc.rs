@@ -36,11 +36,21 @@ fn steps_allocate_nothing_in_any_mode() {
         let bad = Vector6::new(f64::NAN, 0.0, 0.0, 0.0, 0.0, 0.0);
         let (mid, top) = ([1.2, 1.3], [1.5, 1.5]);
 
+        // Samples that took the supervisor's paths: a move, travel, the travel price cap.
+        let mut supervised = [0usize; 3];
         let (count, ()) = rauv_testkit::allocations_during(|| {
             for k in 0..300 {
-                let w = ws[k % ws.len()] * (1.0 + 0.01 * (k as f64).sin());
+                // Held for 30 samples each, so that the supervisor's window fills and moves.
+                let w = ws[(k / 30) % ws.len()] * (1.0 + 0.01 * (k as f64).sin());
                 let out = allocator.step(&w).unwrap();
                 std::hint::black_box(out.energy);
+                for (n, flag) in supervised.iter_mut().zip([
+                    out.status.target_moved,
+                    out.status.travelling,
+                    out.status.price_capped,
+                ]) {
+                    *n += usize::from(flag);
+                }
                 if k == 100 {
                     allocator.reset(&mid).unwrap();
                 }
@@ -53,5 +63,11 @@ fn steps_allocate_nothing_in_any_mode() {
             }
         });
         assert_eq!(count, 0, "mode {mode} allocated");
+        if mode == Mode::Dynamic {
+            assert!(
+                supervised.iter().all(|&n| n > 0),
+                "moves, travelling and capped samples: {supervised:?}"
+            );
+        }
     }
 }
