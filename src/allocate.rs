@@ -47,6 +47,9 @@ struct AllocateReport {
 }
 
 /// Runs `rauv allocate`.
+/// Most samples `allocate` holds a wrench for: 1e5 s at 0.1 s, far past any settling.
+const MAX_STEPS: usize = 1_000_000;
+
 pub fn allocate(args: AllocateArgs) -> Result<()> {
     let robot = load_robot(args.robot)?;
     let mode: Mode = args
@@ -58,8 +61,13 @@ pub fn allocate(args: AllocateArgs) -> Result<()> {
         .trim()
         .parse()
         .ok()
-        .filter(|&n| n >= 1)
-        .with_context(|| format!("--steps: `{}` is not a whole number >= 1", args.steps))?;
+        .filter(|&n| (1..=MAX_STEPS).contains(&n))
+        .with_context(|| {
+            format!(
+                "--steps: `{}` is not a whole number from 1 to {MAX_STEPS}",
+                args.steps
+            )
+        })?;
     let wrench = Vector6::from_column_slice(&parse_numbers("wrench", &args.wrench, 6)?);
     let settings = Settings {
         mode,
@@ -85,6 +93,5 @@ pub fn allocate(args: AllocateArgs) -> Result<()> {
         saturated: out.saturated.clone(),
         steps,
     };
-    println!("{}", serde_json::to_string(&report)?);
-    Ok(())
+    crate::print_stdout(&(serde_json::to_string(&report)? + "\n"))
 }

@@ -26,6 +26,9 @@ const SEED: u64 = 0x5EED_CA5E_D00D_F00D;
 /// lateral forces and torques that are attainable once the arms are open.
 const FORCE_SCALE_N: [f64; 3] = [40.0, 15.0, 15.0];
 const TORQUE_SCALE_NM: [f64; 3] = [1.0, 3.0, 3.0];
+/// Most cases a run takes: 2 million timed steps per method, a few minutes and tens of MB
+/// of timings; more says nothing a benchmark needs and could exhaust memory.
+const MAX_CASES: usize = 100_000;
 /// Fraction of the scale the wrench may move by per sample in the random walk.
 const WALK_FRACTION: f64 = 0.05;
 
@@ -154,8 +157,13 @@ pub fn bench(args: BenchArgs) -> Result<()> {
         .trim()
         .parse()
         .ok()
-        .filter(|&n| n >= 1)
-        .with_context(|| format!("--cases: `{}` is not a whole number >= 1", args.cases))?;
+        .filter(|&n| (1..=MAX_CASES).contains(&n))
+        .with_context(|| {
+            format!(
+                "--cases: `{}` is not a whole number from 1 to {MAX_CASES}",
+                args.cases
+            )
+        })?;
     let robot = load_robot(args.robot)?;
     let cases = cases(&robot, count);
     let methods: [(&'static str, Mode, StepFn); 5] = [
@@ -177,17 +185,17 @@ pub fn bench(args: BenchArgs) -> Result<()> {
             p99_ns: quantile(&times, 0.99),
         });
     }
-    if args.json {
-        println!("{}", serde_json::to_string(&report)?);
+    let text = if args.json {
+        serde_json::to_string(&report)? + "\n"
     } else {
-        println!(
-            "{} cases x {STEPS_PER_CASE} samples on `{}`, time of one step:",
-            count, robot.name
+        let mut text = format!(
+            "{} cases x {STEPS_PER_CASE} samples on `{}`, time of one step:\n{:<18} {:>12} {:>12}\n",
+            count, robot.name, "method", "median (ns)", "p99 (ns)"
         );
-        println!("{:<18} {:>12} {:>12}", "method", "median (ns)", "p99 (ns)");
         for m in &report.methods {
-            println!("{:<18} {:>12} {:>12}", m.name, m.median_ns, m.p99_ns);
+            text += &format!("{:<18} {:>12} {:>12}\n", m.name, m.median_ns, m.p99_ns);
         }
-    }
-    Ok(())
+        text
+    };
+    crate::print_stdout(&text)
 }

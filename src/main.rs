@@ -69,6 +69,23 @@ fn main() -> ExitCode {
     }
 }
 
+/// Writes a command's output to stdout. A closed pipe (`rauv matrix ... | head -c 10`) is
+/// not an error of the command; any other failure (a full disk behind `> /dev/full`) is,
+/// with the reason.
+pub(crate) fn print_stdout(text: &str) -> Result<()> {
+    use std::io::Write;
+    let mut stdout = std::io::stdout().lock();
+    match stdout
+        .write_all(text.as_bytes())
+        .and_then(|()| stdout.flush())
+    {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => {
+            Err(anyhow::Error::new(e).context("writing to standard output"))
+        }
+        _ => Ok(()),
+    }
+}
+
 /// Finds the robot file: the one given, or the shipped one next to the workspace.
 fn robot_path(given: Option<PathBuf>) -> PathBuf {
     given.unwrap_or_else(|| {
@@ -149,6 +166,5 @@ fn matrix(robot: Option<PathBuf>, alpha_deg: Option<&str>) -> Result<()> {
         positions_m: poses.iter().map(|p| p.position_m.into()).collect(),
         directions: poses.iter().map(|p| p.direction.into()).collect(),
     };
-    println!("{}", serde_json::to_string(&report)?);
-    Ok(())
+    print_stdout(&(serde_json::to_string(&report)? + "\n"))
 }

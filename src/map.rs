@@ -3,7 +3,6 @@
 //! axis alone, the effort of unit demands, and the priority regions; map.json and SVG
 //! figures in the output directory, a summary on stdout. See docs/map.md.
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -91,11 +90,7 @@ pub fn map(args: MapArgs) -> Result<()> {
     } else {
         table(&map, &summary, elapsed_s, &out)
     };
-    match std::io::stdout().lock().write_all(text.as_bytes()) {
-        // A closed pipe (`rauv map | head`) is not an error of the run.
-        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => Err(e.into()),
-        _ => Ok(()),
-    }
+    crate::print_stdout(&text)
 }
 
 /// Joint angles as `a/b/...` (deg), `-` for a robot without joints.

@@ -104,11 +104,7 @@ pub fn sim(args: SimArgs) -> Result<()> {
         comparison_table(&results),
         out.display()
     );
-    match std::io::stdout().lock().write_all(report.as_bytes()) {
-        // A closed pipe (`rauv sim ellipse | head`) is not an error of the run.
-        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => Err(e.into()),
-        _ => Ok(()),
-    }
+    crate::print_stdout(&report)
 }
 
 /// Redraws one stderr line with each case's percentage until `finished`, then clears it.

@@ -1,7 +1,7 @@
 //! The allocator: predictor (SQP step on the angles), corrector (eq. 15 for the thrusts),
 //! dead-zone compensation and PWM, one sample per [`Allocator::step`].
 
-use nalgebra::{Matrix6, Vector6};
+use nalgebra::Vector6;
 use rauv_geometry::{ColumnDerivatives, DeadZone, Robot};
 
 use crate::corrector::Corrector;
@@ -9,7 +9,7 @@ use crate::error::{AllocError, ConfigError};
 use crate::lsq::LsqOutcome;
 use crate::predictor::{Linearisation, Predictor};
 use crate::settings::{Mode, Settings};
-use crate::supervisor::{Plan, Supervisor};
+use crate::supervisor::{regularised_gram, Plan, Supervisor};
 
 /// Rows of a wrench.
 const WRENCH: usize = 6;
@@ -113,7 +113,8 @@ pub struct Allocator {
     /// Target angles of `fixed` and `pinv` modes.
     target: Vec<f64>,
     predictor: Predictor,
-    supervisor: Supervisor,
+    /// `dynamic` mode's configuration supervisor (`None` in the other modes).
+    supervisor: Option<Supervisor>,
     /// Columns of A and their derivatives at `alpha` (for the next predictor step) and at
     /// `alpha_new` (for this step's corrector); swapped when the step is committed.
     columns: Vec<ColumnDerivatives>,
@@ -140,18 +141,15 @@ pub struct Allocator {
 }
 
 /// The least-squares estimate of the NLP's multipliers from the stationarity of its
-/// Lagrangian, `A^T lambda = 2 F`, at thrusts `forces`: `lambda = 2 (A A^T + W_B^-2)^-1 A F`
-/// (`a` column-major 6 x n). For eq. (15)'s optimum with no thrust at a limit this is
-/// exactly `2 W_B^2 (w - A F)`, which itself is too sensitive to rounding to use (`W_B^2`
-/// is 1e10 by default).
-fn multiplier_estimate(a: &[f64], forces: &[f64], wrench_weights: &[f64; 6]) -> Vector6<f64> {
-    let mut gram = Matrix6::from_diagonal(&Vector6::from_fn(|i, _| wrench_weights[i].powi(-2)));
-    let mut made = Vector6::zeros();
-    for (i, &f) in forces.iter().enumerate() {
-        let col = Vector6::from_column_slice(&a[i * WRENCH..(i + 1) * WRENCH]);
-        gram.ger(1.0, &col, &col, 1.0);
-        made += col * f;
-    }
+/// Lagrangian, `A^T lambda = 2 W_F^2 F`, at thrusts `forces` (`a` column-major 6 x n):
+/// `lambda = 2 (A W_F^-2 A^T + W_B^-2)^-1 A F`, regularised like eq. (15) so that it is
+/// defined at a singular configuration. (The residual form `2 W_B^2 (w - A F)` of eq.
+/// (15)'s optimum is too sensitive to rounding to use: `W_B^2` is 1e10 by default.)
+fn multiplier_estimate(a: &[f64], forces: &[f64], settings: &Settings) -> Vector6<f64> {
+    let columns = || a.chunks_exact(WRENCH).map(Vector6::from_column_slice);
+    let inv_wrench_sq = settings.wrench_weights.map(|w| w.powi(-2));
+    let gram = regularised_gram(columns(), settings.thrust_weight.powi(-2), &inv_wrench_sq);
+    let made: Vector6<f64> = columns().zip(forces).map(|(c, f)| c * *f).sum();
     // Positive definite: at least W_B^-2 > 0 (validated); only non-finite input fails.
     gram.cholesky()
         .map_or_else(Vector6::zeros, |c| 2.0 * c.solve(&made))
@@ -162,16 +160,18 @@ fn multiplier_estimate(a: &[f64], forces: &[f64], wrench_weights: &[f64; 6]) -> 
 const EIGEN_MAX_ITERATIONS: usize = 100;
 
 /// The part of `wrench` whose price stays within `limit`: along each eigenvector `u_k` of
-/// `A A^T` (eigenvalue `s_k^2`), making the component `d_k = u_k . w` costs `d_k^2 / s_k^2`
-/// of `||F||^2`, so its price is `2 d_k / s_k^2`; components are clipped to
-/// `|d_k| <= limit s_k^2 / 2` (the exact penalty `limit ||A F - w||` per direction).
+/// `A W_F^-2 A^T` (eigenvalue `s_k^2`), making the component `d_k = u_k . w` costs
+/// `d_k^2 / s_k^2` of `||W_F F||^2`, so its price is `2 d_k / s_k^2`; components are clipped
+/// to `|d_k| <= limit s_k^2 / 2` (the exact penalty `limit ||A F - w||` per direction).
 /// `None` when the eigen-solver does not converge within its cap.
-fn affordable_demand(a: &[f64], wrench: &Vector6<f64>, limit: f64) -> Option<Vector6<f64>> {
-    let mut gram = Matrix6::zeros();
-    for col in a.chunks_exact(WRENCH) {
-        let col = Vector6::from_column_slice(col);
-        gram.ger(1.0, &col, &col, 1.0);
-    }
+fn affordable_demand(
+    a: &[f64],
+    thrust_weight: f64,
+    wrench: &Vector6<f64>,
+    limit: f64,
+) -> Option<Vector6<f64>> {
+    let columns = a.chunks_exact(WRENCH).map(Vector6::from_column_slice);
+    let gram = regularised_gram(columns, thrust_weight.powi(-2), &[0.0; WRENCH]);
     let eigen = gram.try_symmetric_eigen(f64::EPSILON, EIGEN_MAX_ITERATIONS)?;
     let mut shaped = Vector6::zeros();
     for (k, &s2) in eigen.eigenvalues.iter().enumerate() {
@@ -220,7 +220,8 @@ impl Allocator {
         Ok(Self {
             multiplier_limit,
             demand_met: false,
-            supervisor: Supervisor::new(&robot, &settings, multiplier_limit, &alpha),
+            supervisor: (settings.mode == Mode::Dynamic)
+                .then(|| Supervisor::new(&robot, &settings, multiplier_limit, &alpha)),
             columns_new: columns.clone(),
             columns,
             predictor: Predictor::new(&robot),
@@ -274,7 +275,9 @@ impl Allocator {
         self.lambda = Vector6::zeros();
         self.demand_met = false;
         self.forget_active_sets();
-        self.supervisor.reset(alpha_rad);
+        if let Some(supervisor) = &mut self.supervisor {
+            supervisor.reset(alpha_rad);
+        }
         Ok(())
     }
 
@@ -361,17 +364,32 @@ impl Allocator {
         if let Some((axis, &value)) = wrench.iter().enumerate().find(|(_, v)| !v.is_finite()) {
             return Err(AllocError::NonFiniteWrench { axis, value });
         }
+        if let Err(error) = self.sample(wrench, solver) {
+            // The supervisor took this sample's demand in: restart it where the joints are,
+            // so that a failed sample leaves no trace in its statistics.
+            if let Some(supervisor) = &mut self.supervisor {
+                supervisor.reset(&self.alpha);
+            }
+            return Err(error);
+        }
+        Ok(&self.out)
+    }
+
+    /// One sample for a finite wrench; the state is committed only if it returns `Ok`.
+    fn sample(&mut self, wrench: &Vector6<f64>, solver: QpSolver) -> Result<(), AllocError> {
         let mut status = Status::default();
         self.lambda_new = self.lambda;
-        match self.settings.mode {
-            Mode::Dynamic => {
-                let (plan, moved) = self.supervisor.plan(
-                    &self.robot,
-                    wrench,
-                    self.demand_met,
-                    &self.alpha,
-                    &self.columns,
-                );
+        let plan = self.supervisor.as_mut().map(|supervisor| {
+            supervisor.plan(
+                &self.robot,
+                wrench,
+                self.demand_met,
+                &self.alpha,
+                &self.columns,
+            )
+        });
+        match (self.settings.mode, plan) {
+            (Mode::Dynamic, Some((plan, moved))) => {
                 status.target_moved = moved;
                 match plan {
                     Plan::Travel => {
@@ -381,19 +399,32 @@ impl Allocator {
                     Plan::Refine => self.predict(wrench, solver, 1, true, &mut status)?,
                 }
             }
-            Mode::Local => self.predict(wrench, solver, 1, false, &mut status)?,
-            Mode::Converged => {
+            (Mode::Dynamic | Mode::Local, _) => {
+                self.predict(wrench, solver, 1, false, &mut status)?;
+            }
+            (Mode::Converged, _) => {
                 let cap = self.settings.converged_max_iterations;
                 self.predict(wrench, solver, cap, false, &mut status)?;
             }
-            Mode::Fixed | Mode::Pinv => self.move_toward(Target::Set),
+            (Mode::Fixed | Mode::Pinv, _) => self.move_toward(Target::Set),
         }
         self.robot
             .columns_into(&self.alpha_new, &mut self.columns_new);
         // The filter holds the angles only once the corrector meets the demand: while it
         // does not, the predictor's step is how the angles find where it can be made.
-        if self.settings.mode == Mode::Dynamic && !status.travelling && self.demand_met {
-            self.filter_predictor_step();
+        let mut held = false;
+        if let Some(supervisor) = &mut self.supervisor {
+            if status.travelling {
+                // `plan` has forgotten its factor at the current angles.
+            } else if self.demand_met {
+                held = !supervisor.accepts(&self.columns, &self.columns_new);
+                if held {
+                    self.alpha_new.copy_from_slice(&self.alpha);
+                    self.columns_new.copy_from_slice(&self.columns);
+                }
+            } else {
+                supervisor.angles_moved();
+            }
         }
         for (i, c) in self.columns_new.iter().enumerate() {
             self.a[i * WRENCH..(i + 1) * WRENCH].copy_from_slice(c.column.as_slice());
@@ -403,41 +434,37 @@ impl Allocator {
         } else {
             self.correct(wrench, &mut status);
         }
-        if status.travelling {
+        // Where the predictor's step was not taken, its multipliers are not those of the
+        // angles kept: estimated from the corrector's thrusts instead.
+        if status.travelling || held {
             self.estimate_multipliers();
         }
         self.finish(wrench, status)
     }
 
-    /// `dynamic`: the predictor's step is kept if the supervisor accepts it (the regime's
-    /// expected cost does not rise), else the angles hold. Leaves `alpha_new` and
-    /// `columns_new` consistent.
-    fn filter_predictor_step(&mut self) {
-        if self.supervisor.accepts(&self.columns, &self.columns_new) {
-            return;
-        }
-        self.alpha_new.copy_from_slice(&self.alpha);
-        self.columns_new.copy_from_slice(&self.columns);
-    }
-
     /// The angles move toward a target by at most the rate limit.
     fn move_toward(&mut self, target: Target) {
-        let target = match target {
-            Target::Set => &self.target,
-            Target::Supervisor => self.supervisor.target(),
+        let target = match (target, &self.supervisor) {
+            (Target::Supervisor, Some(supervisor)) => supervisor.target(),
+            _ => &self.target,
         };
         for (j, joint) in self.robot.joints.iter().enumerate() {
             let limit = joint.rate_max_rad_s * self.settings.dt_s;
-            let step = (target[j] - self.alpha[j]).clamp(-limit, limit);
-            self.alpha_new[j] = (self.alpha[j] + step).clamp(joint.min_rad, joint.max_rad);
+            let gap = target[j] - self.alpha[j];
+            // The target itself once within reach (`a + (t - a)` need not round to `t`).
+            let reached = if gap.abs() <= limit {
+                target[j]
+            } else {
+                self.alpha[j] + limit.copysign(gap)
+            };
+            self.alpha_new[j] = reached.clamp(joint.min_rad, joint.max_rad);
         }
     }
 
     /// While the predictor rests, the multipliers it will start from: the estimate of
     /// [`multiplier_estimate`] at the corrector's thrusts, projected as the predictor's are.
     fn estimate_multipliers(&mut self) {
-        self.lambda_new =
-            multiplier_estimate(&self.a, &self.corrected, &self.settings.wrench_weights);
+        self.lambda_new = multiplier_estimate(&self.a, &self.corrected, &self.settings);
         let norm = self.lambda_new.norm();
         if norm > self.multiplier_limit {
             self.lambda_new *= self.multiplier_limit / norm;
@@ -470,8 +497,8 @@ impl Allocator {
                 let limit = joint.rate_max_rad_s * s.dt_s;
                 let mut lo = joint.min_rad.max(self.alpha[j] - limit);
                 let mut hi = joint.max_rad.min(self.alpha[j] + limit);
-                if in_basin {
-                    let [basin_lo, basin_hi] = self.supervisor.basin(j);
+                if let (true, Some(supervisor)) = (in_basin, &self.supervisor) {
+                    let [basin_lo, basin_hi] = supervisor.basin(j);
                     (lo, hi) = (lo.max(basin_lo), hi.min(basin_hi));
                 }
                 self.dalpha_lo[j] = (lo - self.alpha_new[j]).min(0.0);
@@ -562,12 +589,15 @@ impl Allocator {
         // the demand priced above the multiplier limit per unit (dJ/dw = lambda) is left to
         // the residual for those samples and the rest is met exactly.
         let price = if status.travelling {
-            multiplier_estimate(&self.a, &self.corrected, &self.settings.wrench_weights).norm()
+            multiplier_estimate(&self.a, &self.corrected, &self.settings).norm()
         } else {
             0.0
         };
         if price > self.multiplier_limit {
-            if let Some(shaped) = affordable_demand(&self.a, wrench, self.multiplier_limit) {
+            let thrust_weight = self.settings.thrust_weight;
+            let shaped = affordable_demand(&self.a, thrust_weight, wrench, self.multiplier_limit)
+                .filter(|shaped| shaped != wrench);
+            if let Some(shaped) = shaped {
                 w = shaped.into();
                 self.solve_main(&w, status);
                 status.price_capped = true;
@@ -675,7 +705,7 @@ impl Allocator {
     }
 
     /// Checks the outputs are finite, commits the state and fills the rest of the output.
-    fn finish(&mut self, wrench: &Vector6<f64>, status: Status) -> Result<&Allocation, AllocError> {
+    fn finish(&mut self, wrench: &Vector6<f64>, status: Status) -> Result<(), AllocError> {
         let finite = self.out.forces_n.iter().all(|f| f.is_finite())
             && self.corrected.iter().all(|f| f.is_finite())
             && self.alpha_new.iter().all(|a| a.is_finite())
@@ -708,6 +738,6 @@ impl Allocator {
         out.residual = wrench - achieved;
         out.energy = out.forces_n.iter().map(|f| f * f).sum();
         out.status = status;
-        Ok(&self.out)
+        Ok(())
     }
 }

@@ -157,6 +157,15 @@ pub struct SupervisorSettings {
     pub basin_radius_deg: f64,
 }
 
+/// The finest map spacing (deg): finer tells no basins apart and only costs memory.
+const MIN_MAP_STEP_DEG: f64 = 0.01;
+/// Most map points: each holds 22 numbers, and the first sample after a start scans them all.
+const MAX_MAP_POINTS: usize = 100_000;
+/// The demand window spans from one sample to this many (beyond, `exp(-dt / window)`
+/// rounds to 1 and the window would never fill).
+const MIN_WINDOW_SAMPLES: f64 = 1.0;
+const MAX_WINDOW_SAMPLES: f64 = 1e9;
+
 impl Default for SupervisorSettings {
     fn default() -> Self {
         Self {
@@ -236,24 +245,59 @@ impl Settings {
         at_least_one("corrector_max_iterations", self.corrector_max_iterations)?;
         at_least_one("converged_max_iterations", self.converged_max_iterations)?;
         let sup = &self.supervisor;
-        positive("supervisor.demand_window_s", sup.demand_window_s)?;
-        positive("supervisor.outlier_gate", sup.outlier_gate)?;
         positive("supervisor.horizon_s", sup.horizon_s)?;
-        positive("supervisor.map_step_deg", sup.map_step_deg)?;
         positive("supervisor.basin_radius_deg", sup.basin_radius_deg)?;
-        for (name, value) in [
-            ("supervisor.hysteresis", sup.hysteresis),
-            ("supervisor.direction_floor", sup.direction_floor),
-        ] {
-            if !(value.is_finite() && value >= 0.0) {
-                return Err(ConfigError::InvalidSetting {
+        // Positive: with no floor, a demand window of fewer than six independent
+        // directions prices every configuration at zero (its second moment is singular).
+        positive("supervisor.direction_floor", sup.direction_floor)?;
+        let within = |name: &'static str, value: f64, lo: f64, hi: f64, reason: &'static str| {
+            if value.is_finite() && lo <= value && value < hi {
+                Ok(())
+            } else {
+                Err(ConfigError::InvalidSetting {
                     name,
                     value,
-                    reason: "must be finite and not negative",
-                });
+                    reason,
+                })
             }
-        }
+        };
+        within(
+            "supervisor.hysteresis",
+            sup.hysteresis,
+            0.0,
+            1.0,
+            "must be at least 0 and below 1 (at 1 no move can ever pay)",
+        )?;
+        within(
+            "supervisor.outlier_gate",
+            sup.outlier_gate,
+            1.0 + f64::EPSILON,
+            f64::INFINITY,
+            "must be above 1 (at or below it the demand window could never grow)",
+        )?;
+        within(
+            "supervisor.map_step_deg",
+            sup.map_step_deg,
+            MIN_MAP_STEP_DEG,
+            f64::INFINITY,
+            "must be at least 0.01 deg",
+        )?;
+        // The window's weight per sample, exp(-dt / window), must stay below 1.
+        within(
+            "supervisor.demand_window_s",
+            sup.demand_window_s,
+            self.dt_s * MIN_WINDOW_SAMPLES,
+            self.dt_s * MAX_WINDOW_SAMPLES,
+            "must span 1 to 1e9 samples of dt_s",
+        )?;
         at_least_one("supervisor.max_map_points", sup.max_map_points)?;
+        if sup.max_map_points > MAX_MAP_POINTS {
+            return Err(ConfigError::InvalidSetting {
+                name: "supervisor.max_map_points",
+                value: sup.max_map_points as f64,
+                reason: "must be at most 100000 (about 18 MB and the first sample's work)",
+            });
+        }
         at_least_one("supervisor.scan_points_per_step", sup.scan_points_per_step)?;
         Ok(())
     }
@@ -274,11 +318,20 @@ mod tests {
 
     #[test]
     fn bad_values_are_rejected() {
-        let cases: [fn(&mut Settings); 4] = [
+        let cases: [fn(&mut Settings); 13] = [
             |s| s.dt_s = 0.0,
             |s| s.slack_weight = f64::NAN,
             |s| s.wrench_weights[3] = -1.0,
             |s| s.corrector_max_iterations = 0,
+            |s| s.multiplier_limit = Some(0.0),
+            |s| s.supervisor.direction_floor = 0.0,
+            |s| s.supervisor.hysteresis = 1.0,
+            |s| s.supervisor.outlier_gate = 1.0,
+            |s| s.supervisor.map_step_deg = 1e-30,
+            |s| s.supervisor.max_map_points = 1_000_000,
+            |s| s.supervisor.demand_window_s = 1e300,
+            |s| s.supervisor.demand_window_s = 0.01,
+            |s| s.supervisor.scan_points_per_step = 0,
         ];
         for spoil in cases {
             let mut s = Settings::default();

@@ -119,27 +119,64 @@ fn dot(a: &[f64; PACKED], b: &[f64; PACKED]) -> f64 {
 /// The grid values of one joint: `step` apart from `min` to `max`, both included, at most
 /// `count` of them (evenly spread when the step would give more); a fixed range gives one.
 fn joint_axis(min: f64, max: f64, step: f64, count: usize) -> Vec<f64> {
-    let by_step = ((max - min) / step).ceil() as usize + 1;
+    // In floating point, and capped before the conversion: a tiny step cannot overflow.
+    let by_step = ((max - min) / step).ceil().min(count as f64) as usize + 1;
     let n = by_step.min(count).max(1);
     if n == 1 || max <= min {
         return vec![0.5 * (min + max)];
     }
+    // Clamped, and the last point `max` itself: a joint moving toward a grid point is
+    // clamped to its limits, and must be able to arrive exactly.
     (0..n)
-        .map(|k| min + (max - min) * k as f64 / (n - 1) as f64)
+        .map(|k| {
+            if k == n - 1 {
+                max
+            } else {
+                (min + (max - min) * k as f64 / (n - 1) as f64).clamp(min, max)
+            }
+        })
         .collect()
 }
 
-/// Regularised Gram matrix `A W_F^-2 A^T + W_B^-2` from the columns of A.
-fn gram(
-    columns: &[ColumnDerivatives],
+/// The largest `k` with `k^joints <= cap` (at least 1): grid points per joint.
+fn points_per_joint(cap: usize, joints: usize) -> usize {
+    let fits = |k: usize| {
+        (0..joints)
+            .try_fold(1usize, |p, _| p.checked_mul(k))
+            .is_some_and(|p| p <= cap)
+    };
+    let mut k = 1;
+    while fits(k + 1) {
+        k += 1;
+    }
+    k
+}
+
+/// Regularised Gram matrix `A W_F^-2 A^T + W_B^-2` from the columns of A (`inv_wrench_sq`
+/// all zero for `A W_F^-2 A^T` alone).
+pub(crate) fn regularised_gram(
+    columns: impl Iterator<Item = Vector6<f64>>,
     inv_thrust_sq: f64,
     inv_wrench_sq: &[f64; 6],
 ) -> Matrix6<f64> {
     let mut g = Matrix6::from_diagonal(&Vector6::from_column_slice(inv_wrench_sq));
     for c in columns {
-        g.ger(inv_thrust_sq, &c.column, &c.column, 1.0);
+        g.ger(inv_thrust_sq, &c, &c, 1.0);
     }
     g
+}
+
+/// [`regularised_gram`] of the columns of a [`ColumnDerivatives`] slice.
+fn gram(
+    columns: &[ColumnDerivatives],
+    inv_thrust_sq: f64,
+    inv_wrench_sq: &[f64; 6],
+) -> Matrix6<f64> {
+    regularised_gram(
+        columns.iter().map(|c| c.column),
+        inv_thrust_sq,
+        inv_wrench_sq,
+    )
 }
 
 /// `P = gram^-1`, packed and doubled (for the map); `None` if the factorisation fails
@@ -206,12 +243,16 @@ impl DemandWindow {
 
     fn observe(&mut self, w: &Vector6<f64>) {
         let mut w = *w;
-        if self.weight > 0.0 {
-            let rms = (self.second.trace() / self.weight).sqrt();
-            let norm = w.norm();
-            if norm > self.gate * rms && norm > 0.0 {
-                w *= self.gate * rms / norm;
-            }
+        // Gated against the RMS once the window holds one time constant, and never down to
+        // zero: a robot at rest (zero demand) must not close the window for good.
+        let rms = if self.weight > 0.0 {
+            (self.second.trace() / self.weight).sqrt()
+        } else {
+            0.0
+        };
+        let norm = w.norm();
+        if self.weight >= WINDOW_FILLED && rms > 0.0 && norm > self.gate * rms {
+            w *= self.gate * rms / norm;
         }
         let keep = self.decay;
         self.weight = keep * self.weight + (1.0 - keep);
@@ -307,12 +348,7 @@ impl Supervisor {
         let s = settings.supervisor.clone();
         let nj = robot.joint_count();
         let n = robot.thruster_count();
-        // Points per joint so that the product stays within the cap.
-        let per_joint = if nj == 0 {
-            1
-        } else {
-            ((s.max_map_points as f64).powf(1.0 / nj as f64).floor() as usize).max(1)
-        };
+        let per_joint = points_per_joint(s.max_map_points, nj);
         let step = s.map_step_deg.to_radians();
         let axes: Vec<Vec<f64>> = robot
             .joints
@@ -410,13 +446,22 @@ impl Supervisor {
     /// tell basins apart any closer).
     pub(crate) fn basin(&self, j: usize) -> [f64; 2] {
         let axis = &self.map.axes[j];
-        let spacing = if axis.len() > 1 {
-            axis[1] - axis[0]
-        } else {
-            0.0
-        };
-        let r = self.settings.basin_radius_deg.to_radians().max(spacing);
+        if axis.len() < 2 {
+            // A map of one point on this joint tells no basins apart: the whole range.
+            return [f64::NEG_INFINITY, f64::INFINITY];
+        }
+        let r = self
+            .settings
+            .basin_radius_deg
+            .to_radians()
+            .max(axis[1] - axis[0]);
         [self.target[j] - r, self.target[j] + r]
+    }
+
+    /// The angles moved outside [`Supervisor::accepts`] (a predictor step while the demand
+    /// is unmet, a travel): the cached factor at the current angles is stale.
+    pub(crate) fn angles_moved(&mut self) {
+        self.here = None;
     }
 
     /// Takes in this sample's demand, scans its share of the map, and after a full sweep
