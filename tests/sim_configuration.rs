@@ -42,7 +42,7 @@ fn ellipse_dynamic_spends_at_most_95_percent_of_fixed_70() {
     let (f70, _) = total(&results, "fixed-70");
     assert!(dynamic <= 0.95 * f70, "dynamic {dynamic} vs fixed-70 {f70}");
     assert!(dynamic < local, "dynamic {dynamic} vs local {local}");
-    // Seen: 149 deg against the local scheme's 591 (most of it on the approach).
+    // Seen: 151 deg against the local scheme's 1038 (most of it on the approach).
     assert!(
         dynamic_travel < 0.5 * local_travel,
         "joint travel: dynamic {dynamic_travel} deg, local {local_travel} deg"
@@ -50,7 +50,7 @@ fn ellipse_dynamic_spends_at_most_95_percent_of_fixed_70() {
 }
 
 /// The corrector weights W_B change the dynamic case's energy by under 1 % over
-/// 100..1e5 (seen 598.8, 602.8, 601.0 N^2 s), and it stays ahead of fixed-70 at each.
+/// 100..1e5 (seen 601.7, 604.3, 602.4 N^2 s), and it stays ahead of fixed-70 at each.
 #[test]
 fn ellipse_dynamic_beats_fixed_70_for_every_wrench_weight() {
     let mut seen = Vec::new();
@@ -76,8 +76,8 @@ fn ellipse_dynamic_beats_fixed_70_for_every_wrench_weight() {
     assert!(hi <= 1.01 * lo, "dynamic energies over W_B: {seen:?}");
 }
 
-/// The pool: no more than 250 N^2 s (seen 191) and 400 deg of joint travel (seen 182;
-/// the local scheme travels 1362 deg).
+/// The pool: no more than 250 N^2 s (seen 186) and 400 deg of joint travel (seen 167;
+/// the local scheme travels 812 deg).
 #[test]
 fn pool_dynamic_is_cheap_and_its_joints_do_not_chatter() {
     let results = run("pool", |t| t);

@@ -89,9 +89,9 @@ fn every_case_follows_the_path_after_the_approach() {
     }
 }
 
-/// Figure 9's ordering of the totals: dynamic < fixed-70 < fixed-90. The first inequality
-/// is narrow on our robot (1.4%): the dynamic case starts at the singular 45/45 and repays
-/// its costlier approach only during the lap (docs/results.md).
+/// Figure 9's ordering of the totals: dynamic < fixed-70 < fixed-90 (7.5 % below fixed-70
+/// with the supervisor; the paper's scheme alone, `local`, spends more than fixed-70 at the
+/// default weights: docs/results.md).
 #[test]
 fn over_the_run_dynamic_costs_least_then_fixed_70_then_fixed_90() {
     let results = run(&ellipse());
@@ -118,8 +118,7 @@ fn on_the_path_dynamic_spends_least_then_fixed_70_then_fixed_90() {
     );
 }
 
-/// The dynamic scheme started at 70/70 does better than holding 70/70: the predictor only
-/// moves the joints downhill from where it starts.
+/// The dynamic scheme started at 70/70 does better than holding 70/70.
 #[test]
 fn dynamic_from_70_beats_fixed_70() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/ellipse.toml");

@@ -1,6 +1,6 @@
-//! How far from the global optimum does the dynamic mode settle? For random wrenches held
-//! from the paper's start (45/45, F = 0) on the karst robot, compare the energy `dynamic`
-//! settles at with the best point of a grid over the angle square (the exact inner QP, i.e.
+//! How far from the global optimum does the paper's scheme alone (`local` mode) settle? For
+//! random wrenches held from the paper's start (45/45, F = 0) on the karst robot, compare
+//! the energy `local` settles at with the best point of a grid over the angle square (the exact inner QP, i.e.
 //! `fixed` mode, at every grid point) and with the fixed 90/90 configuration.
 //!
 //! Run with `cargo run --release -p rauv-allocator --example settle_vs_grid [CASES]`.
@@ -59,9 +59,9 @@ fn main() {
         seed ^= seed << 17;
         2.0 * ((seed >> 11) as f64 / (1u64 << 53) as f64) - 1.0
     };
-    let (mut total_dynamic, mut total_grid, mut total_fixed) = (0.0, 0.0, 0.0);
+    let (mut total_local, mut total_grid, mut total_fixed) = (0.0, 0.0, 0.0);
     let mut within = 0;
-    println!("case  dynamic: energy residual angles   | fixed 90/90 | grid best");
+    println!("case  local: energy residual angles   | fixed 90/90 | grid best");
     for case in 0..cases {
         let w = Vector6::new(
             25.0 * uniform(),
@@ -72,7 +72,7 @@ fn main() {
             uniform(),
         );
         let start = [lo; 2];
-        let (ed, rd, ad) = settle(&robot, Mode::Dynamic, &start, &w, SETTLE_STEPS);
+        let (ed, rd, ad) = settle(&robot, Mode::Local, &start, &w, SETTLE_STEPS);
         let (ef, _, _) = settle(&robot, Mode::Fixed, &[hi; 2], &w, 1);
         let mut best = (f64::INFINITY, vec![0.0; 2]);
         for &a in &grid {
@@ -90,12 +90,12 @@ fn main() {
         if ed <= 1.01 * best.0 {
             within += 1;
         }
-        total_dynamic += ed;
+        total_local += ed;
         total_grid += best.0;
         total_fixed += ef;
     }
     println!(
-        "{within}/{cases} within 1 % of the grid optimum or better; total energy: dynamic \
-         {total_dynamic:.0}, grid {total_grid:.0}, fixed 90/90 {total_fixed:.0}"
+        "{within}/{cases} within 1 % of the grid optimum or better; total energy: local \
+         {total_local:.0}, grid {total_grid:.0}, fixed 90/90 {total_fixed:.0}"
     );
 }

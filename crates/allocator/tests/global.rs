@@ -131,7 +131,7 @@ fn karst_yardstick() -> Yardstick {
 /// tilt3's settings. Its reference multipliers reach 197 N over the test's demands (about
 /// 66 N median, 104 N at the 90th percentile): with four thrusters no redundancy is left
 /// at a point that attains a 6-D demand, and the energy it needs rises steeply with it.
-/// - `multiplier_limit` 1000: above the default's 100 the capped penalty prefers a residual
+/// - `multiplier_limit` 1000: above the default (derived: 103) the capped penalty prefers a residual
 ///   to the energy such a demand needs, so with the defaults no mode can meet about a tenth
 ///   of these demands. 1000 is five times the largest reference multiplier
 ///   (`reference_multipliers_fit_the_settings` asserts each is below it).
