@@ -95,22 +95,46 @@ pub fn solve_with_clarabel(p: &LsqProblem) -> Result<Vec<f64>, String> {
         cones.push(SupportedConeT::NonnegativeConeT(n_nonneg));
     }
 
+    let x = solve_conic(
+        &p_mat,
+        &q,
+        &a_mat,
+        &rhs,
+        &cones,
+        &TOLERANCES,
+        MAX_ITERATIONS,
+    )?;
+    Ok(x[..cols].to_vec())
+}
+
+/// Solves the conic program `min 1/2 x^T P x + q^T x  s.t.  A x + s = b, s in cones` with
+/// Clarabel, at each tolerance of `tolerances` in turn until one solves (a tight tolerance
+/// can stall on a nearly degenerate problem). The error lists each attempt's status.
+pub fn solve_conic(
+    p: &CscMatrix<f64>,
+    q: &[f64],
+    a: &CscMatrix<f64>,
+    b: &[f64],
+    cones: &[SupportedConeT<f64>],
+    tolerances: &[f64],
+    max_iterations: u32,
+) -> Result<Vec<f64>, String> {
     let mut statuses = Vec::new();
-    for tolerance in TOLERANCES {
+    for &tolerance in tolerances {
         let settings = DefaultSettingsBuilder::default()
             .verbose(false)
-            .max_iter(MAX_ITERATIONS)
+            .max_iter(max_iterations)
             .tol_gap_abs(tolerance)
             .tol_gap_rel(tolerance)
             .tol_feas(tolerance)
             .tol_ktratio(tolerance)
             .build()
             .map_err(|e| format!("clarabel settings: {e}"))?;
-        let mut solver = DefaultSolver::new(&p_mat, &q, &a_mat, &rhs, &cones, settings)
+        let mut solver = DefaultSolver::new(p, q, a, b, cones, settings)
             .map_err(|e| format!("clarabel setup: {e}"))?;
         solver.solve();
         match solver.solution.status {
-            SolverStatus::Solved => return Ok(solver.solution.x[..cols].to_vec()),
+            SolverStatus::Solved => return Ok(solver.solution.x),
             status => statuses.push(format!("{status:?} at tolerance {tolerance:e}")),
         }
     }

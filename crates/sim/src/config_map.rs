@@ -32,9 +32,7 @@
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use clarabel::algebra::CscMatrix;
-use clarabel::solver::{
-    DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
-};
+use clarabel::solver::SupportedConeT;
 use nalgebra::{DMatrix, Vector6};
 use rauv_geometry::Robot;
 
@@ -288,26 +286,7 @@ fn clarabel(
     b: &[f64],
     cones: &[SupportedConeT<f64>],
 ) -> Result<Vec<f64>, String> {
-    let mut statuses = Vec::new();
-    for tolerance in TOLERANCES {
-        let settings = DefaultSettingsBuilder::default()
-            .verbose(false)
-            .max_iter(MAX_ITERATIONS)
-            .tol_gap_abs(tolerance)
-            .tol_gap_rel(tolerance)
-            .tol_feas(tolerance)
-            .tol_ktratio(tolerance)
-            .build()
-            .map_err(|e| format!("clarabel settings: {e}"))?;
-        let mut solver = DefaultSolver::new(p, q, a, b, cones, settings)
-            .map_err(|e| format!("clarabel setup: {e}"))?;
-        solver.solve();
-        match solver.solution.status {
-            SolverStatus::Solved => return Ok(solver.solution.x),
-            status => statuses.push(format!("{status:?} at tolerance {tolerance:e}")),
-        }
-    }
-    Err(format!("clarabel did not solve: {}", statuses.join(", ")))
+    rauv_allocator::reference::solve_conic(p, q, a, b, cones, &TOLERANCES, MAX_ITERATIONS)
 }
 
 /// Constraint rows `[A, extra] x = rhs` (zero cone; rows that are zero in every variable

@@ -775,7 +775,18 @@ struct MapFrame<'a> {
     y_edges: Vec<f64>,
 }
 
-impl MapFrame<'_> {
+impl<'a> MapFrame<'a> {
+    /// The frame of a map whose cells are centred on the grid values `x`, `y`.
+    fn new(title: &'a str, x_label: &'a str, y_label: &'a str, x: &[f64], y: &[f64]) -> Self {
+        Self {
+            title,
+            x_label,
+            y_label,
+            x_edges: cell_edges(x),
+            y_edges: cell_edges(y),
+        }
+    }
+
     /// Page position of data (x, y) in the area (left, top, side).
     fn page(&self, (left, top, side): (f64, f64, f64), x: f64, y: f64) -> (f64, f64) {
         let (xa, xb) = (self.x_edges[0], self.x_edges[self.x_edges.len() - 1]);
@@ -962,13 +973,7 @@ impl HeatMap {
     /// right; `y0` is the top of its cell.
     fn draw(&self, svg: &mut String, area: (f64, f64, f64), y0: f64) {
         let (left, top, side) = area;
-        let frame = MapFrame {
-            title: &self.title,
-            x_label: &self.x_label,
-            y_label: &self.y_label,
-            x_edges: cell_edges(&self.x),
-            y_edges: cell_edges(&self.y),
-        };
+        let frame = MapFrame::new(&self.title, &self.x_label, &self.y_label, &self.x, &self.y);
         // The value that sets a cell's colour: log10 on a log scale; None when missing.
         let scaled: Vec<Option<f64>> = self
             .values
@@ -1071,13 +1076,7 @@ impl CategoryMap {
     /// `y0` is the top of its cell.
     fn draw(&self, svg: &mut String, area: (f64, f64, f64), y0: f64) {
         let (left, top, side) = area;
-        let frame = MapFrame {
-            title: &self.title,
-            x_label: &self.x_label,
-            y_label: &self.y_label,
-            x_edges: cell_edges(&self.x),
-            y_edges: cell_edges(&self.y),
-        };
+        let frame = MapFrame::new(&self.title, &self.x_label, &self.y_label, &self.x, &self.y);
         let fills: Vec<Option<String>> = self
             .cells
             .iter()
