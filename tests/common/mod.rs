@@ -46,3 +46,46 @@ pub fn numbers(v: &Value) -> Vec<f64> {
         .map(|x| x.as_f64().expect("number"))
         .collect()
 }
+
+/// Runs `rauv` with its stdout closed before anything is written (`| head -c 0`) and
+/// returns whether it succeeded and its stderr.
+pub fn with_closed_stdout(args: &[&str]) -> (bool, String) {
+    use std::io::Read;
+    use std::process::Stdio;
+    let mut child = Command::new(env!("CARGO_BIN_EXE_rauv"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("runs rauv");
+    drop(child.stdout.take());
+    let mut stderr = String::new();
+    child
+        .stderr
+        .take()
+        .expect("stderr piped")
+        .read_to_string(&mut stderr)
+        .expect("reads stderr");
+    let status = child.wait().expect("waits for rauv");
+    (status.success(), stderr)
+}
+
+/// Runs `rauv` with its stdout on `/dev/full` (every write fails: a full disk) and returns
+/// whether it succeeded and its stderr.
+pub fn with_full_stdout(args: &[&str]) -> (bool, String) {
+    let full = std::fs::OpenOptions::new()
+        .write(true)
+        .open("/dev/full")
+        .expect("opens /dev/full");
+    let output = Command::new(env!("CARGO_BIN_EXE_rauv"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .stdout(full)
+        .output()
+        .expect("runs rauv");
+    (
+        output.status.success(),
+        String::from_utf8_lossy(&output.stderr).into_owned(),
+    )
+}
