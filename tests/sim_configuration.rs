@@ -50,7 +50,7 @@ fn ellipse_dynamic_spends_at_most_95_percent_of_fixed_70() {
 }
 
 /// The corrector weights W_B change the dynamic case's energy by under 1 % over
-/// 100..1e5 (seen 601.7, 604.3, 602.4 N^2 s), and it stays ahead of fixed-70 at each.
+/// 100..1e5 (seen 602.2, 604.3, 602.4 N^2 s), and it stays ahead of fixed-70 at each.
 #[test]
 fn ellipse_dynamic_beats_fixed_70_for_every_wrench_weight() {
     let mut seen = Vec::new();
@@ -74,6 +74,22 @@ fn ellipse_dynamic_beats_fixed_70_for_every_wrench_weight() {
         (lo.min(*e), hi.max(*e))
     });
     assert!(hi <= 1.01 * lo, "dynamic energies over W_B: {seen:?}");
+}
+
+/// Regression: with a low corrector weight the corrector leaves about `|lambda| / (2 W_B^2)`
+/// of the demand on purpose; read as an unmet demand, it turned the supervisor's filter of
+/// the predictor's steps off and the joints chattered (1222 deg on the ellipse at W_B = 30;
+/// now 161, settled by 26 s).
+#[test]
+fn ellipse_joints_settle_with_a_low_wrench_weight() {
+    let results = run("ellipse", |t| {
+        t.replace(
+            "[allocator]\n",
+            "[allocator]\nwrench_weights = [30.0, 30.0, 30.0, 30.0, 30.0, 30.0]\n",
+        )
+    });
+    let (_, travel) = total(&results, "dynamic");
+    assert!(travel <= 300.0, "joint travel {travel} deg at W_B = 30");
 }
 
 /// The pool: no more than 250 N^2 s (seen 186) and 400 deg of joint travel (seen 167;

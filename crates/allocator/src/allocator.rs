@@ -722,7 +722,13 @@ impl Allocator {
         for (i, &f) in self.corrected.iter().enumerate() {
             unmet -= Vector6::from_column_slice(&self.a[i * WRENCH..(i + 1) * WRENCH]) * f;
         }
-        self.demand_met = unmet.amax() <= self.settings.slack_active_threshold;
+        // Met to what the weights aim at: eq. (15) leaves about |lambda| / (2 W_B^2) on an
+        // axis on purpose (0.5 N at W_B = 10), so a low weight does not read as "unmet".
+        let (threshold, limit) = (self.settings.slack_active_threshold, self.multiplier_limit);
+        self.demand_met = unmet
+            .iter()
+            .zip(&self.settings.wrench_weights)
+            .all(|(r, w)| r.abs() <= threshold.max(limit / (2.0 * w * w)));
 
         let out = &mut self.out;
         let [f_min, f_max] = self.thrust_box_n;
