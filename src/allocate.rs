@@ -27,7 +27,8 @@ pub struct AllocateArgs {
     /// Number of samples the wrench is held for. Default 1.
     #[arg(long, allow_hyphen_values = true, default_value = "1")]
     steps: String,
-    /// Allocation mode: dynamic, fixed, pinv or converged. Default dynamic.
+    /// Allocation mode: dynamic (supervised), local (the paper's scheme alone), fixed, pinv or
+    /// converged. Default dynamic.
     #[arg(long, allow_hyphen_values = true, default_value = "dynamic")]
     mode: String,
 }

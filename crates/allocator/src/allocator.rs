@@ -221,7 +221,8 @@ impl Allocator {
             multiplier_limit,
             demand_met: false,
             supervisor: (settings.mode == Mode::Dynamic)
-                .then(|| Supervisor::new(&robot, &settings, multiplier_limit, &alpha)),
+                .then(|| Supervisor::new(&robot, &settings, multiplier_limit, &alpha))
+                .transpose()?,
             columns_new: columns.clone(),
             columns,
             predictor: Predictor::new(&robot),

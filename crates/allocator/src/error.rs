@@ -7,7 +7,7 @@ use rauv_geometry::GeometryError;
 #[non_exhaustive]
 pub enum ConfigError {
     /// A setting is out of its valid range.
-    #[error("setting `{name}` = {value}: {reason}")]
+    #[error("setting `{name}` = {value:?}: {reason}")]
     InvalidSetting {
         /// The setting's field name.
         name: &'static str,

@@ -98,8 +98,9 @@ pub struct Settings {
     /// 45/45) give multipliers of order rho and the step rushes to poor corners or
     /// overflows. It must exceed the multipliers of the optima that matter (then near them
     /// the QP is exact): on karst they are tens of N. Default (`None`): derived from the
-    /// robot as `2 max|F|`, the slope of `||F||^2` along a force axis that every thruster
-    /// pushes at full thrust (103 N on karst).
+    /// robot as `2 W_F^2 max|F|`, the slope of `||W_F F||^2` along a force axis that every
+    /// thruster pushes at full thrust (103 N on karst with `thrust_weight` 1). In the units
+    /// of the objective: it scales with `thrust_weight^2`.
     pub multiplier_limit: Option<f64>,
     /// Corrector thrust weight W_F (same for every thruster, 1/N scale). Default 1.
     pub thrust_weight: f64,

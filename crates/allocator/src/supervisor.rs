@@ -31,6 +31,7 @@ use nalgebra::{Matrix6, Vector6};
 use rauv_geometry::{ColumnDerivatives, Robot};
 
 use crate::corrector::Corrector;
+use crate::error::ConfigError;
 use crate::settings::{Settings, SupervisorSettings};
 
 /// Rows of a wrench.
@@ -140,6 +141,10 @@ fn joint_axis(min: f64, max: f64, step: f64, count: usize) -> Vec<f64> {
 
 /// The largest `k` with `k^joints <= cap` (at least 1): grid points per joint.
 fn points_per_joint(cap: usize, joints: usize) -> usize {
+    if joints == 0 {
+        // No joints: the map is one point whatever the cap.
+        return 1;
+    }
     let fits = |k: usize| {
         (0..joints)
             .try_fold(1usize, |p, _| p.checked_mul(k))
@@ -339,12 +344,16 @@ pub(crate) struct Supervisor {
 
 impl Supervisor {
     /// Builds the map over the robot's joint box (validated settings) and starts at `alpha`.
+    /// # Errors
+    /// [`ConfigError::InvalidSetting`] naming `wrench_weights` when the weights are so
+    /// extreme against `thrust_weight` that a grid point's Gram matrix is not positive
+    /// definite in floating point (W_B^-2 underflows beside A W_F^-2 A^T).
     pub(crate) fn new(
         robot: &Robot,
         settings: &Settings,
         multiplier_limit: f64,
         alpha: &[f64],
-    ) -> Self {
+    ) -> Result<Self, ConfigError> {
         let s = settings.supervisor.clone();
         let nj = robot.joint_count();
         let n = robot.thruster_count();
@@ -367,13 +376,22 @@ impl Supervisor {
             grid_point(&axes, index, &mut probe);
             points.extend_from_slice(&probe);
             robot.columns_into(&probe, &mut columns);
-            let p = price(gram(&columns, inv_thrust_sq, &inv_wrench_sq))
-                .expect("a finite robot gives a positive definite Gram matrix");
+            let p = price(gram(&columns, inv_thrust_sq, &inv_wrench_sq)).ok_or(
+                ConfigError::InvalidSetting {
+                    name: "wrench_weights",
+                    value: settings
+                        .wrench_weights
+                        .iter()
+                        .fold(0.0, |m: f64, w| m.max(*w)),
+                    reason: "too large against thrust_weight for the supervisor's map \
+                             (A W_F^-2 A^T + W_B^-2 is singular in floating point)",
+                },
+            )?;
             traces.push(DIAGONAL.iter().map(|&k| p[k]).sum());
             prices.push(p);
         }
         let thrust_box = [robot.thruster.min_thrust_n(), robot.thruster.max_thrust_n()];
-        Self {
+        Ok(Self {
             window: DemandWindow {
                 decay: (-settings.dt_s / s.demand_window_s).exp(),
                 gate: s.outlier_gate,
@@ -415,7 +433,7 @@ impl Supervisor {
             probe,
             columns,
             settings: s,
-        }
+        })
     }
 
     /// Restarts at `alpha`: target there, demand statistics cleared, a full sweep next.

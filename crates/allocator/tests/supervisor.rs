@@ -140,3 +140,37 @@ fn other_modes_are_not_supervised() {
         }
     }
 }
+
+/// Regression: on a robot without joints (bluerov2-heavy) `dynamic` mode, the default,
+/// never returned from `Allocator::new`: the map's points-per-joint search did not end.
+#[test]
+fn a_robot_without_joints_is_allocated_in_dynamic_mode() {
+    let robot = common::shipped_robot("bluerov2-heavy");
+    assert_eq!(robot.joint_count(), 0);
+    let w = Vector6::new(10.0, 0.0, 2.0, 0.0, 0.0, 0.5);
+    let dynamic = hold(&robot, &dynamic(), &[], &w, 20);
+    let fixed = hold(
+        &robot,
+        &Settings {
+            mode: Mode::Fixed,
+            ..Settings::default()
+        },
+        &[],
+        &w,
+        20,
+    );
+    assert!(dynamic.residual_norm() < 1e-6, "{dynamic:?}");
+    assert!((dynamic.energy - fixed.energy).abs() <= 1e-9 * fixed.energy);
+}
+
+/// Regression: wrench weights so large that `W_B^-2` underflows beside `A W_F^-2 A^T`
+/// panicked while the map was built; it is a setting error naming them.
+#[test]
+fn extreme_wrench_weights_are_a_setting_error() {
+    let settings = Settings {
+        wrench_weights: [1e160; 6],
+        ..dynamic()
+    };
+    let err = Allocator::new(karst(), settings).unwrap_err().to_string();
+    assert!(err.contains("wrench_weights"), "{err}");
+}
