@@ -9,7 +9,7 @@ use crate::error::{AllocError, ConfigError};
 use crate::lsq::LsqOutcome;
 use crate::predictor::{Linearisation, Predictor};
 use crate::settings::{Mode, Settings};
-use crate::supervisor::{regularised_gram, Plan, Supervisor};
+use crate::supervisor::{fill_matrix, regularised_gram, Plan, Supervisor};
 
 /// Rows of a wrench.
 const WRENCH: usize = 6;
@@ -140,6 +140,14 @@ pub struct Allocator {
     out: Allocation,
 }
 
+/// `A F` for the column-major 6 x n matrix `a` and the thrusts `forces`.
+fn wrench_made(a: &[f64], forces: &[f64]) -> Vector6<f64> {
+    a.chunks_exact(WRENCH)
+        .zip(forces)
+        .map(|(c, f)| Vector6::from_column_slice(c) * *f)
+        .sum()
+}
+
 /// The least-squares estimate of the NLP's multipliers from the stationarity of its
 /// Lagrangian, `A^T lambda = 2 W_F^2 F`, at thrusts `forces` (`a` column-major 6 x n):
 /// `lambda = 2 (A W_F^-2 A^T + W_B^-2)^-1 A F`, regularised like eq. (15) so that it is
@@ -149,10 +157,9 @@ fn multiplier_estimate(a: &[f64], forces: &[f64], settings: &Settings) -> Vector
     let columns = || a.chunks_exact(WRENCH).map(Vector6::from_column_slice);
     let inv_wrench_sq = settings.wrench_weights.map(|w| w.powi(-2));
     let gram = regularised_gram(columns(), settings.thrust_weight.powi(-2), &inv_wrench_sq);
-    let made: Vector6<f64> = columns().zip(forces).map(|(c, f)| c * *f).sum();
     // Positive definite: at least W_B^-2 > 0 (validated); only non-finite input fails.
     gram.cholesky()
-        .map_or_else(Vector6::zeros, |c| 2.0 * c.solve(&made))
+        .map_or_else(Vector6::zeros, |c| 2.0 * c.solve(&wrench_made(a, forces)))
 }
 
 /// Cap on the iterations of the 6 x 6 symmetric eigen-solver (it converges in well under
@@ -413,23 +420,20 @@ impl Allocator {
             .columns_into(&self.alpha_new, &mut self.columns_new);
         // The filter holds the angles only once the corrector meets the demand: while it
         // does not, the predictor's step is how the angles find where it can be made.
+        // (While travelling, `plan` has already forgotten its factor at the current angles.)
         let mut held = false;
-        if let Some(supervisor) = &mut self.supervisor {
-            if status.travelling {
-                // `plan` has forgotten its factor at the current angles.
-            } else if self.demand_met {
+        match &mut self.supervisor {
+            Some(supervisor) if !status.travelling && self.demand_met => {
                 held = !supervisor.accepts(&self.columns, &self.columns_new);
                 if held {
                     self.alpha_new.copy_from_slice(&self.alpha);
                     self.columns_new.copy_from_slice(&self.columns);
                 }
-            } else {
-                supervisor.angles_moved();
             }
+            Some(supervisor) if !status.travelling => supervisor.angles_moved(),
+            _ => {}
         }
-        for (i, c) in self.columns_new.iter().enumerate() {
-            self.a[i * WRENCH..(i + 1) * WRENCH].copy_from_slice(c.column.as_slice());
-        }
+        fill_matrix(&self.columns_new, &mut self.a);
         if self.settings.mode == Mode::Pinv {
             self.pseudo_inverse(wrench);
         } else {
@@ -466,6 +470,12 @@ impl Allocator {
     /// [`multiplier_estimate`] at the corrector's thrusts, projected as the predictor's are.
     fn estimate_multipliers(&mut self) {
         self.lambda_new = multiplier_estimate(&self.a, &self.corrected, &self.settings);
+        self.project_multipliers();
+    }
+
+    /// Projects the multipliers to be carried onto `||lambda|| <= lambda_max`: see
+    /// [`Settings::multiplier_limit`].
+    fn project_multipliers(&mut self) {
         let norm = self.lambda_new.norm();
         if norm > self.multiplier_limit {
             self.lambda_new *= self.multiplier_limit / norm;
@@ -561,17 +571,9 @@ impl Allocator {
         if cap > 1 && !small_step {
             status.iteration_limit_hit = true;
         }
-        // Project the carried multipliers onto ||lambda|| <= limit: see
-        // Settings::multiplier_limit.
-        let norm = self.lambda_new.norm();
-        if norm > self.multiplier_limit {
-            self.lambda_new *= self.multiplier_limit / norm;
-        }
-        status.slack_active = self
-            .predictor
-            .slack()
-            .iter()
-            .any(|v| v.abs() > s.slack_active_threshold);
+        let threshold = s.slack_active_threshold;
+        status.slack_active = self.predictor.slack().iter().any(|v| v.abs() > threshold);
+        self.project_multipliers();
         Ok(())
     }
 
@@ -719,10 +721,7 @@ impl Allocator {
         std::mem::swap(&mut self.columns, &mut self.columns_new);
         self.forces.copy_from_slice(&self.corrected);
         self.lambda = self.lambda_new;
-        let mut unmet = *wrench;
-        for (i, &f) in self.corrected.iter().enumerate() {
-            unmet -= Vector6::from_column_slice(&self.a[i * WRENCH..(i + 1) * WRENCH]) * f;
-        }
+        let unmet = wrench - wrench_made(&self.a, &self.corrected);
         // Met to what the weights aim at: eq. (15) leaves about |lambda| / (2 W_B^2) on an
         // axis on purpose (0.5 N at W_B = 10), so a low weight does not read as "unmet".
         let (threshold, limit) = (self.settings.slack_active_threshold, self.multiplier_limit);
@@ -734,9 +733,8 @@ impl Allocator {
         let out = &mut self.out;
         let [f_min, f_max] = self.thrust_box_n;
         out.alpha_rad.copy_from_slice(&self.alpha);
-        let mut achieved = Vector6::zeros();
+        let achieved = wrench_made(&self.a, &out.forces_n);
         for (i, &f) in out.forces_n.iter().enumerate() {
-            achieved += Vector6::from_column_slice(&self.a[i * WRENCH..(i + 1) * WRENCH]) * f;
             out.pwm_us[i] = self.robot.thruster.pwm_us(f);
             out.saturated[i] = f <= f_min || f >= f_max;
         }

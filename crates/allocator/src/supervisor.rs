@@ -60,15 +60,22 @@ struct ConfigurationMap {
     traces: Vec<f64>,
 }
 
-/// Packs a symmetric matrix, doubling the off-diagonal entries.
-fn pack_doubled(m: &Matrix6<f64>) -> [f64; PACKED] {
+/// The `(row, column)` of each entry of a packed symmetric 6 x 6 matrix: its upper
+/// triangle, row by row.
+fn packed_entries() -> impl Iterator<Item = (usize, usize)> {
+    (0..WRENCH).flat_map(|i| (i..WRENCH).map(move |j| (i, j)))
+}
+
+/// Packs a symmetric matrix, its off-diagonal entries times `off_diagonal` (2 for `P`, so
+/// that `tr(P Sigma)` is a plain dot product with `Sigma` packed with 1).
+fn pack(m: &Matrix6<f64>, off_diagonal: f64) -> [f64; PACKED] {
     let mut out = [0.0; PACKED];
-    let mut k = 0;
-    for i in 0..WRENCH {
-        for j in i..WRENCH {
-            out[k] = if i == j { m[(i, j)] } else { 2.0 * m[(i, j)] };
-            k += 1;
-        }
+    for (slot, (i, j)) in out.iter_mut().zip(packed_entries()) {
+        *slot = if i == j {
+            m[(i, j)]
+        } else {
+            off_diagonal * m[(i, j)]
+        };
     }
     out
 }
@@ -80,29 +87,12 @@ fn capped_floor(with_floor: f64, inverse_trace: f64, floor: f64, cap: f64) -> f6
     with_floor - floor_cost + floor_cost.min(cap)
 }
 
-/// `m m^T`, packed (not doubled).
-fn pack_outer(m: &Vector6<f64>) -> [f64; PACKED] {
-    let mut out = [0.0; PACKED];
-    let mut k = 0;
-    for i in 0..WRENCH {
-        for j in i..WRENCH {
-            out[k] = m[i] * m[j];
-            k += 1;
-        }
-    }
-    out
-}
-
 /// The symmetric matrix of a packed (not doubled) upper triangle.
 fn unpack(packed: &[f64; PACKED]) -> Matrix6<f64> {
     let mut m = Matrix6::zeros();
-    let mut k = 0;
-    for i in 0..WRENCH {
-        for j in i..WRENCH {
-            m[(i, j)] = packed[k];
-            m[(j, i)] = packed[k];
-            k += 1;
-        }
+    for (&value, (i, j)) in packed.iter().zip(packed_entries()) {
+        m[(i, j)] = value;
+        m[(j, i)] = value;
     }
     m
 }
@@ -188,7 +178,7 @@ fn gram(
 /// (only for non-finite input: the Gram matrix is at least `W_B^-2 > 0`).
 fn price(gram: Matrix6<f64>) -> Option<[f64; PACKED]> {
     let inverse = gram.cholesky()?.inverse();
-    Some(pack_doubled(&inverse))
+    Some(pack(&inverse, 2.0))
 }
 
 /// The lower Cholesky factor `L` of the Gram matrix at some angles (`G = L L^T`), and
@@ -276,17 +266,11 @@ impl DemandWindow {
 
     /// The second moment, packed.
     fn second_packed(&self) -> [f64; PACKED] {
-        let mut out = [0.0; PACKED];
         if self.weight > 0.0 {
-            let mut k = 0;
-            for i in 0..WRENCH {
-                for j in i..WRENCH {
-                    out[k] = self.second[(i, j)] / self.weight;
-                    k += 1;
-                }
-            }
+            pack(&(self.second / self.weight), 1.0)
+        } else {
+            [0.0; PACKED]
         }
-        out
     }
 }
 
@@ -668,7 +652,10 @@ impl Supervisor {
         let excess_here = self.limit_excess(&mean, here.quadratic(&mean));
         robot.columns_into(&self.candidate, &mut self.columns);
         fill_matrix(&self.columns, &mut self.a);
-        let bound_there = dot(&self.map.prices[index], &pack_outer(&mean));
+        let bound_there = dot(
+            &self.map.prices[index],
+            &pack(&(mean * mean.transpose()), 1.0),
+        );
         let excess_there = self.limit_excess(&mean, bound_there);
         let (stay, there) = (stay + excess_here, there + excess_there);
         let along = along + 0.5 * (excess_here + excess_there);
@@ -698,7 +685,7 @@ impl Supervisor {
 }
 
 /// Copies the columns of A into a column-major 6 x n slice.
-fn fill_matrix(columns: &[ColumnDerivatives], a: &mut [f64]) {
+pub(crate) fn fill_matrix(columns: &[ColumnDerivatives], a: &mut [f64]) {
     for (i, c) in columns.iter().enumerate() {
         a[i * WRENCH..(i + 1) * WRENCH].copy_from_slice(c.column.as_slice());
     }
