@@ -25,4 +25,4 @@ mod toml_text;
 pub use error::GeometryError;
 pub use robot::{ColumnDerivatives, Joint, Mount, Pose, Robot};
 pub use thruster::{DeadZone, ThrusterModel};
-pub use toml_text::{parse_toml, toml_error_line};
+pub use toml_text::{parse_toml, read_text_file, toml_error_line, MAX_TEXT_FILE_BYTES};

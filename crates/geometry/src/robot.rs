@@ -151,9 +151,9 @@ impl Robot {
     /// in it is relative to the robot file.
     pub fn from_file(path: impl AsRef<Path>) -> Result<Self, GeometryError> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|e| GeometryError::Io {
+        let text = crate::read_text_file(path).map_err(|message| GeometryError::Io {
             path: path.to_path_buf(),
-            message: e.to_string(),
+            message,
         })?;
         let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
         Self::from_toml_str(&text, &dir).map_err(|e| e.in_file(path))

@@ -75,9 +75,9 @@ impl ThrusterModelFile {
             }
         })?;
         let path = base_dir.join(&self.table);
-        let text = std::fs::read_to_string(&path).map_err(|e| GeometryError::Io {
+        let text = crate::read_text_file(&path).map_err(|message| GeometryError::Io {
             path: path.clone(),
-            message: e.to_string(),
+            message,
         })?;
         let rows = parse_table(&text).map_err(|message| GeometryError::Table {
             path: path.clone(),

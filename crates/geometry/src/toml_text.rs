@@ -1,7 +1,31 @@
 //! Reading rauv's TOML files (robots here, scenarios in `rauv-sim`) with one-line errors.
 
+use std::io::Read;
+use std::path::Path;
+
 use serde::de::DeserializeOwned;
 use serde::Serialize;
+
+/// Largest input file rauv reads whole (bytes): robot and scenario files are a few kB and
+/// bench tables a few tens of kB, so 16 MiB is far above any real file and stops a mistaken
+/// path (`/dev/urandom`, a log) from filling memory.
+pub const MAX_TEXT_FILE_BYTES: u64 = 16 << 20;
+
+/// Reads a UTF-8 text file of at most [`MAX_TEXT_FILE_BYTES`]; the error is one line.
+pub fn read_text_file(path: &Path) -> Result<String, String> {
+    let file = std::fs::File::open(path).map_err(|e| e.to_string())?;
+    let mut bytes = Vec::new();
+    file.take(MAX_TEXT_FILE_BYTES + 1)
+        .read_to_end(&mut bytes)
+        .map_err(|e| e.to_string())?;
+    if bytes.len() as u64 > MAX_TEXT_FILE_BYTES {
+        return Err(format!(
+            "larger than {} MiB: not a rauv input file",
+            MAX_TEXT_FILE_BYTES >> 20
+        ));
+    }
+    String::from_utf8(bytes).map_err(|_| "not UTF-8 text".to_string())
+}
 
 /// Parses `text` as a `T`, with every error on one line (`line L, column C: message` or
 /// `key `K`: message`). Beyond what serde checks, a fixed-size array written with extra
