@@ -274,7 +274,7 @@ pub struct PointValues {
 /// Signed axis `s` as a unit wrench.
 fn axis_vector(s: usize) -> Vector6<f64> {
     let mut d = Vector6::zeros();
-    d[s / 2] = if s % 2 == 0 { 1.0 } else { -1.0 };
+    d[s / 2] = if s.is_multiple_of(2) { 1.0 } else { -1.0 };
     d
 }
 
