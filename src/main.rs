@@ -12,6 +12,7 @@ mod allocate;
 mod bench;
 mod map;
 mod sim;
+mod sweep;
 
 /// The shipped reference robot, relative to the workspace root.
 const DEFAULT_ROBOT: &str = "scenarios/robots/karst.toml";
@@ -41,6 +42,9 @@ enum Command {
     },
     /// Run a scenario's cases (closed loop), print the comparison, write CSV, JSON and SVG.
     Sim(sim::SimArgs),
+    /// Run a scenario over every combination of several keys' values (in parallel) and
+    /// write one table of the summaries (sweep.csv).
+    Sweep(sweep::SweepArgs),
     /// Hold a desired wrench for N samples and print the allocation (angles, thrusts, PWM,
     /// achieved wrench, residual, energy, saturation) as JSON.
     Allocate(allocate::AllocateArgs),
@@ -56,6 +60,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Matrix { robot, alpha_deg } => matrix(robot, alpha_deg.as_deref()),
         Command::Sim(args) => sim::sim(args),
+        Command::Sweep(args) => sweep::sweep(args),
         Command::Allocate(args) => allocate::allocate(args),
         Command::Bench(args) => bench::bench(args),
         Command::Map(args) => map::map(args),

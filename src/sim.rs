@@ -2,11 +2,11 @@
 
 use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicU8, AtomicUsize, Ordering};
 use std::time::Duration;
 
 use anyhow::{Context, Result};
-use rauv_sim::{comparison_table, run_cases, write_outputs, Scenario};
+use rauv_sim::{comparison_table, run_cases, split_failures, write_outputs, OutputDir, Scenario};
 
 /// How often the progress line is redrawn.
 const PROGRESS_PERIOD: Duration = Duration::from_millis(200);
@@ -26,6 +26,11 @@ pub struct SimArgs {
     /// Replace the scenario's duration (s), e.g. for a quick check.
     #[arg(long, allow_hyphen_values = true)]
     pub duration_s: Option<f64>,
+    /// Override a scenario key, KEY=VALUE with VALUE in TOML (e.g.
+    /// `allocator.wrench_weights=[1000,1000,1000,1000,1000,1000]`, `cases[0].alpha_deg=[60,60]`);
+    /// repeatable, applied in order, recorded in summary.json.
+    #[arg(long = "set", value_name = "KEY=VALUE", allow_hyphen_values = true)]
+    pub set: Vec<rauv_sim::Override>,
 }
 
 /// The scenario file of a name or path: an existing file as given, else
@@ -72,60 +77,121 @@ fn shipped_scenarios(dir: &Path) -> Vec<String> {
     names
 }
 
-/// Runs `rauv sim`.
-pub fn sim(args: SimArgs) -> Result<()> {
-    let path = scenario_path(&args.scenario)?;
-    let mut scenario = Scenario::load(&path)?;
-    if let Some(name) = &args.case {
+/// Loads the scenario of `rauv sim` or `rauv sweep` with its options applied.
+pub fn load_scenario(
+    given: &str,
+    overrides: &[rauv_sim::Override],
+    case: Option<&str>,
+    duration_s: Option<f64>,
+) -> Result<Scenario> {
+    let path = scenario_path(given)?;
+    let mut scenario = Scenario::load_with_overrides(&path, overrides)?;
+    if let Some(name) = case {
         scenario.select_case(name)?;
     }
-    if let Some(duration_s) = args.duration_s {
-        scenario.set_duration_s(duration_s)?;
+    if let Some(duration_s) = duration_s {
+        scenario
+            .set_duration_s(duration_s)
+            .context("--duration-s")?;
     }
+    Ok(scenario)
+}
+
+/// Runs `rauv sim`.
+pub fn sim(args: SimArgs) -> Result<()> {
+    let scenario = load_scenario(
+        &args.scenario,
+        &args.set,
+        args.case.as_deref(),
+        args.duration_s,
+    )?;
     let out = args
         .out
         .unwrap_or_else(|| Path::new("out").join(&scenario.name));
+    // Before simulating: a folder that cannot be written or is in use is found now.
+    let claim = OutputDir::claim(&out)?;
     let threads = std::thread::available_parallelism().map_or(1, usize::from);
     let progress: Vec<AtomicUsize> = scenario.cases.iter().map(|_| AtomicUsize::new(0)).collect();
-    let finished = AtomicBool::new(false);
-    let results = std::thread::scope(|scope| {
+    let stage = Stage::new();
+    let outcome = std::thread::scope(|scope| {
         if std::io::stderr().is_terminal() {
-            scope.spawn(|| show_progress(&scenario, &progress, &finished));
+            scope.spawn(|| show_progress(&scenario, &progress, &stage));
         }
         let results = run_cases(&scenario, threads, &progress);
-        finished.store(true, Ordering::Relaxed);
-        results
+        stage.set(Stage::WRITING);
+        let (finished, failed) = split_failures(&scenario, results);
+        let written = write_outputs(claim.staging(), &scenario, &finished, &failed)
+            .and_then(|_| claim.commit());
+        stage.set(Stage::DONE);
+        written.map(|dir| (finished, failed, dir))
     });
-    let results = results.into_iter().collect::<Result<Vec<_>, _>>()?;
-    write_outputs(&out, &scenario, &results)
-        .with_context(|| format!("writing the outputs to {}", out.display()))?;
+    let (finished, failed, dir) =
+        outcome.with_context(|| format!("writing the outputs to {}", out.display()))?;
     let report = format!(
         "{}outputs in {}\n",
-        comparison_table(&results),
-        out.display()
+        comparison_table(&finished),
+        dir.display()
     );
-    crate::print_stdout(&report)
+    crate::print_stdout(&report)?;
+    if !failed.is_empty() {
+        let names: Vec<String> = failed.iter().map(|f| f.error.clone()).collect();
+        anyhow::bail!(
+            "{} of {} cases failed (the others' outputs are written): {}",
+            failed.len(),
+            scenario.cases.len(),
+            names.join("; ")
+        );
+    }
+    Ok(())
 }
 
-/// Redraws one stderr line with each case's percentage until `finished`, then clears it.
-fn show_progress(scenario: &Scenario, progress: &[AtomicUsize], finished: &AtomicBool) {
+/// What the run is doing, for the progress line.
+struct Stage(AtomicU8);
+
+impl Stage {
+    const SIMULATING: u8 = 0;
+    const WRITING: u8 = 1;
+    const DONE: u8 = 2;
+
+    fn new() -> Self {
+        Self(AtomicU8::new(Self::SIMULATING))
+    }
+
+    fn set(&self, stage: u8) {
+        self.0.store(stage, Ordering::Relaxed);
+    }
+
+    fn get(&self) -> u8 {
+        self.0.load(Ordering::Relaxed)
+    }
+}
+
+/// Redraws one stderr line with what the run is doing (each case's percentage, then the
+/// writing of the outputs) until it is done, then clears it.
+fn show_progress(scenario: &Scenario, progress: &[AtomicUsize], stage: &Stage) {
     let steps = scenario.steps().max(1);
     let mut stderr = std::io::stderr();
-    while !finished.load(Ordering::Relaxed) {
-        let line: Vec<String> = scenario
-            .cases
-            .iter()
-            .zip(progress)
-            .map(|(case, done)| {
-                let percent = 100 * done.load(Ordering::Relaxed) / steps;
-                format!("{} {percent:>3}%", case.name)
-            })
-            .collect();
-        let _ = write!(stderr, "\r\x1b[2K{}: {}", scenario.name, line.join("  "));
+    while stage.get() != Stage::DONE {
+        let line = if stage.get() == Stage::WRITING {
+            "writing CSV, summary.json and figures".to_string()
+        } else {
+            let cases: Vec<String> = scenario
+                .cases
+                .iter()
+                .zip(progress)
+                .map(|(case, done)| {
+                    let percent = 100 * done.load(Ordering::Relaxed) / steps;
+                    format!("{} {percent:>3}%", case.name)
+                })
+                .collect();
+            format!("simulating {}", cases.join("  "))
+        };
+        let _ = write!(stderr, "\r\x1b[2K{}: {line}", scenario.name);
         let _ = stderr.flush();
-        // Sleep in short slices so the line is cleared soon after the runs end.
+        // Sleep in short slices so the line is cleared soon after the run ends.
         let started = std::time::Instant::now();
-        while started.elapsed() < PROGRESS_PERIOD && !finished.load(Ordering::Relaxed) {
+        let current = stage.get();
+        while started.elapsed() < PROGRESS_PERIOD && stage.get() == current {
             std::thread::sleep(PROGRESS_PERIOD / 20);
         }
     }

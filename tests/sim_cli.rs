@@ -78,7 +78,26 @@ fn writes_the_table_summary_csv_and_figures() {
     )
     .expect("JSON");
     let top: Vec<&String> = summary.as_object().expect("object").keys().collect();
-    assert_eq!(top, ["cases", "scenario"]);
+    assert_eq!(top, ["cases", "failed", "run", "scenario"]);
+    let mut run: Vec<&String> = summary["run"].as_object().expect("run").keys().collect();
+    run.sort();
+    assert_eq!(
+        run,
+        [
+            "allocator",
+            "created_utc",
+            "dt_s",
+            "duration_s",
+            "overrides",
+            "rauv_version",
+            "robot",
+            "robot_file",
+            "scenario_file",
+            "scenario_sha256"
+        ]
+    );
+    assert_eq!(summary["run"]["duration_s"], 5.0);
+    assert_eq!(summary["failed"], serde_json::json!([]));
     assert_eq!(summary["scenario"], "ellipse");
     let cases = summary["cases"].as_array().expect("cases");
     assert_eq!(cases.len(), 4);
@@ -88,13 +107,14 @@ fn writes_the_table_summary_csv_and_figures() {
         keys,
         [
             "electrical_energy_wh",
-            "energy_criterion",
+            "energy_criterion_n2_s",
             "error_max_m",
             "error_rms_m",
             "final_alpha_deg",
             "joint_travel_deg",
             "name",
-            "residual_rms",
+            "residual_force_rms_n",
+            "residual_torque_rms_n_m",
             "saturated_fraction",
             "steps"
         ]
@@ -106,6 +126,85 @@ fn writes_the_table_summary_csv_and_figures() {
     assert_eq!(
         cases[0]["final_alpha_deg"].as_array().map(Vec::len),
         Some(2)
+    );
+}
+
+/// Regression: a re-run into the same folder kept the old run's CSV and SVG files.
+#[test]
+fn a_rerun_replaces_the_folder_whole() {
+    let dir = TempDir::new("sim-cli-rerun");
+    let out = dir.0.join("run").to_string_lossy().into_owned();
+    let full = rauv(&["sim", "pool", "--duration-s", "1", "--out", &out]);
+    assert!(full.status.success(), "stderr: {}", stderr(&full));
+    assert!(dir.0.join("run/scheduled.csv").exists());
+    let one = rauv(&[
+        "sim",
+        "pool",
+        "--case",
+        "dynamic",
+        "--duration-s",
+        "1",
+        "--out",
+        &out,
+    ]);
+    assert!(one.status.success(), "stderr: {}", stderr(&one));
+    let mut files: Vec<String> = std::fs::read_dir(dir.0.join("run"))
+        .expect("lists")
+        .map(|e| e.expect("entry").file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".csv") || n.starts_with("pwm-"))
+        .collect();
+    files.sort();
+    assert_eq!(files, ["dynamic.csv", "pwm-dynamic.svg"]);
+}
+
+/// Regression: two runs into one folder at once interleaved their files, both exiting 0.
+#[test]
+fn a_folder_in_use_by_another_run_is_refused() {
+    let dir = TempDir::new("sim-cli-in-use");
+    let target = dir.0.join("run");
+    let held = rauv_sim::OutputDir::claim(&target).expect("claims");
+    let output = rauv(&[
+        "sim",
+        "pool",
+        "--duration-s",
+        "1",
+        "--out",
+        target.to_str().expect("utf-8"),
+    ]);
+    fails_clearly(&output, &["another rauv run is writing to this folder"]);
+    drop(held);
+}
+
+/// A folder rauv did not write is never replaced, and a place that cannot hold a folder is
+/// found before anything is simulated.
+#[test]
+fn an_output_folder_that_is_not_ours_or_not_writable_is_refused() {
+    let dir = TempDir::new("sim-cli-not-ours");
+    let mine = dir.0.join("thesis");
+    std::fs::create_dir(&mine).expect("mkdir");
+    std::fs::write(mine.join("chapter1.tex"), "mine").expect("writes");
+    let pool_into = |duration_s: &str, out: &Path| {
+        rauv(&[
+            "sim",
+            "pool",
+            "--duration-s",
+            duration_s,
+            "--out",
+            out.to_str().unwrap(),
+        ])
+    };
+    fails_clearly(
+        &pool_into("1", &mine),
+        &["thesis", "not an output folder of rauv"],
+    );
+    assert!(mine.join("chapter1.tex").exists());
+    let file = dir.0.join("plain-file");
+    std::fs::write(&file, "x").expect("writes");
+    let below_a_file = file.join("out");
+    // A million samples per case: only a check made before simulating returns at once.
+    fails_clearly(
+        &pool_into("100000", &below_a_file),
+        &["plain-file", "a file, not a folder"],
     );
 }
 

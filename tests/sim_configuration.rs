@@ -29,7 +29,7 @@ fn total(results: &[CaseResult], name: &str) -> (f64, f64) {
         .iter()
         .find(|r| r.name == name)
         .unwrap_or_else(|| panic!("case {name}"));
-    (r.summary.energy_criterion, r.summary.joint_travel_deg)
+    (r.summary.energy_criterion_n2_s, r.summary.joint_travel_deg)
 }
 
 /// The ellipse at default weights: dynamic spends at most 95 % of fixed-70 (seen 92 %),

@@ -95,7 +95,7 @@ fn every_case_follows_the_path_after_the_approach() {
 #[test]
 fn over_the_run_dynamic_costs_least_then_fixed_70_then_fixed_90() {
     let results = run(&ellipse());
-    let total = |name| case(&results, name).summary.energy_criterion;
+    let total = |name| case(&results, name).summary.energy_criterion_n2_s;
     let (dynamic, f70, f90) = (total("dynamic"), total("fixed-70"), total("fixed-90"));
     assert!(
         dynamic < f70 && f70 < f90,
@@ -131,9 +131,9 @@ fn dynamic_from_70_beats_fixed_70() {
         case(&results, "fixed-70"),
     );
     assert!(
-        d70.summary.energy_criterion < f70.summary.energy_criterion,
+        d70.summary.energy_criterion_n2_s < f70.summary.energy_criterion_n2_s,
         "dynamic from 70/70 {} vs fixed-70 {}",
-        d70.summary.energy_criterion,
-        f70.summary.energy_criterion
+        d70.summary.energy_criterion_n2_s,
+        f70.summary.energy_criterion_n2_s
     );
 }

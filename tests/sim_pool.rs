@@ -20,7 +20,7 @@ fn scheduled_case_completes_the_four_legs_at_the_scheduled_angles() {
         .find(|c| c.name == "scheduled")
         .expect("scheduled case");
     let r = run_case(&scenario, case, &AtomicUsize::new(0)).expect("runs");
-    assert_eq!(r.legs_completed, 4);
+    assert_eq!(r.summary.legs.map(|l| (l.completed, l.total)), Some((4, 4)));
     assert_eq!(legs.legs.len(), 4);
     // It ends at D.
     let last = r.log.len() - 1;

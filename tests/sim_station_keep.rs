@@ -83,10 +83,10 @@ fn fixed_90_is_no_worse_in_energy() {
     let (_, results) = results();
     let (fixed, dynamic) = (case(&results, "fixed-90"), case(&results, "dynamic"));
     assert!(
-        fixed.summary.energy_criterion <= dynamic.summary.energy_criterion,
+        fixed.summary.energy_criterion_n2_s <= dynamic.summary.energy_criterion_n2_s,
         "fixed-90 {} vs dynamic {}",
-        fixed.summary.energy_criterion,
-        dynamic.summary.energy_criterion
+        fixed.summary.energy_criterion_n2_s,
+        dynamic.summary.energy_criterion_n2_s
     );
 }
 

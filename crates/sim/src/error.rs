@@ -49,6 +49,20 @@ pub enum SimError {
         /// The scenario's case names, comma separated.
         available: String,
     },
+    /// Another run holds the output folder.
+    #[error("{path}: another rauv run is writing to this folder; wait for it or write elsewhere")]
+    OutputInUse {
+        /// The output folder.
+        path: PathBuf,
+    },
+    /// The output folder holds something rauv did not write, which a run must not replace.
+    #[error("{path}: not an output folder of rauv ({reason}); choose a new or empty folder")]
+    OutputNotOurs {
+        /// The folder.
+        path: PathBuf,
+        /// Why it is not replaceable.
+        reason: String,
+    },
     /// A run failed at some sample (a component reported an error).
     #[error("case `{case}` at t = {time_s:.2} s: {message}")]
     Run {

@@ -22,20 +22,26 @@ pub mod config_map;
 mod error;
 pub mod figures;
 pub mod log;
+pub mod metadata;
 pub mod mission;
+pub mod output;
+pub mod overrides;
 pub mod plot;
 mod run;
 pub mod scenario;
 pub mod summary;
+pub mod sweep;
 
 use std::fmt::Write as _;
 use std::path::Path;
 
 pub use error::SimError;
 pub use log::Log;
+pub use output::OutputDir;
+pub use overrides::Override;
 pub use run::{allocator_mode, initial_state, log_columns, run_case, run_cases, CaseResult};
 pub use scenario::{Case, CaseMode, Mission, Scenario};
-pub use summary::{CaseSummary, Summary};
+pub use summary::{CaseSummary, FailedCase, Summary};
 
 /// The comparison table printed by `rauv sim`: one line per case.
 pub fn comparison_table(results: &[CaseResult]) -> String {
@@ -48,7 +54,7 @@ pub fn comparison_table(results: &[CaseResult]) -> String {
         .max(4);
     let _ = writeln!(
         out,
-        "{:<width$}  {:>12}  {:>9}  {:>9}  {:>9}  {:>13}  {:>8}  {:>7}  {:>9}  {:>7}",
+        "{:<width$}  {:>12}  {:>9}  {:>9}  {:>9}  {:>13}  {:>8}  {:>7}  {:>9}  {:>9}  {:>7}",
         "case",
         "sum|F|^2dt",
         "energy",
@@ -57,13 +63,14 @@ pub fn comparison_table(results: &[CaseResult]) -> String {
         "final alpha",
         "travel",
         "sat",
-        "res rms",
+        "res F rms",
+        "res T rms",
         "wall",
     );
     let _ = writeln!(
         out,
-        "{:<width$}  {:>12}  {:>9}  {:>9}  {:>9}  {:>13}  {:>8}  {:>7}  {:>9}  {:>7}",
-        "", "(N^2 s)", "(Wh)", "(m)", "(m)", "(deg)", "(deg)", "(%)", "(N, N m)", "(s)",
+        "{:<width$}  {:>12}  {:>9}  {:>9}  {:>9}  {:>13}  {:>8}  {:>7}  {:>9}  {:>9}  {:>7}",
+        "", "(N^2 s)", "(Wh)", "(m)", "(m)", "(deg)", "(deg)", "(%)", "(N)", "(N m)", "(s)",
     );
     for r in results {
         let s = &r.summary;
@@ -80,20 +87,55 @@ pub fn comparison_table(results: &[CaseResult]) -> String {
         let error = |e: Option<f64>| e.map_or("-".to_string(), |e| format!("{e:.3}"));
         let _ = writeln!(
             out,
-            "{:<width$}  {:>12.1}  {:>9.3}  {:>9}  {:>9}  {:>13}  {:>8.1}  {:>7.1}  {:>9.3}  {:>7.2}",
+            "{:<width$}  {:>12.1}  {:>9.3}  {:>9}  {:>9}  {:>13}  {:>8.1}  {:>7.1}  {:>9.3}  {:>9.3}  {:>7.2}",
             r.name,
-            s.energy_criterion,
+            s.energy_criterion_n2_s,
             s.electrical_energy_wh,
             error(s.error_rms_m),
             error(s.error_max_m),
             alpha,
             s.joint_travel_deg,
             100.0 * s.saturated_fraction,
-            s.residual_rms,
+            s.residual_force_rms_n,
+            s.residual_torque_rms_n_m,
             r.wall_time_s,
         );
     }
+    let legs: Vec<String> = results
+        .iter()
+        .filter_map(|r| {
+            let l = r.summary.legs?;
+            let warning = if l.completed < l.total {
+                " (unfinished)"
+            } else {
+                ""
+            };
+            Some(format!("{} {}/{}{warning}", r.name, l.completed, l.total))
+        })
+        .collect();
+    if !legs.is_empty() {
+        let _ = writeln!(out, "legs completed: {}", legs.join(", "));
+    }
     out
+}
+
+/// The finished cases and the failed ones, each in case order.
+pub fn split_failures(
+    scenario: &Scenario,
+    results: Vec<Result<CaseResult, SimError>>,
+) -> (Vec<CaseResult>, Vec<FailedCase>) {
+    let mut finished = Vec::new();
+    let mut failed = Vec::new();
+    for (case, result) in scenario.cases.iter().zip(results) {
+        match result {
+            Ok(r) => finished.push(r),
+            Err(e) => failed.push(FailedCase {
+                name: case.name.clone(),
+                error: e.to_string(),
+            }),
+        }
+    }
+    (finished, failed)
 }
 
 fn io_error(path: &Path, e: std::io::Error) -> SimError {
@@ -103,18 +145,21 @@ fn io_error(path: &Path, e: std::io::Error) -> SimError {
     }
 }
 
-/// Writes `summary.json`, `<case>.csv` per case and the SVG figures into `dir` (created if
-/// needed). Returns the paths written.
+/// Writes `summary.json` (the finished cases, the `failed` ones and the run's metadata),
+/// `<case>.csv` per finished case and the SVG figures into `dir`, an existing folder (the
+/// staging folder of an [`OutputDir`]). Returns the paths written.
 pub fn write_outputs(
     dir: &Path,
     scenario: &Scenario,
     results: &[CaseResult],
+    failed: &[FailedCase],
 ) -> Result<Vec<std::path::PathBuf>, SimError> {
-    std::fs::create_dir_all(dir).map_err(|e| io_error(dir, e))?;
     let mut written = Vec::new();
     let summary = Summary {
         scenario: scenario.name.clone(),
+        run: metadata::RunMetadata::of(scenario),
         cases: results.iter().map(|r| r.summary.clone()).collect(),
+        failed: failed.to_vec(),
     };
     let path = dir.join("summary.json");
     let json = serde_json::to_string_pretty(&summary).map_err(|e| SimError::Io {

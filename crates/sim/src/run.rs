@@ -19,8 +19,8 @@ use rauv_plant::{disturbance_at, JointActuator, Plant, State};
 use crate::error::SimError;
 use crate::log::{Log, RowWriter};
 use crate::mission::{AxisSaturation, Controller};
-use crate::scenario::{Case, CaseMode, Scenario, Trigger};
-use crate::summary::CaseSummary;
+use crate::scenario::{Case, CaseMode, Mission, Scenario, Trigger};
+use crate::summary::{CaseSummary, LegsCompleted, SampleStats, Totals};
 
 /// The outcome of one case.
 #[derive(Clone, Debug)]
@@ -33,8 +33,6 @@ pub struct CaseResult {
     pub log: Log,
     /// The summary numbers.
     pub summary: CaseSummary,
-    /// Legs completed (legs missions; 0 otherwise).
-    pub legs_completed: usize,
     /// Wall-clock time of the run (s).
     pub wall_time_s: f64,
 }
@@ -210,12 +208,13 @@ pub fn run_case(
         let power: f64 = thrust.iter().map(|&t| robot.thruster.power_w(t)).sum();
         wh += power * dt / 3600.0;
         let any_saturated = alloc.saturated.iter().any(|s| *s);
-        summary.add(
+        summary.add(SampleStats {
             time_s,
-            command.error_m,
-            alloc.residual_norm(),
-            any_saturated,
-        );
+            error_m: command.error_m,
+            residual_force_n: alloc.residual.fixed_rows::<3>(0).norm(),
+            residual_torque_n_m: alloc.residual.fixed_rows::<3>(3).norm(),
+            saturated: any_saturated,
+        });
         summary.add_angles(&alloc.alpha_rad);
 
         let p = state.position_ned_m;
@@ -265,13 +264,31 @@ pub fn run_case(
         }
         progress.store(k + 1, Ordering::Relaxed);
     }
-    let final_alpha_deg = joints.angles().iter().map(|a| a.to_degrees()).collect();
+    let summary = summary.finish(Totals {
+        name: case.name.clone(),
+        energy_criterion_n2_s: energy,
+        electrical_energy_wh: wh,
+        final_alpha_deg: joints.angles().iter().map(|a| a.to_degrees()).collect(),
+        legs: match &scenario.mission {
+            Mission::Legs(legs) => Some(LegsCompleted {
+                completed: legs_done,
+                total: legs.legs.len(),
+            }),
+            _ => None,
+        },
+        steps,
+    });
+    if let Some((key, value)) = summary.non_finite() {
+        return Err(fail(
+            steps as f64 * dt,
+            format!("the run's `{key}` is {value}: the simulation diverged"),
+        ));
+    }
     Ok(CaseResult {
         name: case.name.clone(),
         mode: case.mode,
-        summary: summary.finish(&case.name, energy, wh, final_alpha_deg, steps),
+        summary,
         log,
-        legs_completed: legs_done,
         wall_time_s: started.elapsed().as_secs_f64(),
     })
 }
@@ -287,32 +304,47 @@ pub fn run_cases(
     progress: &[AtomicUsize],
 ) -> Vec<Result<CaseResult, SimError>> {
     assert_eq!(progress.len(), scenario.cases.len(), "one counter per case");
+    let indices: Vec<usize> = (0..scenario.cases.len()).collect();
+    parallel_map(&indices, threads, |&c| {
+        run_case(scenario, &scenario.cases[c], &progress[c])
+    })
+}
+
+/// `f` of every task, at most `threads` tasks at a time (one per thread, taken in order as
+/// threads free up); results in task order.
+///
+/// # Panics
+/// If a thread panics.
+pub fn parallel_map<T: Sync, R: Send>(
+    tasks: &[T],
+    threads: usize,
+    f: impl Fn(&T) -> R + Sync,
+) -> Vec<R> {
     let next = AtomicUsize::new(0);
-    let mut results: Vec<Option<Result<CaseResult, SimError>>> =
-        (0..scenario.cases.len()).map(|_| None).collect();
+    let mut results: Vec<Option<R>> = (0..tasks.len()).map(|_| None).collect();
     std::thread::scope(|scope| {
-        let workers: Vec<_> = (0..threads.clamp(1, scenario.cases.len().max(1)))
+        let workers: Vec<_> = (0..threads.clamp(1, tasks.len().max(1)))
             .map(|_| {
                 scope.spawn(|| {
                     let mut done = Vec::new();
                     loop {
-                        let c = next.fetch_add(1, Ordering::Relaxed);
-                        let Some(case) = scenario.cases.get(c) else {
+                        let k = next.fetch_add(1, Ordering::Relaxed);
+                        let Some(task) = tasks.get(k) else {
                             return done;
                         };
-                        done.push((c, run_case(scenario, case, &progress[c])));
+                        done.push((k, f(task)));
                     }
                 })
             })
             .collect();
         for worker in workers {
-            for (c, result) in worker.join().expect("a simulation thread panicked") {
-                results[c] = Some(result);
+            for (k, result) in worker.join().expect("a simulation thread panicked") {
+                results[k] = Some(result);
             }
         }
     });
     results
         .into_iter()
-        .map(|r| r.expect("every case ran"))
+        .map(|r| r.expect("every task ran"))
         .collect()
 }

@@ -14,6 +14,7 @@ use rauv_plant::{PlantParams, WrenchPulse};
 use serde::{Deserialize, Serialize};
 
 use crate::error::SimError;
+use crate::overrides::Override;
 
 /// The file as written: every section of a scenario.
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -315,6 +316,8 @@ pub struct Scenario {
     pub name: String,
     /// The file it came from.
     pub path: PathBuf,
+    /// Where its text came from: the file's hash, the overrides, the robot file.
+    pub source: Source,
     /// The file's contents.
     pub file: ScenarioFile,
     /// The robot it names.
@@ -327,15 +330,58 @@ pub struct Scenario {
     pub cases: Vec<Case>,
 }
 
+/// Where a scenario's text came from, for the run's metadata.
+#[derive(Clone, Debug, Default)]
+pub struct Source {
+    /// SHA-256 of the file's bytes (hex).
+    pub sha256: String,
+    /// The overrides applied, as written (`KEY=VALUE`).
+    pub overrides: Vec<String>,
+    /// The robot file, as resolved from the scenario's directory.
+    pub robot_file: PathBuf,
+}
+
 impl Scenario {
     /// Reads, parses and checks a scenario file and the robot file it names.
     pub fn load(path: impl AsRef<Path>) -> Result<Self, SimError> {
+        Self::load_with_overrides(path, &[])
+    }
+
+    /// As [`Scenario::load`], with `overrides` applied to the file's keys first (each is
+    /// checked as the same key in the file would be).
+    pub fn load_with_overrides(
+        path: impl AsRef<Path>,
+        overrides: &[Override],
+    ) -> Result<Self, SimError> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|e| SimError::Io {
+        let text = rauv_geometry::read_text_file(path).map_err(|message| SimError::Io {
             path: path.to_path_buf(),
-            message: e.to_string(),
+            message,
         })?;
-        Self::from_toml_str(&text, path)
+        let edited = crate::overrides::apply(&text, overrides).map_err(|(key, reason)| {
+            if key.is_empty() {
+                SimError::Parse {
+                    path: path.to_path_buf(),
+                    message: reason,
+                }
+            } else {
+                SimError::Invalid {
+                    path: path.to_path_buf(),
+                    key,
+                    reason,
+                }
+            }
+        })?;
+        let mut scenario = Self::from_toml_str(&edited, path).map_err(|e| match e {
+            SimError::Parse { path, message } if !overrides.is_empty() => SimError::Parse {
+                path,
+                message: crate::overrides::name_the_key(&edited, &message),
+            },
+            other => other,
+        })?;
+        scenario.source.sha256 = crate::metadata::sha256_hex(text.as_bytes());
+        scenario.source.overrides = overrides.iter().map(ToString::to_string).collect();
+        Ok(scenario)
     }
 
     /// Parses and checks scenario text; `path` names it in errors and resolves the robot
@@ -352,7 +398,8 @@ impl Scenario {
             reason,
         };
         let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
-        let robot = Robot::from_file(dir.join(&file.robot)).map_err(|error| SimError::Robot {
+        let robot_file = dir.join(&file.robot);
+        let robot = Robot::from_file(&robot_file).map_err(|error| SimError::Robot {
             path: path.to_path_buf(),
             error,
         })?;
@@ -444,6 +491,11 @@ impl Scenario {
         Ok(Self {
             name,
             path: path.to_path_buf(),
+            source: Source {
+                sha256: crate::metadata::sha256_hex(text.as_bytes()),
+                overrides: Vec::new(),
+                robot_file,
+            },
             file,
             robot,
             allocator,
@@ -480,7 +532,7 @@ impl Scenario {
             .and_then(|()| check_steps(duration_s, self.file.dt_s))
             .map_err(|reason| SimError::Invalid {
                 path: self.path.clone(),
-                key: "--duration-s".into(),
+                key: "duration_s".into(),
                 reason,
             })?;
         self.file.duration_s = duration_s;

@@ -1,0 +1,48 @@
+//! A run's outputs: a case that fails does not take the others' results with it.
+
+use std::sync::atomic::AtomicUsize;
+
+use rauv_sim::{run_cases, split_failures, write_outputs, OutputDir, Scenario, Summary};
+
+fn shipped(name: &str) -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../scenarios")
+        .join(name)
+}
+
+/// Regression: one case that failed threw away every other case's results.
+#[test]
+fn finished_cases_are_written_beside_the_failed_one() {
+    let mut scenario = Scenario::load(shipped("ellipse.toml")).expect("loads");
+    scenario.set_duration_s(1.0).expect("duration");
+    // An angle outside the joint box, which the allocator refuses at the case's start.
+    scenario.cases[1].alpha_rad = vec![f64::NAN; 2];
+    let progress: Vec<AtomicUsize> = scenario.cases.iter().map(|_| AtomicUsize::new(0)).collect();
+    let (finished, failed) = split_failures(&scenario, run_cases(&scenario, 2, &progress));
+    assert_eq!(finished.len(), scenario.cases.len() - 1);
+    assert_eq!(failed.len(), 1);
+    assert_eq!(failed[0].name, scenario.cases[1].name);
+    assert!(failed[0].error.contains(&scenario.cases[1].name));
+
+    let root = std::env::temp_dir().join(format!("rauv-sim-outputs-{}", std::process::id()));
+    let claim = OutputDir::claim(&root.join("run")).expect("claims");
+    write_outputs(claim.staging(), &scenario, &finished, &failed).expect("writes");
+    let dir = claim.commit().expect("commits");
+    let summary: Summary =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).expect("reads"))
+            .expect("summary.json parses back");
+    assert_eq!(summary.failed, failed);
+    let names: Vec<&str> = summary.cases.iter().map(|c| c.name.as_str()).collect();
+    let expected: Vec<&str> = finished.iter().map(|r| r.name.as_str()).collect();
+    assert_eq!(names, expected);
+    for case in &scenario.cases {
+        let csv = dir.join(format!("{}.csv", case.name));
+        assert_eq!(
+            csv.exists(),
+            case.name != failed[0].name,
+            "{}",
+            csv.display()
+        );
+    }
+    std::fs::remove_dir_all(&root).expect("cleans up");
+}
