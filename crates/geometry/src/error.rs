@@ -46,6 +46,14 @@ pub enum GeometryError {
         /// The key.
         key: String,
     },
+    /// A fixed thruster (no `joint`) was given a hinge key, which it would ignore.
+    #[error("thruster `{thruster}`: `{key}` is given but the thruster has no `joint` (a fixed thruster has no hinge)")]
+    HingeWithoutJoint {
+        /// The thruster.
+        thruster: String,
+        /// The hinge key.
+        key: String,
+    },
     /// A vector is non-finite, or zero where a direction is needed.
     #[error("thruster `{thruster}`: `{key}` must be finite (and non-zero for a direction)")]
     BadVector {

@@ -92,10 +92,14 @@ impl Robot {
             ]
             .iter()
             .all(|v| v.is_finite());
-            if !finite || joint.min_rad > joint.max_rad || joint.rate_max_rad_s <= 0.0 {
+            // A subnormal rate (1e-320 deg/s) is positive but no joint speed: it would freeze
+            // the joint and overflow every travel time computed from it.
+            let rate_ok = joint.rate_max_rad_s.is_normal() && joint.rate_max_rad_s > 0.0;
+            if !finite || joint.min_rad > joint.max_rad || !rate_ok {
                 return Err(GeometryError::InvalidJoint {
                     joint: joint.name.clone(),
-                    reason: "limits must be finite with min <= max and a positive rate limit"
+                    reason: "limits must be finite with min <= max and a positive rate limit \
+                             (a normal number, not subnormal)"
                         .into(),
                 });
             }
@@ -347,13 +351,18 @@ fn first_duplicate<'a>(names: impl Iterator<Item = &'a str>) -> Option<&'a str> 
 
 fn unit(thruster: &str, key: &str, v: [f64; 3]) -> Result<Unit<Vector3<f64>>, GeometryError> {
     let v = Vector3::from(v);
-    if !v.iter().all(|x| x.is_finite()) || v.norm() < 1e-9 {
-        return Err(GeometryError::BadVector {
-            thruster: thruster.into(),
-            key: key.into(),
-        });
+    // Scaled by its largest component first: the norm of a vector with a component above
+    // about 1e154 overflows, and normalising it then gave a zero direction (a dead thruster).
+    let scale = v.amax();
+    let bad = || GeometryError::BadVector {
+        thruster: thruster.into(),
+        key: key.into(),
+    };
+    // (Written so that a zero vector, whose scaled form is NaN, fails too.)
+    if !(v.iter().all(|x| x.is_finite()) && scale * (v / scale).norm() >= 1e-9) {
+        return Err(bad());
     }
-    Ok(Unit::new_normalize(v))
+    Ok(Unit::new_normalize(v / scale))
 }
 
 impl RobotFile {
@@ -380,7 +389,19 @@ impl RobotFile {
             }
             let direction = unit(&t.name, "direction", t.direction)?;
             let (joint, hinge_point_m, hinge_axis) = match t.joint {
-                None => (None, Vector3::zeros(), Vector3::x_axis()),
+                None => {
+                    let given = [
+                        ("hinge_point_m", t.hinge_point_m.is_some()),
+                        ("hinge_axis", t.hinge_axis.is_some()),
+                    ];
+                    if let Some((key, _)) = given.iter().find(|(_, given)| *given) {
+                        return Err(GeometryError::HingeWithoutJoint {
+                            thruster: t.name,
+                            key: (*key).into(),
+                        });
+                    }
+                    (None, Vector3::zeros(), Vector3::x_axis())
+                }
                 Some(name) => {
                     let Some(j) = joints.iter().position(|j| j.name == name) else {
                         return Err(GeometryError::UnknownJoint {

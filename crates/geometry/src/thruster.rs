@@ -137,9 +137,17 @@ pub fn parse_table(text: &str) -> Result<Vec<TableRow>, String> {
                 .filter(|v| v.is_finite())
                 .ok_or(format!("line {}: `{cell}` is not a number", number + 1))
         };
+        let force_kgf = value(force)?;
+        let thrust_n = force_kgf * STANDARD_GRAVITY_M_S2;
+        if !thrust_n.is_finite() {
+            return Err(format!(
+                "line {}: force_kgf `{force_kgf}` overflows in newtons",
+                number + 1
+            ));
+        }
         rows.push(TableRow {
             pwm_us: value(pwm)?,
-            thrust_n: value(force)? * STANDARD_GRAVITY_M_S2,
+            thrust_n,
             power_w: value(power)?,
         });
     }

@@ -715,3 +715,57 @@ fn bad_dead_band_names_the_robot_file_and_key() {
     let (_, f, path) = both_errors(&text);
     assert_names_file(&f, &path, &["thruster_model.dead_band_us", "1525"]);
 }
+
+/// Regression: a component above about 1e154 overflowed the norm, and the direction
+/// normalised to a zero vector (a dead thruster) without an error.
+#[test]
+fn huge_direction_components_normalise_exactly() {
+    let huge = GOOD_THRUSTER
+        .replace(
+            "direction = [1.0, 0.0, 0.0]",
+            "direction = [1e300, 1e300, 0.0]",
+        )
+        .replace(
+            "hinge_axis = [0.0, 0.0, 1.0]",
+            "hinge_axis = [0.0, 0.0, 1e200]",
+        );
+    let path = write_robot(&robot_with_thruster(&huge));
+    let robot = Robot::from_file(&path).unwrap();
+    std::fs::remove_dir_all(path.parent().unwrap()).unwrap();
+    let pose = robot.pose(0, &[0.0]);
+    let half = std::f64::consts::FRAC_1_SQRT_2;
+    assert!((pose.direction - Vector3::new(half, half, 0.0)).amax() < 1e-15);
+    assert!((robot.mounts[0].hinge_axis.into_inner() - Vector3::z()).amax() < 1e-15);
+}
+
+/// Regression: hinge keys on a thruster without `joint` were silently ignored.
+#[test]
+fn hinge_keys_on_a_fixed_thruster_are_refused() {
+    for key in ["hinge_point_m", "hinge_axis"] {
+        let thruster: String = GOOD_THRUSTER
+            .lines()
+            .filter(|l| l.starts_with(key) || !l.starts_with("hinge"))
+            .filter(|l| !l.starts_with("joint"))
+            .collect::<Vec<_>>()
+            .join("\n");
+        let (s, f, path) = both_errors(&robot_with_thruster(&thruster));
+        assert_eq!(
+            s,
+            GeometryError::HingeWithoutJoint {
+                thruster: "t1".into(),
+                key: key.into()
+            }
+        );
+        assert_names_file(&f, &path, &[key, "no `joint`"]);
+    }
+}
+
+/// Regression: `rate_max_deg_s = 1e-320` (subnormal) was accepted as a rate limit.
+#[test]
+fn a_subnormal_rate_limit_is_refused() {
+    let text = robot_with_thruster(GOOD_THRUSTER)
+        .replace("rate_max_deg_s = 30.0", "rate_max_deg_s = 1e-320");
+    let (s, f, path) = both_errors(&text);
+    assert!(matches!(s, GeometryError::InvalidJoint { .. }), "{s}");
+    assert_names_file(&f, &path, &["joint `j`", "subnormal"]);
+}

@@ -266,6 +266,9 @@ fn missing_column_and_bad_cell_are_errors() {
     assert!(e.contains("line 2"), "{e}");
     assert!(parse_table("").is_err());
     assert!(build(rows()[..1].to_vec()).is_err());
+    // Regression: 1e308 kgf was accepted and became an infinite thrust in newtons.
+    let e = parse_table(&text.replacen("-4.07", "-1e308", 1)).unwrap_err();
+    assert!(e.contains("line 2") && e.contains("overflows"), "{e}");
 }
 
 #[test]
