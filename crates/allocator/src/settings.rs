@@ -221,6 +221,17 @@ impl Settings {
         positive("dt_s", self.dt_s)?;
         positive("slack_weight", self.slack_weight)?;
         positive("hessian_min_eigenvalue", self.hessian_min_eigenvalue)?;
+        // The shift is added to a Hessian whose slack term is of order slack_weight: below
+        // slack_weight * machine epsilon it is lost in rounding, and the factorisation of a
+        // singular angle block overflows (1e-15 failed on ordinary ellipse demands).
+        if self.hessian_min_eigenvalue < self.slack_weight * f64::EPSILON {
+            return Err(ConfigError::InvalidSetting {
+                name: "hessian_min_eigenvalue",
+                value: self.hessian_min_eigenvalue,
+                reason: "must be at least slack_weight * 2.2e-16 (2.2e-10 at the default \
+                         slack_weight): below it the shift is lost in rounding",
+            });
+        }
         if let Some(limit) = self.multiplier_limit {
             positive("multiplier_limit", limit)?;
         }
@@ -319,8 +330,10 @@ mod tests {
 
     #[test]
     fn bad_values_are_rejected() {
-        let cases: [fn(&mut Settings); 13] = [
+        let cases: [fn(&mut Settings); 14] = [
             |s| s.dt_s = 0.0,
+            // Regression: 1e-15 passed and made ordinary demands overflow.
+            |s| s.hessian_min_eigenvalue = 1e-15,
             |s| s.slack_weight = f64::NAN,
             |s| s.wrench_weights[3] = -1.0,
             |s| s.corrector_max_iterations = 0,
