@@ -101,12 +101,19 @@ pub fn nice_ticks(lo: f64, hi: f64, target: usize) -> (Vec<f64>, f64, f64) {
     (ticks, first * step, last * step)
 }
 
+/// Most decimals a tick label gets: an f64 holds 17 significant digits.
+const MAX_TICK_DECIMALS: i32 = 17;
+
 /// Tick label without spurious digits.
 fn tick_label(value: f64, step: f64) -> String {
+    if !(step.is_finite() && step > 0.0) {
+        // Ticks that collapsed to one value (a range below the values' resolution).
+        return format!("{value}");
+    }
     // As many decimals as the step itself has (2.5 -> 1, 0.25 -> 2, 200 -> 0, 1e-10 -> 10):
     // at least those of its leading digit, then more until the step is a whole number.
-    let first = (-step.log10().floor()).max(0.0) as i32;
-    let decimals = (first..first + 12)
+    let first = (-step.log10().floor()).clamp(0.0, MAX_TICK_DECIMALS as f64) as i32;
+    let decimals = (first..=MAX_TICK_DECIMALS)
         .find(|&d| {
             let scaled = step * 10f64.powi(d);
             (scaled - scaled.round()).abs() < 1e-9 * scaled
@@ -132,6 +139,55 @@ fn range(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
         })
 }
 
+/// Thins a run of page points whose x never decreases (a time series) to at most four per
+/// pixel column: the first, lowest, highest and last, in order. What is drawn is the same
+/// to the pixel, and a million-sample series becomes a few thousand points instead of
+/// tens of megabytes of SVG. Other runs (trajectories, which retrace their path over a long
+/// mission) keep every k-th point, with k the smallest that leaves at most
+/// [`MAX_TRAJECTORY_POINTS`].
+fn thin_by_pixel_column(run: &mut Vec<(f64, f64)>) {
+    if run.windows(2).any(|w| w[1].0 < w[0].0) {
+        let stride = run.len().div_ceil(MAX_TRAJECTORY_POINTS).max(1);
+        let last = run.last().copied();
+        *run = run.iter().step_by(stride).copied().collect();
+        if stride > 1 {
+            run.extend(last);
+        }
+        return;
+    }
+    let mut kept: Vec<(f64, f64)> = Vec::with_capacity(run.len().min(4096));
+    let mut start = 0;
+    while start < run.len() {
+        let column = run[start].0.floor();
+        // At least one point per bucket, even for a NaN page coordinate (a range that
+        // overflowed), which equals no column.
+        let end = start
+            + run[start..]
+                .partition_point(|p| p.0.floor() == column)
+                .max(1);
+        let bucket = &run[start..end];
+        let lowest = (0..bucket.len()).min_by(|&a, &b| bucket[a].1.total_cmp(&bucket[b].1));
+        let highest = (0..bucket.len()).max_by(|&a, &b| bucket[a].1.total_cmp(&bucket[b].1));
+        let mut picks = [
+            0,
+            lowest.unwrap_or(0),
+            highest.unwrap_or(0),
+            bucket.len() - 1,
+        ];
+        picks.sort_unstable();
+        for (k, &i) in picks.iter().enumerate() {
+            if k == 0 || picks[k - 1] != i {
+                kept.push(bucket[i]);
+            }
+        }
+        start = end;
+    }
+    *run = kept;
+}
+
+/// Most points a trajectory's polyline keeps (about 12 bytes each in the SVG).
+const MAX_TRAJECTORY_POINTS: usize = 20_000;
+
 /// Appends a polyline, breaking it at non-finite points.
 fn polyline(
     svg: &mut String,
@@ -146,6 +202,7 @@ fn polyline(
     };
     let mut run: Vec<(f64, f64)> = Vec::new();
     let flush = |run: &mut Vec<(f64, f64)>, svg: &mut String| {
+        thin_by_pixel_column(run);
         if run.len() >= 2 {
             // Points closer than MIN_STEP_PX to the last one kept add nothing visible.
             let mut text = String::new();
@@ -1174,6 +1231,64 @@ mod tests {
         assert!(ticks.iter().all(|t| (t / step).fract().abs() < 1e-12));
         let (ticks, _, _) = nice_ticks(1500.0, 1500.0, 6);
         assert!(ticks.len() >= 2, "a flat series still gets an axis");
+    }
+
+    #[test]
+    fn time_series_keep_four_points_per_pixel_column_with_their_extremes() {
+        // A million samples over 400 px, oscillating: at most 4 points per column survive,
+        // and each column's extremes are kept exactly.
+        let n: usize = 1_000_000;
+        let mut run: Vec<(f64, f64)> = (0..n)
+            .map(|k| (400.0 * k as f64 / n as f64, ((k * 7919) % 1000) as f64))
+            .collect();
+        let original = run.clone();
+        thin_by_pixel_column(&mut run);
+        assert!(run.len() <= 4 * 400, "{} points", run.len());
+        for column in 0..400 {
+            let in_column = |p: &&(f64, f64)| p.0.floor() == column as f64;
+            let extreme = |points: &[(f64, f64)]| {
+                let ys: Vec<f64> = points.iter().filter(in_column).map(|p| p.1).collect();
+                (
+                    ys.iter().copied().fold(f64::INFINITY, f64::min),
+                    ys.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+                )
+            };
+            assert_eq!(extreme(&run), extreme(&original), "column {column}");
+        }
+        assert_eq!(run.first(), original.first());
+        assert_eq!(run.last(), original.last());
+        // A short trajectory (x going back) is left alone; a long one keeps every k-th point
+        // and its end.
+        let mut path = vec![(0.0, 0.0), (2.0, 1.0), (1.0, 2.0)];
+        thin_by_pixel_column(&mut path);
+        assert_eq!(path.len(), 3);
+        let mut orbits: Vec<(f64, f64)> = (0..n)
+            .map(|k| ((k as f64).cos(), (k as f64).sin()))
+            .collect();
+        let end = *orbits.last().unwrap();
+        thin_by_pixel_column(&mut orbits);
+        assert!(
+            orbits.len() <= MAX_TRAJECTORY_POINTS + 1,
+            "{}",
+            orbits.len()
+        );
+        assert_eq!((orbits[0], orbits[orbits.len() - 1]), ((1.0, 0.0), end));
+    }
+
+    #[test]
+    fn tick_labels_at_any_magnitude_do_not_panic() {
+        // Regression: a pool run started at 1e15 m panicked ("Formatting argument out of
+        // range") when ticks collapsed to one value and the step was 0.
+        for (value, step) in [
+            (1e15, 0.0),
+            (1e15, 0.125),
+            (1e300, 1e-300),
+            (1.0, f64::MIN_POSITIVE / 4.0),
+            (0.0, f64::NAN),
+        ] {
+            assert!(!tick_label(value, step).is_empty());
+        }
+        assert_eq!(tick_label(1e15, 0.0), "1000000000000000");
     }
 
     #[test]
