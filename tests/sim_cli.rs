@@ -28,6 +28,14 @@ fn edited_scenario(dir: &Path, edit: impl Fn(String) -> String) -> PathBuf {
     path
 }
 
+/// `rauv sim pool` for `duration_s` into `out`, with more arguments after.
+fn pool_into(duration_s: &str, out: &Path, extra: &[&str]) -> Output {
+    let mut args = vec!["sim", "pool", "--duration-s", duration_s, "--out"];
+    args.push(out.to_str().expect("utf-8"));
+    args.extend_from_slice(extra);
+    rauv(&args)
+}
+
 fn fails_clearly(output: &Output, needles: &[&str]) {
     let err = stderr(output);
     assert!(!output.status.success(), "must fail; stderr: {err}");
@@ -163,15 +171,10 @@ fn a_folder_in_use_by_another_run_is_refused() {
     let dir = TempDir::new("sim-cli-in-use");
     let target = dir.0.join("run");
     let held = rauv_sim::OutputDir::claim(&target).expect("claims");
-    let output = rauv(&[
-        "sim",
-        "pool",
-        "--duration-s",
-        "1",
-        "--out",
-        target.to_str().expect("utf-8"),
-    ]);
-    fails_clearly(&output, &["another rauv run is writing to this folder"]);
+    fails_clearly(
+        &pool_into("1", &target, &[]),
+        &["another rauv run is writing to this folder"],
+    );
     drop(held);
 }
 
@@ -183,18 +186,8 @@ fn an_output_folder_that_is_not_ours_or_not_writable_is_refused() {
     let mine = dir.0.join("thesis");
     std::fs::create_dir(&mine).expect("mkdir");
     std::fs::write(mine.join("chapter1.tex"), "mine").expect("writes");
-    let pool_into = |duration_s: &str, out: &Path| {
-        rauv(&[
-            "sim",
-            "pool",
-            "--duration-s",
-            duration_s,
-            "--out",
-            out.to_str().unwrap(),
-        ])
-    };
     fails_clearly(
-        &pool_into("1", &mine),
+        &pool_into("1", &mine, &[]),
         &["thesis", "not an output folder of rauv"],
     );
     assert!(mine.join("chapter1.tex").exists());
@@ -203,7 +196,7 @@ fn an_output_folder_that_is_not_ours_or_not_writable_is_refused() {
     let below_a_file = file.join("out");
     // A million samples per case: only a check made before simulating returns at once.
     fails_clearly(
-        &pool_into("100000", &below_a_file),
+        &pool_into("100000", &below_a_file, &[]),
         &["plain-file", "a file, not a folder"],
     );
 }
@@ -251,7 +244,16 @@ fn unknown_key_in_a_nested_table_names_it() {
 #[test]
 fn bad_values_name_the_key() {
     let dir = TempDir::new("sim-cli-bad-values");
-    let cases: [(&str, &str, &str); 8] = [
+    let cases: [(&str, &str, &str); 9] = [
+        // Regression: a gain block the mission does not use was silently accepted.
+        (
+            "damping_feedforward_n_s2_m2 = [1.0, 1.0, 1.0]",
+            "damping_feedforward_n_s2_m2 = [1.0, 1.0, 1.0]\nposition = [\
+             { kp = 1.0, ki = 0.0, kd = 0.0, output_limit = 1.0 },\
+             { kp = 1.0, ki = 0.0, kd = 0.0, output_limit = 1.0 },\
+             { kp = 1.0, ki = 0.0, kd = 0.0, output_limit = 1.0 }]",
+            "control.position`: this mission does not use these gains",
+        ),
         // More samples than a run may hold in memory.
         ("duration_s = 210.0", "duration_s = 1e12", "duration_s"),
         ("dt_s = 0.1", "dt_s = -0.1", "dt_s"),
@@ -311,4 +313,19 @@ fn unknown_scenario_name_lists_the_shipped_ones() {
 fn missing_scenario_file_is_an_error() {
     let output = rauv(&["sim", "no-such-scenario.toml"]);
     fails_clearly(&output, &["no-such-scenario.toml", "No such file"]);
+}
+
+/// Regression: the SVG tick labeller panicked ("Formatting argument out of range") on a
+/// pool run started at 1e15 m.
+#[test]
+fn huge_coordinates_plot_without_a_panic() {
+    let dir = TempDir::new("sim-cli-huge");
+    let out = dir.0.join("run");
+    for x in ["1e15", "1e308"] {
+        let set = format!("initial.position_ned_m=[{x}, 0.0, 0.5]");
+        let output = pool_into("1", &out, &["--set", &set]);
+        assert!(output.status.success(), "{x}: {}", stderr(&output));
+        let svg = std::fs::read_to_string(out.join("trajectory-top.svg")).expect("svg");
+        assert!(svg.trim_end().ends_with("</svg>"));
+    }
 }

@@ -660,22 +660,34 @@ fn mission(file: &ScenarioFile) -> Result<Mission, KeyError> {
 
 /// The mission's controllers need their gains.
 fn control_fits(control: &ControlGains, mission: &Mission) -> Result<(), KeyError> {
-    let (needed, key) = match mission {
-        Mission::PathFollowing(..) => (control.velocity.as_ref(), "control.velocity"),
-        _ => (control.position.as_ref(), "control.position"),
+    let path_following = matches!(mission, Mission::PathFollowing(..));
+    let (needed, unused) = if path_following {
+        (
+            ("control.velocity", &control.velocity),
+            ("control.position", &control.position),
+        )
+    } else {
+        (
+            ("control.position", &control.position),
+            ("control.velocity", &control.velocity),
+        )
     };
-    if needed.is_none() {
-        return Err(key_err(key, "this mission needs these gains"));
+    let Some(gains) = needed.1 else {
+        return Err(key_err(needed.0, "this mission needs these gains"));
+    };
+    // A block the mission does not use is a mistake (a gain tuned that never acts).
+    if unused.1.is_some() {
+        return Err(key_err(
+            unused.0,
+            format!(
+                "this mission does not use these gains (it uses `{}`)",
+                needed.0
+            ),
+        ));
     }
-    // Gains the mission does not use are checked too: a bad value is a mistake either way.
-    for (gains, key) in [
-        (&control.velocity, "control.velocity"),
-        (&control.position, "control.position"),
-    ] {
-        for (k, g) in gains.iter().flatten().enumerate() {
-            g.validate()
-                .map_err(|e| key_err(&format!("{key}[{k}]"), e.to_string()))?;
-        }
+    for (k, g) in gains.iter().enumerate() {
+        g.validate()
+            .map_err(|e| key_err(&format!("{}[{k}]", needed.0), e.to_string()))?;
     }
     if !control
         .damping_feedforward_n_s2_m2
@@ -687,7 +699,6 @@ fn control_fits(control: &ControlGains, mission: &Mission) -> Result<(), KeyErro
             "must be finite and >= 0",
         ));
     }
-    let path_following = matches!(mission, Mission::PathFollowing(..));
     match (&control.attitude, &control.euler_attitude) {
         (Some(gains), None) => gains
             .validate()
