@@ -362,7 +362,15 @@ fn unit(thruster: &str, key: &str, v: [f64; 3]) -> Result<Unit<Vector3<f64>>, Ge
     if !(v.iter().all(|x| x.is_finite()) && scale * (v / scale).norm() >= 1e-9) {
         return Err(bad());
     }
-    Ok(Unit::new_normalize(v / scale))
+    // Normalised as given when its norm is representable, so that ordinary files give the
+    // same bits as always (the paper's local scheme turns a 1-ulp change of a direction
+    // into a different basin: pool `local` 558 vs 5495 N^2 s).
+    let norm = v.norm();
+    Ok(if norm.is_normal() {
+        Unit::new_normalize(v)
+    } else {
+        Unit::new_normalize(v / scale)
+    })
 }
 
 impl RobotFile {
