@@ -62,6 +62,7 @@ fn writes_the_table_summary_csv_and_figures() {
             "x_m",
             "pwm_7_us",
             "alpha_2_deg",
+            "power_w",
             "energy_criterion_n2_s",
         ] {
             assert!(header.contains(&column), "{column} in the CSV header");
@@ -75,12 +76,21 @@ fn writes_the_table_summary_csv_and_figures() {
         "trajectory-3d",
         "trajectory-top",
         "energy",
+        "power",
         "angles",
         "pwm-dynamic",
+        "thrust-dynamic",
+        "wrench-dynamic",
     ] {
         let svg = std::fs::read_to_string(dir.0.join(format!("{figure}.svg"))).expect("svg");
         assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
+        // Every title carries the scenario's description.
+        assert!(svg.contains("Path following on the ellipse"), "{figure}");
     }
+    let thrust = std::fs::read_to_string(dir.0.join("thrust-dynamic.svg")).expect("svg");
+    assert!(thrust.contains("thruster 7") && thrust.contains("thrust (N)"));
+    let wrench = std::fs::read_to_string(dir.0.join("wrench-dynamic.svg")).expect("svg");
+    assert!(wrench.contains(">desired<") && wrench.contains(">achieved<"));
     let summary: Value = serde_json::from_str(
         &std::fs::read_to_string(dir.0.join("summary.json")).expect("summary"),
     )

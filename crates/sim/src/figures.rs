@@ -1,7 +1,8 @@
 //! The paper's figures (6-11) from the case logs, as SVG documents.
 
-use crate::plot::{grid, view_3d, Chart, Series, Series3};
-use crate::run::CaseResult;
+use crate::plot::{grid, view_3d, Chart, Series, Series3, XSpan};
+use crate::run::{thruster_labels, CaseResult};
+use crate::scenario::Scenario;
 
 /// Size of one chart cell (px).
 const CELL: (f64, f64) = (460.0, 300.0);
@@ -41,26 +42,41 @@ fn series_over_time(results: &[CaseResult], name: &str) -> Vec<Series> {
         .collect()
 }
 
-/// Every figure of a scenario run. `thrusters` and `joints` are the robot's counts;
-/// `joint_names` label the angle plots; `pwm_range` bounds the PWM axes (us).
+/// Every figure of a scenario run: titles name the scenario and carry its description,
+/// thruster plots are titled by the robot's thruster names, time charts mark the
+/// disturbance windows and the leg starts.
 ///
 /// # Panics
 /// If a log lacks a column of [`crate::log_columns`] (logs made by [`crate::run_case`]
 /// have them all).
-pub fn figures(
-    scenario: &str,
-    results: &[CaseResult],
-    joint_names: &[String],
-    thrusters: usize,
-    pwm_range: (f64, f64),
-    angle_range_deg: (f64, f64),
-) -> Vec<Figure> {
+pub fn figures(scenario: &Scenario, results: &[CaseResult]) -> Vec<Figure> {
     let mut out = Vec::new();
     let Some(first) = results.first() else {
         return out;
     };
+    let name = &scenario.name;
+    let description = &scenario.file.description;
+    // "scenario: what" on the first line, the scenario's description on the second.
+    let title = |what: &str| {
+        if description.is_empty() {
+            format!("{name}: {what}")
+        } else {
+            format!("{name}: {what}\n{description}")
+        }
+    };
+    let robot = &scenario.robot;
+    let spans = time_spans(scenario, first);
+    let over_time = |title: String, y_label: String, series: Vec<Series>| Chart {
+        title,
+        x_label: "time (s)".into(),
+        y_label,
+        series,
+        x_spans: spans.clone(),
+        ..Chart::default()
+    };
+
     // Trajectories against the reference (the first case's reference: the path point, the
-    // station or the leg reference).
+    // station or the leg reference); each case's start and end marked.
     let reference3: Vec<[f64; 3]> = (0..first.log.len())
         .map(|r| ["x_ref_m", "y_ref_m", "z_ref_m"].map(|c| column(first, c)[r]))
         .collect();
@@ -84,7 +100,7 @@ pub fn figures(
     out.push(Figure {
         file_name: "trajectory-3d.svg".into(),
         svg: view_3d(
-            &format!("{scenario}: trajectory (NED)"),
+            &title("trajectory (NED; start o, end \u{25aa})"),
             &lines3,
             ["x north (m)", "y east (m)", "z down (m)"],
             true,
@@ -98,14 +114,13 @@ pub fn figures(
         results
             .iter()
             .enumerate()
-            .map(|(k, r)| Series::new(r.name.clone(), xy(r, "y_m", "x_m"), k)),
+            .map(|(k, r)| Series::new(r.name.clone(), xy(r, "y_m", "x_m"), k).start_end()),
     );
     out.push(Figure {
         file_name: "trajectory-top.svg".into(),
         svg: grid(
-            "",
+            &title("top view (start o, end \u{25aa})"),
             &[Chart {
-                title: format!("{scenario}: top view"),
                 x_label: "y east (m)".into(),
                 y_label: "x north (m)".into(),
                 series: top,
@@ -131,12 +146,8 @@ pub fn figures(
             ];
         series.extend(series_over_time(results, &format!("{axis}_m")));
         states.push(Chart {
-            title: format!("position {axis}"),
-            x_label: "time (s)".into(),
-            y_label: label.into(),
-            series,
             y_down: axis == "z",
-            ..Chart::default()
+            ..over_time(format!("position {axis}"), label.into(), series)
         });
     }
     for axis in ["p", "q", "r"] {
@@ -151,121 +162,178 @@ pub fn figures(
             );
         }
         series.extend(series_over_time(results, &format!("{axis}_rad_s")));
-        states.push(Chart {
-            title: format!("angular rate {axis}"),
-            x_label: "time (s)".into(),
-            y_label: format!("{axis} (rad/s)"),
+        states.push(over_time(
+            format!("angular rate {axis}"),
+            format!("{axis} (rad/s)"),
             series,
-            ..Chart::default()
-        });
+        ));
     }
     out.push(Figure {
         file_name: "states.svg".into(),
+        svg: grid(&title("position and body rates"), &states, 3, CELL),
+    });
+    let single = |file_name: &str, what: &str, y_label: &str, column: &str, height: f64| Figure {
+        file_name: file_name.into(),
         svg: grid(
-            &format!("{scenario}: position and body rates"),
-            &states,
-            3,
+            &title(what),
+            &[over_time(
+                String::new(),
+                y_label.into(),
+                series_over_time(results, column),
+            )],
+            1,
+            (VIEW.0, height),
+        ),
+    };
+    out.push(single(
+        "error.svg",
+        "tracking error",
+        "error (m)",
+        "error_m",
+        CELL.1 + 40.0,
+    ));
+    // Energy criterion of all cases on one axis (paper Figure 9).
+    out.push(single(
+        "energy.svg",
+        "energy-like criterion",
+        "sum ||F||^2 dt (N^2 s)",
+        "energy_criterion_n2_s",
+        CELL.1 + 100.0,
+    ));
+    // What the battery pays: electrical power and its running total.
+    out.push(Figure {
+        file_name: "power.svg".into(),
+        svg: grid(
+            &title("electrical power of the thrusters (bench table)"),
+            &[
+                over_time(
+                    "power".into(),
+                    "power (W)".into(),
+                    series_over_time(results, "power_w"),
+                ),
+                over_time(
+                    "cumulative energy".into(),
+                    "energy (Wh)".into(),
+                    series_over_time(results, "electrical_energy_wh"),
+                ),
+            ],
+            2,
             CELL,
         ),
     });
-    out.push(Figure {
-        file_name: "error.svg".into(),
-        svg: grid(
-            "",
-            &[Chart {
-                title: format!("{scenario}: tracking error"),
-                x_label: "time (s)".into(),
-                y_label: "error (m)".into(),
-                series: series_over_time(results, "error_m"),
-                ..Chart::default()
-            }],
-            1,
-            (VIEW.0, CELL.1 + 40.0),
-        ),
-    });
-    // Energy criterion of all cases on one axis (paper Figure 9).
-    out.push(Figure {
-        file_name: "energy.svg".into(),
-        svg: grid(
-            "",
-            &[Chart {
-                title: format!("{scenario}: energy-like criterion"),
-                x_label: "time (s)".into(),
-                y_label: "sum ||F||^2 dt (N^2 s)".into(),
-                series: series_over_time(results, "energy_criterion_n2_s"),
-                ..Chart::default()
-            }],
-            1,
-            (VIEW.0, CELL.1 + 100.0),
-        ),
-    });
     // The joint angles (paper Figures 8c, 11e, 12d).
-    let angles: Vec<Chart> = joint_names
+    let (lo, hi) = robot
+        .joints
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), j| {
+            (
+                lo.min(j.min_rad.to_degrees()),
+                hi.max(j.max_rad.to_degrees()),
+            )
+        });
+    let angles: Vec<Chart> = robot
+        .joints
         .iter()
         .enumerate()
-        .map(|(j, name)| Chart {
-            title: format!("joint {name}"),
-            x_label: "time (s)".into(),
-            y_label: format!("{name} (deg)"),
-            series: series_over_time(results, &format!("alpha_{}_deg", j + 1)),
-            y_range: Some(angle_range_deg),
-            ..Chart::default()
+        .map(|(j, joint)| Chart {
+            y_range: Some((lo, hi)),
+            ..over_time(
+                format!("joint {}", joint.name),
+                format!("{} (deg)", joint.name),
+                series_over_time(results, &format!("alpha_{}_deg", j + 1)),
+            )
         })
         .collect();
     if !angles.is_empty() {
         out.push(Figure {
             file_name: "angles.svg".into(),
-            svg: grid(
-                &format!("{scenario}: joint angles reached"),
-                &angles,
-                2,
-                CELL,
-            ),
+            svg: grid(&title("joint angles reached"), &angles, 2, CELL),
         });
     }
+    let labels = thruster_labels(robot);
     for (k, r) in results.iter().enumerate() {
-        // PWM of every thruster (paper Figures 6b, 7b, 8b, 10d, 11d).
-        let pwm: Vec<Chart> = (1..=thrusters)
-            .map(|i| Chart {
-                title: format!("thruster {i}"),
-                x_label: "time (s)".into(),
-                y_label: "PWM (us)".into(),
-                series: vec![Series::new("", xy(r, "t_s", &format!("pwm_{i}_us")), k)],
-                y_range: Some(pwm_range),
-                ..Chart::default()
-            })
-            .collect();
+        let per_thruster = |prefix: &str, unit: &str, y_label: &str, y_range: (f64, f64)| {
+            robot
+                .mounts
+                .iter()
+                .zip(&labels)
+                .map(|(mount, label)| Chart {
+                    y_range: Some(y_range),
+                    ..over_time(
+                        format!("thruster {}", mount.name),
+                        y_label.into(),
+                        vec![Series::new(
+                            "",
+                            xy(r, "t_s", &format!("{prefix}_{label}_{unit}")),
+                            k,
+                        )],
+                    )
+                })
+                .collect::<Vec<_>>()
+        };
+        // Thrust in newtons on one axis range shared by the thrusters, fitted to this case's
+        // thrusts: the PWM axis's fixed 1100-1900 us hides the small thrusts of the ellipse.
+        let thrusts = labels
+            .iter()
+            .flat_map(|l| column(r, &format!("thrust_{l}_n")).iter().copied())
+            .filter(|v| v.is_finite());
+        let (thrust_lo, thrust_hi) =
+            thrusts.fold((0.0f64, 0.0f64), |(lo, hi), v| (lo.min(v), hi.max(v)));
         out.push(Figure {
-            file_name: format!("pwm-{}.svg", r.name),
+            file_name: format!("thrust-{}.svg", r.name),
             svg: grid(
-                &format!("{scenario}, {}: thruster PWM", r.name),
-                &pwm,
+                &title(&format!("{}: thrust per thruster", r.name)),
+                &per_thruster("thrust", "n", "thrust (N)", (thrust_lo, thrust_hi)),
                 4,
                 (360.0, 240.0),
             ),
         });
-        // Desired forces and torques (paper Figure 12b, c).
+        // PWM of every thruster (paper Figures 6b, 7b, 8b, 10d, 11d).
+        let [pwm_lo, pwm_hi] = robot.thruster.pwm_range_us();
+        out.push(Figure {
+            file_name: format!("pwm-{}.svg", r.name),
+            svg: grid(
+                &title(&format!("{}: thruster PWM", r.name)),
+                &per_thruster("pwm", "us", "PWM (us)", (pwm_lo, pwm_hi)),
+                4,
+                (360.0, 240.0),
+            ),
+        });
+        // Desired against achieved forces and torques (paper Figure 12b, c): the gap is
+        // the allocation residual.
         let wrench: Vec<Chart> = [
-            ("fx_d_n", "force x (N)"),
-            ("fy_d_n", "force y (N)"),
-            ("fz_d_n", "force z (N)"),
-            ("tx_d_n_m", "torque x (N m)"),
-            ("ty_d_n_m", "torque y (N m)"),
-            ("tz_d_n_m", "torque z (N m)"),
+            ("fx", "n", "force x (N)"),
+            ("fy", "n", "force y (N)"),
+            ("fz", "n", "force z (N)"),
+            ("tx", "n_m", "torque x (N m)"),
+            ("ty", "n_m", "torque y (N m)"),
+            ("tz", "n_m", "torque z (N m)"),
         ]
         .iter()
-        .map(|(c, label)| Chart {
-            title: label.to_string(),
-            x_label: "time (s)".into(),
-            y_label: label.to_string(),
-            series: vec![Series::new("", xy(r, "t_s", c), k)],
-            ..Chart::default()
+        .map(|(axis, unit, label)| {
+            let desired = xy(r, "t_s", &format!("{axis}_d_{unit}"));
+            let residual = column(r, &format!("{axis}_res_{unit}"));
+            let achieved = desired
+                .iter()
+                .zip(residual)
+                .map(|(&(t, d), res)| (t, d - res))
+                .collect();
+            over_time(
+                label.to_string(),
+                label.to_string(),
+                vec![
+                    Series::new("desired", desired, 0)
+                        .color(REFERENCE_COLOR)
+                        .dashed(),
+                    Series::new("achieved", achieved, k),
+                ],
+            )
         })
         .collect();
         out.push(Figure {
             file_name: format!("wrench-{}.svg", r.name),
             svg: grid(
-                &format!("{scenario}, {}: desired body wrench", r.name),
+                &title(&format!("{}: desired and achieved body wrench", r.name)),
                 &wrench,
                 3,
                 (400.0, 260.0),
@@ -273,4 +341,40 @@ pub fn figures(
         });
     }
     out
+}
+
+/// The disturbance windows of the scenario (shaded) and the leg starts of the first case
+/// (lines), for the time charts.
+fn time_spans(scenario: &Scenario, first: &CaseResult) -> Vec<XSpan> {
+    let file = &scenario.file;
+    let mut spans: Vec<XSpan> = [
+        ("disturbance", &file.disturbances),
+        ("injected", &file.controller_disturbances),
+    ]
+    .iter()
+    .flat_map(|(label, pulses)| {
+        pulses.iter().map(|p| XSpan {
+            from: p.start_s,
+            to: p.end_s,
+            label: label.to_string(),
+        })
+    })
+    .collect();
+    if let crate::Mission::Legs(legs) = &scenario.mission {
+        let (t, leg) = (column(first, "t_s"), column(first, "leg"));
+        for k in 1..leg.len() {
+            if leg[k] != leg[k - 1] {
+                let name = legs
+                    .legs
+                    .get(leg[k] as usize)
+                    .map_or("", |l| l.name.as_str());
+                spans.push(XSpan {
+                    from: t[k],
+                    to: t[k],
+                    label: name.to_string(),
+                });
+            }
+        }
+    }
+    spans
 }

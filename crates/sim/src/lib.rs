@@ -173,27 +173,7 @@ pub fn write_outputs(
         r.log.write_csv(&path)?;
         written.push(path);
     }
-    let robot = &scenario.robot;
-    let names: Vec<String> = robot.joints.iter().map(|j| j.name.clone()).collect();
-    let [pwm_lo, pwm_hi] = robot.thruster.pwm_range_us();
-    let lo = robot
-        .joints
-        .iter()
-        .map(|j| j.min_rad)
-        .fold(f64::INFINITY, f64::min);
-    let hi = robot
-        .joints
-        .iter()
-        .map(|j| j.max_rad)
-        .fold(f64::NEG_INFINITY, f64::max);
-    let figures = figures::figures(
-        &scenario.name,
-        results,
-        &names,
-        robot.thruster_count(),
-        (pwm_lo, pwm_hi),
-        (lo.to_degrees(), hi.to_degrees()),
-    );
+    let figures = figures::figures(scenario, results);
     for figure in figures {
         let path = dir.join(&figure.file_name);
         std::fs::write(&path, figure.svg).map_err(|e| io_error(&path, e))?;

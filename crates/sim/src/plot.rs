@@ -32,6 +32,8 @@ pub struct Series {
     pub color: String,
     /// Dashed stroke (references, paths).
     pub dashed: bool,
+    /// Mark the first point (a filled circle) and the last (a filled square).
+    pub start_end: bool,
 }
 
 impl Series {
@@ -42,7 +44,14 @@ impl Series {
             points,
             color: PALETTE[index % PALETTE.len()].to_string(),
             dashed: false,
+            start_end: false,
         }
+    }
+
+    /// The same series with its start and end marked (trajectories).
+    pub fn start_end(mut self) -> Self {
+        self.start_end = true;
+        self
     }
 
     /// The same series, dashed.
@@ -75,6 +84,19 @@ pub struct Chart {
     pub y_range: Option<(f64, f64)>,
     /// Show y increasing downward (depth).
     pub y_down: bool,
+    /// Marked intervals of x (shaded, labelled at the top): disturbance windows, legs.
+    pub x_spans: Vec<XSpan>,
+}
+
+/// A marked interval `[from, to]` of a chart's x axis; `from == to` draws a line (a leg start).
+#[derive(Clone, Debug)]
+pub struct XSpan {
+    /// Start (x units).
+    pub from: f64,
+    /// End (x units).
+    pub to: f64,
+    /// Label at the top of the span (may be empty).
+    pub label: String,
 }
 
 /// Nice tick positions covering `[lo, hi]` (1-2-5 steps), and the rounded range they span.
@@ -240,6 +262,21 @@ fn end_marker(svg: &mut String, (x, y): (f64, f64), color: &str) {
     );
 }
 
+/// A filled circle at a line's start and a filled square at its end.
+fn start_end_markers(svg: &mut String, start: (f64, f64), end: (f64, f64), color: &str) {
+    let _ = writeln!(
+        svg,
+        "<circle cx=\"{:.1}\" cy=\"{:.1}\" r=\"4\" fill=\"{color}\"/>\n<rect x=\"{:.1}\" y=\"{:.1}\" width=\"8\" height=\"8\" fill=\"{color}\"/>",
+        start.0,
+        start.1,
+        end.0 - 4.0,
+        end.1 - 4.0
+    );
+}
+
+/// Colour of marked x intervals (disturbance windows, legs).
+const SPAN_COLOR: &str = "#999999";
+
 /// Smallest distance between kept polyline vertices (px).
 const MIN_STEP_PX: f64 = 0.5;
 
@@ -338,6 +375,29 @@ impl Chart {
         // Data, clipped to the plot area.
         let clip = format!("clip{}", svg.len());
         let _ = writeln!(svg, "<clipPath id=\"{clip}\"><rect x=\"{px0:.1}\" y=\"{py0:.1}\" width=\"{pw:.1}\" height=\"{ph:.1}\"/></clipPath><g clip-path=\"url(#{clip})\">");
+        for span in self
+            .x_spans
+            .iter()
+            .filter(|s| s.from.is_finite() && s.to.is_finite())
+        {
+            let (a, b) = (sx(span.from), sx(span.to.max(span.from)));
+            if b - a < 1.0 {
+                let _ = writeln!(svg, "<line x1=\"{a:.1}\" y1=\"{py0:.1}\" x2=\"{a:.1}\" y2=\"{:.1}\" stroke=\"{SPAN_COLOR}\" stroke-dasharray=\"2 3\"/>", py0 + ph);
+            } else {
+                let _ = writeln!(svg, "<rect x=\"{a:.1}\" y=\"{py0:.1}\" width=\"{:.1}\" height=\"{ph:.1}\" fill=\"{SPAN_COLOR}\" fill-opacity=\"0.18\"/>", b - a);
+            }
+            if !span.label.is_empty() {
+                text(
+                    svg,
+                    a + 3.0,
+                    py0 + 12.0,
+                    TICK_FONT_PX - 2.0,
+                    "start",
+                    " fill=\"#555\"",
+                    &span.label,
+                );
+            }
+        }
         for s in &self.series {
             let pts = s
                 .points
@@ -352,6 +412,14 @@ impl Chart {
                     .find(|(x, y)| x.is_finite() && y.is_finite());
                 if let Some(&(x, y)) = last {
                     end_marker(svg, (sx(x), sy(y)), &s.color);
+                }
+            }
+            if s.start_end {
+                let finite = |p: &&(f64, f64)| p.0.is_finite() && p.1.is_finite();
+                let first = s.points.iter().find(finite);
+                let last = s.points.iter().rev().find(finite);
+                if let (Some(&(x0, y0)), Some(&(x1, y1))) = (first, last) {
+                    start_end_markers(svg, (sx(x0), sy(y0)), (sx(x1), sy(y1)), &s.color);
                 }
             }
         }
@@ -470,9 +538,9 @@ fn document(width: f64, height: f64, title: &str, body: &str) -> String {
     let mut svg = format!(
         "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{width:.0}\" height=\"{height:.0}\" viewBox=\"0 0 {width:.0} {height:.0}\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n"
     );
-    let top = if title.is_empty() {
-        0.0
-    } else {
+    // A second line of the title (after `\n`) is a subtitle: what the scenario is.
+    let mut lines = title.lines();
+    if let Some(main) = lines.next() {
         text(
             &mut svg,
             width / 2.0,
@@ -480,10 +548,21 @@ fn document(width: f64, height: f64, title: &str, body: &str) -> String {
             TITLE_FONT_PX + 2.0,
             "middle",
             " font-weight=\"bold\"",
-            title,
+            main,
         );
-        FIGURE_TITLE_PX
-    };
+    }
+    if let Some(sub) = lines.next() {
+        text(
+            &mut svg,
+            width / 2.0,
+            42.0,
+            TICK_FONT_PX,
+            "middle",
+            " fill=\"#555\"",
+            sub,
+        );
+    }
+    let top = title_height(title);
     let _ = writeln!(
         svg,
         "<g transform=\"translate(0 {top})\">\n{body}</g>\n</svg>"
@@ -493,6 +572,17 @@ fn document(width: f64, height: f64, title: &str, body: &str) -> String {
 
 /// Height taken by a figure title (px).
 const FIGURE_TITLE_PX: f64 = 32.0;
+/// Height added by a subtitle line (px).
+const SUBTITLE_PX: f64 = 18.0;
+
+/// Height taken by a figure title of one or two lines (px); 0 without one.
+fn title_height(title: &str) -> f64 {
+    match title.lines().count() {
+        0 => 0.0,
+        1 => FIGURE_TITLE_PX,
+        _ => FIGURE_TITLE_PX + SUBTITLE_PX,
+    }
+}
 
 /// Renders charts on a grid of `columns` columns, each cell `cell` = (width, height) px.
 pub fn grid(title: &str, charts: &[Chart], columns: usize, cell: (f64, f64)) -> String {
@@ -509,14 +599,9 @@ pub fn grid(title: &str, charts: &[Chart], columns: usize, cell: (f64, f64)) -> 
             cell.1,
         );
     }
-    let top = if title.is_empty() {
-        0.0
-    } else {
-        FIGURE_TITLE_PX
-    };
     document(
         columns as f64 * cell.0,
-        rows as f64 * cell.1 + top,
+        rows as f64 * cell.1 + title_height(title),
         title,
         &body,
     )
@@ -659,14 +744,16 @@ pub fn view_3d(
             .iter()
             .map(|&p| p.iter().all(|v| v.is_finite()).then(|| page(p)));
         polyline(&mut body, pts, &sr.color, sr.dashed);
-        if sr.dashed {
-            if let Some(&p) = sr
-                .points
-                .iter()
-                .rev()
-                .find(|p| p.iter().all(|v| v.is_finite()))
-            {
-                end_marker(&mut body, page(p), &sr.color);
+        let finite = |p: &&[f64; 3]| p.iter().all(|v| v.is_finite());
+        let (first, last) = (
+            sr.points.iter().find(finite),
+            sr.points.iter().rev().find(finite),
+        );
+        if let (Some(&first), Some(&last)) = (first, last) {
+            if sr.dashed {
+                end_marker(&mut body, page(last), &sr.color);
+            } else {
+                start_end_markers(&mut body, page(first), page(last), &sr.color);
             }
         }
     }
@@ -677,21 +764,12 @@ pub fn view_3d(
             points: vec![],
             color: s.color.clone(),
             dashed: s.dashed,
+            start_end: false,
         })
         .collect();
     let (lw, _) = legend_size(&flat);
     legend(&mut body, &flat, size.0 - 10.0 - lw, 10.0);
-    document(
-        size.0,
-        size.1
-            + if title.is_empty() {
-                0.0
-            } else {
-                FIGURE_TITLE_PX
-            },
-        title,
-        &body,
-    )
+    document(size.0, size.1 + title_height(title), title, &body)
 }
 
 /// Colour stops of the sequential scale of heat maps, low to high: the five anchor colours
@@ -1205,14 +1283,9 @@ pub fn panels(title: &str, panels: &[Panel], columns: usize, cell: (f64, f64)) -
             }
         }
     }
-    let top = if title.is_empty() {
-        0.0
-    } else {
-        FIGURE_TITLE_PX
-    };
     document(
         columns as f64 * cell.0,
-        rows as f64 * cell.1 + top,
+        rows as f64 * cell.1 + title_height(title),
         title,
         &body,
     )

@@ -37,8 +37,38 @@ pub struct CaseResult {
     pub wall_time_s: f64,
 }
 
-/// Names of the log's columns, for a robot with `thrusters` thrusters and `joints` joints.
-pub fn log_columns(thrusters: usize, joints: usize) -> Vec<String> {
+/// The thruster names of `robot` as they appear in log columns (`thrust_NAME_n`): letters,
+/// digits and `_` (anything else becomes `_`), made unique by the thruster's number where
+/// two names would read the same.
+pub fn thruster_labels(robot: &rauv_geometry::Robot) -> Vec<String> {
+    let clean: Vec<String> = robot
+        .mounts
+        .iter()
+        .map(|m| {
+            m.name
+                .chars()
+                .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
+                .collect()
+        })
+        .collect();
+    clean
+        .iter()
+        .enumerate()
+        .map(|(i, c)| {
+            if clean.iter().filter(|o| *o == c).count() > 1 || c.is_empty() {
+                format!("{c}{}", i + 1)
+            } else {
+                c.clone()
+            }
+        })
+        .collect()
+}
+
+/// Names of the log's columns for `robot` (thrust and PWM columns named after its
+/// thrusters, see [`thruster_labels`]).
+pub fn log_columns(robot: &rauv_geometry::Robot) -> Vec<String> {
+    let thrusters = thruster_labels(robot);
+    let joints = robot.joint_count();
     let mut names: Vec<String> = [
         "t_s",
         "x_m",
@@ -79,12 +109,8 @@ pub fn log_columns(thrusters: usize, joints: usize) -> Vec<String> {
     ]
     .map(String::from)
     .to_vec();
-    for i in 1..=thrusters {
-        names.push(format!("thrust_{i}_n"));
-    }
-    for i in 1..=thrusters {
-        names.push(format!("pwm_{i}_us"));
-    }
+    names.extend(thrusters.iter().map(|t| format!("thrust_{t}_n")));
+    names.extend(thrusters.iter().map(|t| format!("pwm_{t}_us")));
     for j in 1..=joints {
         names.push(format!("alpha_cmd_{j}_deg"));
     }
@@ -95,6 +121,7 @@ pub fn log_columns(thrusters: usize, joints: usize) -> Vec<String> {
         [
             "saturated",
             "leg",
+            "power_w",
             "energy_criterion_n2_s",
             "electrical_energy_wh",
         ]
@@ -137,7 +164,7 @@ pub fn run_case(
     let robot = &scenario.robot;
     let dt = file.dt_s;
     let steps = scenario.steps();
-    let (m, n_joints) = (robot.thruster_count(), robot.joint_count());
+    let m = robot.thruster_count();
     let fail = |time_s: f64, message: String| SimError::Run {
         case: case.name.clone(),
         time_s,
@@ -158,7 +185,7 @@ pub fn run_case(
     let mut controller = Controller::new(&scenario.mission, &file.control, &initial, dt)
         .map_err(|e| fail(0.0, e.to_string()))?;
 
-    let names = log_columns(m, n_joints);
+    let names = log_columns(robot);
     let mut row = vec![0.0; names.len()];
     let mut log = Log::with_capacity(names, steps);
     let mut thrust = vec![0.0; m];
@@ -243,6 +270,7 @@ pub fn run_case(
         writer.put(&[
             f64::from(u8::from(any_saturated)),
             command.leg as f64,
+            power,
             energy,
             wh,
         ]);

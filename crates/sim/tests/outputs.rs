@@ -46,3 +46,33 @@ fn finished_cases_are_written_beside_the_failed_one() {
     }
     std::fs::remove_dir_all(&root).expect("cleans up");
 }
+
+/// The figures mark what a reader needs to read them: the pool's leg starts by name, and
+/// columns and titles use the robot's thruster names.
+#[test]
+fn figures_mark_legs_and_name_thrusters() {
+    let mut scenario = Scenario::load(shipped("pool.toml")).expect("loads");
+    scenario.set_duration_s(60.0).expect("duration");
+    scenario.select_case("dynamic").expect("case");
+    scenario.robot.mounts[6].name = "stern port".into();
+    let progress = [AtomicUsize::new(0)];
+    let (finished, failed) = split_failures(&scenario, run_cases(&scenario, 1, &progress));
+    assert!(failed.is_empty(), "{failed:?}");
+    let names = finished[0].log.names();
+    assert!(names.contains(&"thrust_stern_port_n".to_string()), "{names:?}");
+    assert!(names.contains(&"pwm_stern_port_us".to_string()));
+    let figures = rauv_sim::figures::figures(&scenario, &finished);
+    let svg = |name: &str| {
+        &figures
+            .iter()
+            .find(|f| f.file_name == name)
+            .unwrap_or_else(|| panic!("{name}"))
+            .svg
+    };
+    assert!(svg("thrust-dynamic.svg").contains("thruster stern port"));
+    // The legs after the first start within 60 s (at 37.5, 49.7, 54.9 s).
+    let states = svg("states.svg");
+    for leg in ["B-C", "C-D"] {
+        assert!(states.contains(&format!(">{leg}<")), "leg {leg} marked");
+    }
+}
