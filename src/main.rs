@@ -11,11 +11,12 @@ use serde::Serialize;
 mod allocate;
 mod bench;
 mod map;
+mod shipped;
 mod sim;
 mod sweep;
 
-/// The shipped reference robot, relative to the workspace root.
-const DEFAULT_ROBOT: &str = "scenarios/robots/karst.toml";
+/// The shipped reference robot, relative to the scenarios folder.
+const DEFAULT_ROBOT: &str = "robots/karst.toml";
 
 #[derive(Parser)]
 #[command(
@@ -91,20 +92,16 @@ pub(crate) fn print_stdout(text: &str) -> Result<()> {
     }
 }
 
-/// Finds the robot file: the one given, or the shipped one next to the workspace.
-fn robot_path(given: Option<PathBuf>) -> PathBuf {
-    given.unwrap_or_else(|| {
-        let beside_cwd = PathBuf::from(DEFAULT_ROBOT);
-        if beside_cwd.exists() {
-            beside_cwd
-        } else {
-            PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(DEFAULT_ROBOT)
-        }
-    })
+/// Finds the robot file: the one given, or the shipped karst robot.
+fn robot_path(given: Option<PathBuf>) -> Result<PathBuf> {
+    match given {
+        Some(path) => Ok(path),
+        None => crate::shipped::find(DEFAULT_ROBOT)?.context("the shipped robot is embedded"),
+    }
 }
 
 fn load_robot(given: Option<PathBuf>) -> Result<Robot> {
-    Ok(Robot::from_file(robot_path(given))?)
+    Ok(Robot::from_file(robot_path(given)?)?)
 }
 
 /// Parses `count` comma-separated finite numbers given for option `name`.

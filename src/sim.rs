@@ -33,21 +33,16 @@ pub struct SimArgs {
     pub set: Vec<rauv_sim::Override>,
 }
 
-/// The scenario file of a name or path: an existing file as given, else
-/// scenarios/NAME.toml beside the working directory, else beside the workspace.
+/// The scenario file of a name or path: an existing file as given, else the shipped
+/// scenario of that name (see [`crate::shipped`] for where it is looked up).
 fn scenario_path(given: &str) -> Result<PathBuf> {
     let as_given = PathBuf::from(given);
     if as_given.is_file() || given.ends_with(".toml") {
         return Ok(as_given);
     }
-    let shipped_dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
-    let shipped_names = || shipped_scenarios(&shipped_dir).join(", ");
-    let relative = Path::new("scenarios").join(format!("{given}.toml"));
-    let shipped = shipped_dir.join(format!("{given}.toml"));
-    if relative.is_file() {
-        Ok(relative)
-    } else if shipped.is_file() {
-        Ok(shipped)
+    let shipped_names = || crate::shipped::scenario_names().join(", ");
+    if let Some(path) = crate::shipped::find(&format!("{given}.toml"))? {
+        Ok(path)
     } else if as_given.is_dir() {
         anyhow::bail!(
             "`{given}` is a directory, not a scenario file (shipped: {})",
@@ -59,22 +54,6 @@ fn scenario_path(given: &str) -> Result<PathBuf> {
             shipped_names()
         )
     }
-}
-
-/// The scenario names in a scenarios directory, sorted.
-fn shipped_scenarios(dir: &Path) -> Vec<String> {
-    let mut names: Vec<String> = std::fs::read_dir(dir)
-        .into_iter()
-        .flatten()
-        .flatten()
-        .filter_map(|entry| {
-            let path = entry.path();
-            let is_toml = path.extension().is_some_and(|e| e == "toml");
-            is_toml.then(|| path.file_stem()?.to_str().map(str::to_owned))?
-        })
-        .collect();
-    names.sort();
-    names
 }
 
 /// Loads the scenario of `rauv sim` or `rauv sweep` with its options applied.

@@ -339,3 +339,31 @@ fn huge_coordinates_plot_without_a_panic() {
         assert!(svg.trim_end().ends_with("</svg>"));
     }
 }
+
+/// An installed binary has no source tree: run from an empty folder, `rauv sim pool` uses
+/// the embedded scenario, written into the cache folder.
+#[test]
+fn shipped_scenarios_run_without_the_source_tree() {
+    let dir = TempDir::new("sim-cli-installed");
+    let (cwd, cache) = (dir.0.join("cwd"), dir.0.join("cache"));
+    std::fs::create_dir_all(&cwd).expect("mkdir");
+    let run = |args: &[&str]| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_rauv"))
+            .args(args)
+            .current_dir(&cwd)
+            .env("XDG_CACHE_HOME", &cache)
+            .env_remove("RAUV_SCENARIOS")
+            .output()
+            .expect("runs rauv")
+    };
+    let output = run(&["sim", "pool", "--duration-s", "1"]);
+    assert!(output.status.success(), "{}", stderr(&output));
+    let summary: Value = serde_json::from_str(
+        &std::fs::read_to_string(cwd.join("out/pool/summary.json")).expect("summary"),
+    )
+    .expect("JSON");
+    let file = summary["run"]["scenario_file"].as_str().expect("path");
+    assert!(file.starts_with(cache.to_str().unwrap()), "{file}");
+    let matrix = run(&["matrix", "--alpha-deg", "60,80"]);
+    assert!(matrix.status.success(), "{}", stderr(&matrix));
+}

@@ -59,7 +59,10 @@ fn figures_mark_legs_and_name_thrusters() {
     let (finished, failed) = split_failures(&scenario, run_cases(&scenario, 1, &progress));
     assert!(failed.is_empty(), "{failed:?}");
     let names = finished[0].log.names();
-    assert!(names.contains(&"thrust_stern_port_n".to_string()), "{names:?}");
+    assert!(
+        names.contains(&"thrust_stern_port_n".to_string()),
+        "{names:?}"
+    );
     assert!(names.contains(&"pwm_stern_port_us".to_string()));
     let figures = rauv_sim::figures::figures(&scenario, &finished);
     let svg = |name: &str| {
