@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
-use rauv_sim::sweep::{product, run_sweep, sweep_csv, Axis, SweepRow};
+use rauv_sim::sweep::{one_at_a_time, product, run_sweep, sweep_csv, Axis, SweepRow};
 use rauv_sim::OutputDir;
 
 /// Options of `rauv sweep`.
@@ -16,6 +16,14 @@ pub struct SweepArgs {
     /// to a value). Repeatable: every combination is run.
     #[arg(long = "set", value_name = "KEY=V1,V2,...", required = true)]
     pub set: Vec<Axis>,
+    /// Instead of every combination: the defaults, then each value of each key alone (one
+    /// factor at a time).
+    #[arg(long)]
+    pub one_at_a_time: bool,
+    /// An override applied at every point before the swept keys (KEY=VALUE, as for
+    /// `rauv sim --set`). Repeatable.
+    #[arg(long = "base", value_name = "KEY=VALUE", allow_hyphen_values = true)]
+    pub base: Vec<rauv_sim::Override>,
     /// Run only the case with this name at each point.
     #[arg(long)]
     pub case: Option<String>,
@@ -29,14 +37,19 @@ pub struct SweepArgs {
 
 /// Runs `rauv sweep`.
 pub fn sweep(args: SweepArgs) -> Result<()> {
-    let points = product(&args.set);
+    let points = if args.one_at_a_time {
+        one_at_a_time(&args.set)
+    } else {
+        product(&args.set)
+    };
     // Every point is loaded (and so checked) before anything runs.
     let scenarios = points
         .into_iter()
         .map(|point| {
+            let all: Vec<_> = args.base.iter().chain(&point).cloned().collect();
             let scenario = crate::sim::load_scenario(
                 &args.scenario,
-                &point,
+                &all,
                 args.case.as_deref(),
                 args.duration_s,
             );
@@ -59,7 +72,7 @@ pub fn sweep(args: SweepArgs) -> Result<()> {
     let dir = claim.commit()?;
     crate::print_stdout(&format!(
         "{}sweep.csv in {}\n",
-        table(&args.set, &rows),
+        table(&args.set, &rows, args.one_at_a_time),
         dir.display()
     ))?;
     let failed = rows.iter().filter(|r| r.outcome.is_err()).count();
@@ -72,11 +85,16 @@ pub fn sweep(args: SweepArgs) -> Result<()> {
     Ok(())
 }
 
-/// The human-readable table: the swept values, the case, the main numbers.
-fn table(axes: &[Axis], rows: &[SweepRow]) -> String {
-    let mut lines: Vec<Vec<String>> = vec![axes
-        .iter()
-        .map(|a| a.key.clone())
+/// The human-readable table: the swept values (one `setting` column when each point changes
+/// one key), the case, the main numbers.
+fn table(axes: &[Axis], rows: &[SweepRow], one_at_a_time: bool) -> String {
+    let keys: Vec<String> = if one_at_a_time {
+        vec!["setting".into()]
+    } else {
+        axes.iter().map(|a| a.key.clone()).collect()
+    };
+    let mut lines: Vec<Vec<String>> = vec![keys
+        .into_iter()
         .chain(
             [
                 "case",
@@ -90,7 +108,15 @@ fn table(axes: &[Axis], rows: &[SweepRow]) -> String {
         )
         .collect()];
     for row in rows {
-        let mut line = row.labels();
+        let mut line = if one_at_a_time {
+            let setting = row
+                .point
+                .first()
+                .map_or("defaults".into(), ToString::to_string);
+            vec![setting, row.case.clone()]
+        } else {
+            row.labels(axes)
+        };
         match &row.outcome {
             Ok(s) => line.extend([
                 format!("{:.1}", s.energy_criterion_n2_s),

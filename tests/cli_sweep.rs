@@ -120,3 +120,42 @@ fn a_bad_sweep_point_is_found_before_anything_runs() {
         "{err}"
     );
 }
+
+#[test]
+fn one_at_a_time_varies_each_key_alone_on_top_of_the_base() {
+    let dir = TempDir::new("cli-sweep-oat");
+    let out = dir.0.join("sweep");
+    let output = rauv(&[
+        "sweep",
+        "pool",
+        "--case",
+        "dynamic",
+        "--one-at-a-time",
+        "--base",
+        "duration_s=0.5",
+        "--set",
+        "allocator.supervisor.hysteresis=0,0.05",
+        "--set",
+        "cases[1].alpha_deg=[70,70]",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(stdout.starts_with("setting "), "{stdout}");
+    let csv = std::fs::read_to_string(out.join("sweep.csv")).expect("sweep.csv");
+    let lines: Vec<&str> = csv.lines().collect();
+    assert_eq!(lines.len(), 1 + 4, "{csv}");
+    assert!(lines[1].starts_with("default,default,dynamic,"), "{csv}");
+    assert!(lines[3].starts_with("0.05,default,dynamic,"), "{csv}");
+    assert!(
+        lines[4].starts_with("default,\"[70,70]\",dynamic,"),
+        "{csv}"
+    );
+    // The base override holds at every point: 0.5 s at 0.1 s is 5 samples.
+    assert!(lines[1..].iter().all(|l| l.ends_with(",5,")), "{csv}");
+}

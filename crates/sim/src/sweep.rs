@@ -77,6 +77,17 @@ pub fn product(axes: &[Axis]) -> Vec<Vec<Override>> {
     })
 }
 
+/// The defaults, then each value of each axis alone (a one-factor-at-a-time design: what
+/// each key does by itself); the first point has no override.
+pub fn one_at_a_time(axes: &[Axis]) -> Vec<Vec<Override>> {
+    std::iter::once(Vec::new())
+        .chain(
+            axes.iter()
+                .flat_map(|a| a.values.iter().map(|v| vec![v.clone()])),
+        )
+        .collect()
+}
+
 /// One row of a sweep: a case of one point, its summary or its error.
 #[derive(Clone, Debug)]
 pub struct SweepRow {
@@ -89,12 +100,17 @@ pub struct SweepRow {
 }
 
 impl SweepRow {
-    /// The point's values, then the case: the row's first columns.
-    pub fn labels(&self) -> Vec<String> {
-        let mut labels: Vec<String> = self
-            .point
+    /// The point's value of each axis (`default` where the point leaves a key as the file
+    /// has it), then the case: the row's first columns.
+    pub fn labels(&self, axes: &[Axis]) -> Vec<String> {
+        let mut labels: Vec<String> = axes
             .iter()
-            .map(|o| o.value_text().to_string())
+            .map(|axis| {
+                self.point
+                    .iter()
+                    .find(|o| o.key() == axis.key)
+                    .map_or("default".to_string(), |o| o.value_text().to_string())
+            })
             .collect();
         labels.push(self.case.clone());
         labels
@@ -143,6 +159,7 @@ pub fn sweep_csv(axes: &[Axis], rows: &[SweepRow]) -> String {
             "residual_force_rms_n",
             "residual_torque_rms_n_m",
             "legs_completed",
+            "steps",
             "error",
         ]
         .map(String::from),
@@ -154,7 +171,7 @@ pub fn sweep_csv(axes: &[Axis], rows: &[SweepRow]) -> String {
         .join(",")
         + "\n";
     for row in rows {
-        let mut fields = row.labels();
+        let mut fields = row.labels(axes);
         match &row.outcome {
             Ok(s) => {
                 let optional = |v: Option<f64>| v.map_or(String::new(), |v| v.to_string());
@@ -173,11 +190,12 @@ pub fn sweep_csv(axes: &[Axis], rows: &[SweepRow]) -> String {
                     s.residual_force_rms_n.to_string(),
                     s.residual_torque_rms_n_m.to_string(),
                     s.legs.map_or(String::new(), |l| l.completed.to_string()),
+                    s.steps.to_string(),
                     String::new(),
                 ]);
             }
             Err(e) => {
-                fields.extend(std::iter::repeat_n(String::new(), 10));
+                fields.extend(std::iter::repeat_n(String::new(), 11));
                 fields.push(e.clone());
             }
         }
@@ -223,12 +241,8 @@ mod tests {
         assert!("novalues".parse::<Axis>().is_err());
     }
 
-    #[test]
-    fn the_product_varies_the_last_axis_fastest() {
-        let a: Axis = "a=1,2".parse().unwrap();
-        let b: Axis = "b=x,y,z".parse().unwrap();
-        let points = product(&[a, b]);
-        let text: Vec<String> = points
+    fn as_text(points: &[Vec<Override>]) -> Vec<String> {
+        points
             .iter()
             .map(|p| {
                 p.iter()
@@ -236,12 +250,27 @@ mod tests {
                     .collect::<Vec<_>>()
                     .join(" ")
             })
-            .collect();
+            .collect()
+    }
+
+    #[test]
+    fn the_product_varies_the_last_axis_fastest() {
+        let a: Axis = "a=1,2".parse().unwrap();
+        let b: Axis = "b=x,y,z".parse().unwrap();
+        let text = as_text(&product(&[a, b]));
         assert_eq!(
             text,
             ["a=1 b=x", "a=1 b=y", "a=1 b=z", "a=2 b=x", "a=2 b=y", "a=2 b=z"]
         );
         assert_eq!(product(&[]), vec![Vec::<Override>::new()]);
+    }
+
+    #[test]
+    fn one_at_a_time_varies_each_key_alone_from_the_defaults() {
+        let a: Axis = "a=1,2".parse().unwrap();
+        let b: Axis = "b=x".parse().unwrap();
+        let text = as_text(&one_at_a_time(&[a, b]));
+        assert_eq!(text, ["", "a=1", "a=2", "b=x"]);
     }
 
     #[test]
