@@ -14,6 +14,16 @@ pub enum SimError {
         /// The system's message.
         message: String,
     },
+    /// A CSV file (a case log read back) is malformed.
+    #[error("{path}, line {line}: {message}")]
+    Csv {
+        /// The file.
+        path: PathBuf,
+        /// Line number (from 1; 1 is the header).
+        line: usize,
+        /// What is wrong.
+        message: String,
+    },
     /// A scenario file is not valid TOML or has an unknown, missing or mistyped key (the
     /// parser's message names the key and the line).
     #[error("{path}: {message}")]

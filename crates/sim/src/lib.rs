@@ -33,7 +33,10 @@ use std::path::Path;
 
 pub use error::SimError;
 pub use log::Log;
-pub use run::{allocator_mode, initial_state, log_columns, run_case, run_cases, CaseResult};
+pub use run::{
+    allocator_mode, initial_state, log_columns, run_case, run_cases, CaseResult, DEMAND_COLUMNS,
+    RESIDUAL_COLUMNS,
+};
 pub use scenario::{Case, CaseMode, Mission, Scenario};
 pub use summary::{CaseSummary, Summary};
 

@@ -74,6 +74,66 @@ impl Log {
         out
     }
 
+    /// Reads a CSV file as [`Log::write_csv`] writes it: a header of distinct column names,
+    /// then one line of numbers per row, each with one value per column.
+    pub fn read_csv(path: &Path) -> Result<Self, SimError> {
+        let text = std::fs::read_to_string(path).map_err(|e| SimError::Io {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
+        let fail = |line: usize, message: String| SimError::Csv {
+            path: path.to_path_buf(),
+            line,
+            message,
+        };
+        let mut lines = text.lines();
+        let header = lines
+            .next()
+            .ok_or_else(|| fail(1, "the file is empty".into()))?;
+        let names: Vec<String> = header.split(',').map(|s| s.trim().to_string()).collect();
+        for (k, name) in names.iter().enumerate() {
+            if name.is_empty() || names[..k].contains(name) {
+                return Err(fail(
+                    1,
+                    format!("column {} has an empty or repeated name `{name}`", k + 1),
+                ));
+            }
+        }
+        let mut log = Self::with_capacity(names, 0);
+        let mut row = Vec::with_capacity(log.names.len());
+        for (index, line) in lines.enumerate() {
+            let number = index + 2;
+            row.clear();
+            for (k, field) in line.split(',').enumerate() {
+                let name = log.names.get(k).ok_or_else(|| {
+                    fail(
+                        number,
+                        format!("more than the header's {} values", log.names.len()),
+                    )
+                })?;
+                let value = field.trim().parse::<f64>().map_err(|_| {
+                    fail(
+                        number,
+                        format!("column `{name}`: `{field}` is not a number"),
+                    )
+                })?;
+                row.push(value);
+            }
+            if row.len() != log.names.len() {
+                return Err(fail(
+                    number,
+                    format!(
+                        "{} values, the header has {} columns",
+                        row.len(),
+                        log.names.len()
+                    ),
+                ));
+            }
+            log.push_row(&row);
+        }
+        Ok(log)
+    }
+
     /// Writes [`Log::to_csv`] to a file.
     pub fn write_csv(&self, path: &Path) -> Result<(), SimError> {
         std::fs::write(path, self.to_csv()).map_err(|e| SimError::Io {
@@ -141,6 +201,42 @@ mod tests {
         assert_eq!(lines, ["t_s,x_m", "0,0.333333333", "0.1,-2.5e-7"]);
         assert_eq!(log.column("x_m").map(|c| c.len()), Some(2));
         assert!(log.column("y_m").is_none());
+    }
+
+    #[test]
+    fn csv_reads_back_and_names_the_bad_field() {
+        let dir = std::env::temp_dir().join(format!("rauv-log-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("a.csv");
+        let mut log = Log::with_capacity(vec!["t_s".into(), "x_m".into()], 2);
+        log.push_row(&[0.0, 1.0 / 3.0]);
+        log.push_row(&[0.1, -2.5e-7]);
+        log.write_csv(&path).unwrap();
+        let back = Log::read_csv(&path).unwrap();
+        assert_eq!(back.names(), log.names());
+        assert_eq!(back.column("x_m"), Some(&[0.333333333, -2.5e-7][..]));
+        for (text, expected) in [
+            (
+                "t_s,x_m\n0,zz\n",
+                "line 2: column `x_m`: `zz` is not a number",
+            ),
+            ("t_s,x_m\n0\n", "line 2: 1 values, the header has 2 columns"),
+            (
+                "t_s,x_m\n0,1,2\n",
+                "line 2: more than the header's 2 values",
+            ),
+            (
+                "t_s,t_s\n",
+                "line 1: column 2 has an empty or repeated name `t_s`",
+            ),
+            ("", "line 1: the file is empty"),
+        ] {
+            std::fs::write(&path, text).unwrap();
+            let message = Log::read_csv(&path).unwrap_err().to_string();
+            assert!(message.ends_with(expected), "{message}");
+            assert!(message.contains("a.csv"), "{message}");
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]

@@ -39,6 +39,20 @@ pub struct CaseResult {
     pub wall_time_s: f64,
 }
 
+/// The log's columns of the desired wrench `w_d` (Fx, Fy, Fz in N, Tx, Ty, Tz in N m).
+pub const DEMAND_COLUMNS: [&str; 6] = [
+    "fx_d_n", "fy_d_n", "fz_d_n", "tx_d_n_m", "ty_d_n_m", "tz_d_n_m",
+];
+/// The log's columns of the unmet demand `w_d - A(alpha) F`, in the same order.
+pub const RESIDUAL_COLUMNS: [&str; 6] = [
+    "fx_res_n",
+    "fy_res_n",
+    "fz_res_n",
+    "tx_res_n_m",
+    "ty_res_n_m",
+    "tz_res_n_m",
+];
+
 /// Names of the log's columns, for a robot with `thrusters` thrusters and `joints` joints.
 pub fn log_columns(thrusters: usize, joints: usize) -> Vec<String> {
     let mut names: Vec<String> = [
@@ -66,21 +80,12 @@ pub fn log_columns(thrusters: usize, joints: usize) -> Vec<String> {
         "q_ref_rad_s",
         "r_ref_rad_s",
         "error_m",
-        "fx_d_n",
-        "fy_d_n",
-        "fz_d_n",
-        "tx_d_n_m",
-        "ty_d_n_m",
-        "tz_d_n_m",
-        "fx_res_n",
-        "fy_res_n",
-        "fz_res_n",
-        "tx_res_n_m",
-        "ty_res_n_m",
-        "tz_res_n_m",
     ]
-    .map(String::from)
-    .to_vec();
+    .iter()
+    .chain(&DEMAND_COLUMNS)
+    .chain(&RESIDUAL_COLUMNS)
+    .map(|s| s.to_string())
+    .collect();
     for i in 1..=thrusters {
         names.push(format!("thrust_{i}_n"));
     }
