@@ -1,0 +1,221 @@
+//! One iteration's convex subproblem: the mission QP linearised around a trajectory,
+//! over all samples at once, solved by Clarabel.
+//!
+//! Around angles `a^i_k` and thrusts `F^i_k`, `A(a) F ~ A(a^i) F + J_k (a - a^i)` with
+//! `J_k = [dA/da_j F^i_k]_j` (exact at the linearisation point). Per sample `k` the
+//! variables are `(F_k, a_k, y_k)`, `y = W_B s` the weighted slack, and the QP is
+//!
+//! ```text
+//! min  sum_k  W_F^2 ||F_k||^2 + ||y_k||^2
+//! s.t. A(a^i_k) F_k + J_k a_k - W_B^-1 y_k = w_k + J_k a^i_k      (zero cone)
+//!      F_min <= F_k <= F_max
+//!      max(a_min, a^i_k - r) <= a_k <= min(a_max, a^i_k + r)    (joint box, trust region r)
+//!      |a_{k+1} - a_k| <= rate_max dt                            (joint rate)
+//! ```
+//!
+//! plus the second-order term of the Lagrangian in the angles (sequential quadratic
+//! programming): with the multipliers `lambda_k = 2 W_B^2 (A F^i_k - w_k)` of the
+//! thrusts solved exactly at `a^i`, `1/2 da^T H_aa da + da^T H_aF dF` where
+//! `H_aF[j, i] = lambda^T dA_i/da_j` and `H_aa[j, j] = lambda^T sum_i d2A_i/da_j^2 F^i_i`
+//! (thrusters `i` on joint `j`; each joint moves only its own columns, so `H_aa` is
+//! diagonal). It is convexified as the allocator's predictor is: the Schur complement
+//! `S_jj = H_aa[j, j] - ||H_aF[j, :]||^2 / (2 W_F^2)` is raised to at least
+//! `min_curvature`, which keeps Clarabel's problem convex.
+//!
+//! Sample-major variables make its KKT matrix banded. At `a = a^i` and `F = F^i` its
+//! objective is the exact one, so `exact - model` is the decrease the model predicts.
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::SupportedConeT;
+use rauv_allocator::reference::solve_conic;
+use rauv_geometry::Robot;
+
+use crate::stage::{column_buffer, WRENCH};
+
+/// Clarabel's tolerances, tightest first (a tight one can stall on a nearly degenerate
+/// problem; then the next is tried).
+const TOLERANCES: [f64; 3] = [1e-9, 1e-8, 1e-7];
+/// Clarabel's iteration limit.
+const MAX_ITERATIONS: u32 = 200;
+
+/// What the subproblem needs besides the trajectory.
+pub(crate) struct Bounds<'a> {
+    pub robot: &'a Robot,
+    /// `W_F`.
+    pub thrust_weight: f64,
+    /// `W_B`, every one positive.
+    pub wrench_weights: [f64; WRENCH],
+    /// Most a joint moves in one sample (rad), per joint.
+    pub rate_step: &'a [f64],
+    /// Smallest curvature (N^2/rad^2) of the model in each angle (see the module).
+    pub min_curvature: f64,
+}
+
+/// The subproblem's solution.
+pub(crate) struct Step {
+    /// New angles, `samples x joints` (rad), as Clarabel returned them (within its
+    /// tolerance of the constraints).
+    pub alpha: Vec<f64>,
+    /// The model objective at the solution (same units as [`crate::stage::Priced::total`]).
+    pub model: f64,
+}
+
+/// Solves the QP linearised around `alpha`, `forces` with trust-region radius `radius`
+/// (rad). The error is Clarabel's.
+pub(crate) fn solve(
+    b: &Bounds,
+    demands: &[[f64; WRENCH]],
+    alpha: &[f64],
+    forces: &[f64],
+    radius: f64,
+) -> Result<Step, String> {
+    let robot = b.robot;
+    let (n, nj, samples) = (robot.thruster_count(), robot.joint_count(), demands.len());
+    let block = n + nj + WRENCH;
+    let vars = samples * block;
+    let (f_min, f_max) = (robot.thruster.min_thrust_n(), robot.thruster.max_thrust_n());
+
+    let mut columns = column_buffer(n);
+    let mut p = (Vec::new(), Vec::new(), Vec::new());
+    let mut q = vec![0.0; vars];
+    let mut a = (Vec::new(), Vec::new(), Vec::new());
+    let mut rhs = Vec::new();
+    // Per sample: J_k (column-major 6 x joints), H_aa (diagonal), H_aF (one per thruster:
+    // its row is its joint's).
+    let mut jac = vec![0.0; WRENCH * nj];
+    let mut h_aa = vec![0.0; nj];
+    let mut h_af = vec![0.0; n];
+    let mut hessians = Vec::with_capacity(samples * (nj + n));
+    for (k, w) in demands.iter().enumerate() {
+        let angles = &alpha[k * nj..(k + 1) * nj];
+        robot.columns_into(angles, &mut columns);
+        let f = &forces[k * n..(k + 1) * n];
+        let mut lambda = [0.0; WRENCH];
+        for (r, l) in lambda.iter_mut().enumerate() {
+            let made: f64 = columns.iter().zip(f).map(|(c, fi)| c.column[r] * fi).sum();
+            *l = 2.0 * b.wrench_weights[r].powi(2) * (made - w[r]);
+        }
+        let dot =
+            |v: &nalgebra::Vector6<f64>| v.iter().zip(&lambda).map(|(x, l)| x * l).sum::<f64>();
+        jac.fill(0.0);
+        h_aa.fill(0.0);
+        h_af.fill(0.0);
+        let mut schur = vec![0.0; nj];
+        for (i, (c, m)) in columns.iter().zip(&robot.mounts).enumerate() {
+            if let Some(j) = m.joint {
+                for r in 0..WRENCH {
+                    jac[j * WRENCH + r] += c.first[r] * f[i];
+                }
+                h_af[i] = dot(&c.first);
+                h_aa[j] += dot(&c.second) * f[i];
+                schur[j] += h_af[i].powi(2) / (2.0 * b.thrust_weight.powi(2));
+            }
+        }
+        for j in 0..nj {
+            h_aa[j] = h_aa[j].max(b.min_curvature + schur[j]);
+        }
+        hessians.extend_from_slice(&h_aa);
+        hessians.extend_from_slice(&h_af);
+
+        // Objective: W_F^2 ||F||^2 + ||y||^2 + 1/2 H_aa da^2 + da H_aF dF, in absolute
+        // variables (P upper triangular: F before the angles in each block).
+        let base = k * block;
+        for v in 0..n {
+            push(&mut p, base + v, base + v, 2.0 * b.thrust_weight.powi(2));
+        }
+        for r in 0..WRENCH {
+            let v = base + n + nj + r;
+            push(&mut p, v, v, 2.0);
+        }
+        for j in 0..nj {
+            push(&mut p, base + n + j, base + n + j, h_aa[j]);
+            q[base + n + j] -= h_aa[j] * angles[j];
+        }
+        for (i, m) in robot.mounts.iter().enumerate() {
+            if let Some(j) = m.joint {
+                push(&mut p, base + i, base + n + j, h_af[i]);
+                q[base + n + j] -= h_af[i] * f[i];
+                q[base + i] -= h_af[i] * angles[j];
+            }
+        }
+
+        // Zero cone: the linearised wrench equality.
+        for r in 0..WRENCH {
+            let row = rhs.len();
+            for (i, c) in columns.iter().enumerate() {
+                push(&mut a, row, base + i, c.column[r]);
+            }
+            let mut value = w[r];
+            for j in 0..nj {
+                push(&mut a, row, base + n + j, jac[j * WRENCH + r]);
+                value += jac[j * WRENCH + r] * angles[j];
+            }
+            push(&mut a, row, base + n + nj + r, -1.0 / b.wrench_weights[r]);
+            rhs.push(value);
+        }
+    }
+    let p = CscMatrix::new_from_triplets(vars, vars, p.0, p.1, p.2);
+    let n_zero = rhs.len();
+    // Nonnegative cone, `row . x <= rhs`: thrust box, joint box with trust region, rate.
+    let mut upper = |a: &mut (Vec<usize>, Vec<usize>, Vec<f64>), terms: &[(usize, f64)], bound| {
+        let row = rhs.len();
+        for &(v, c) in terms {
+            push(a, row, v, c);
+        }
+        rhs.push(bound);
+    };
+    for k in 0..samples {
+        for v in k * block..k * block + n {
+            upper(&mut a, &[(v, 1.0)], f_max);
+            upper(&mut a, &[(v, -1.0)], -f_min);
+        }
+        for (j, joint) in robot.joints.iter().enumerate() {
+            let (v, now) = (k * block + n + j, alpha[k * nj + j]);
+            upper(&mut a, &[(v, 1.0)], joint.max_rad.min(now + radius));
+            upper(&mut a, &[(v, -1.0)], -joint.min_rad.max(now - radius));
+            if k + 1 < samples {
+                let next = v + block;
+                upper(&mut a, &[(next, 1.0), (v, -1.0)], b.rate_step[j]);
+                upper(&mut a, &[(v, 1.0), (next, -1.0)], b.rate_step[j]);
+            }
+        }
+    }
+    let n_nonneg = rhs.len() - n_zero;
+    let a = CscMatrix::new_from_triplets(rhs.len(), vars, a.0, a.1, a.2);
+    let cones = [
+        SupportedConeT::ZeroConeT(n_zero),
+        SupportedConeT::NonnegativeConeT(n_nonneg),
+    ];
+    let x = solve_conic(&p, &q, &a, &rhs, &cones, &TOLERANCES, MAX_ITERATIONS)?;
+
+    let mut step_alpha = Vec::with_capacity(samples * nj);
+    let mut model = 0.0;
+    for k in 0..samples {
+        let x = &x[k * block..(k + 1) * block];
+        let (h_aa, h_af) = hessians[k * (nj + n)..(k + 1) * (nj + n)].split_at(nj);
+        let f = &forces[k * n..(k + 1) * n];
+        let angles = &alpha[k * nj..(k + 1) * nj];
+        model += b.thrust_weight.powi(2) * x[..n].iter().map(|f| f * f).sum::<f64>();
+        model += x[n + nj..].iter().map(|y| y * y).sum::<f64>();
+        for j in 0..nj {
+            model += 0.5 * h_aa[j] * (x[n + j] - angles[j]).powi(2);
+        }
+        for (i, m) in robot.mounts.iter().enumerate() {
+            if let Some(j) = m.joint {
+                model += (x[n + j] - angles[j]) * h_af[i] * (x[i] - f[i]);
+            }
+        }
+        step_alpha.extend_from_slice(&x[n..n + nj]);
+    }
+    Ok(Step {
+        alpha: step_alpha,
+        model,
+    })
+}
+
+/// Appends one triplet.
+fn push(t: &mut (Vec<usize>, Vec<usize>, Vec<f64>), row: usize, col: usize, value: f64) {
+    t.0.push(row);
+    t.1.push(col);
+    t.2.push(value);
+}
