@@ -11,6 +11,7 @@ use serde::Serialize;
 mod allocate;
 mod bench;
 mod map;
+mod oracle;
 mod sim;
 
 /// The shipped reference robot, relative to the workspace root.
@@ -49,6 +50,10 @@ enum Command {
     /// Map the configuration space over a grid of joint angles: largest force and torque per
     /// axis, unit-demand effort, priority regions; writes map.json and SVG heat maps.
     Map(map::MapArgs),
+    /// The mission oracle: the energy-optimal joint trajectory and thrusts for a case's
+    /// demand sequence over the whole horizon; writes the schedule (CSV) and prints every
+    /// case's ratio to it.
+    Oracle(oracle::OracleArgs),
 }
 
 fn main() -> ExitCode {
@@ -59,6 +64,7 @@ fn main() -> ExitCode {
         Command::Allocate(args) => allocate::allocate(args),
         Command::Bench(args) => bench::bench(args),
         Command::Map(args) => map::map(args),
+        Command::Oracle(args) => oracle::oracle(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

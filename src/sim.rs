@@ -30,7 +30,7 @@ pub struct SimArgs {
 
 /// The scenario file of a name or path: an existing file as given, else
 /// scenarios/NAME.toml beside the working directory, else beside the workspace.
-fn scenario_path(given: &str) -> Result<PathBuf> {
+pub(crate) fn scenario_path(given: &str) -> Result<PathBuf> {
     let as_given = PathBuf::from(given);
     if as_given.is_file() || given.ends_with(".toml") {
         return Ok(as_given);

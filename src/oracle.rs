@@ -1,0 +1,443 @@
+//! `rauv oracle`: the offline optimum of a case's demand sequence (the mission oracle), and
+//! every case of the run priced against it.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use rauv_allocator::Settings;
+use rauv_oracle::{Oracle, OracleSettings, Schedule, Solution, Start};
+use rauv_sim::{Log, Scenario, DEMAND_COLUMNS, RESIDUAL_COLUMNS};
+use serde::Serialize;
+
+/// The sample times of a case must match the scenario's `dt_s` to this (s): the CSV keeps
+/// nine significant digits.
+const TIME_TOLERANCE_S: f64 = 1e-6;
+
+/// Options of `rauv oracle`.
+#[derive(clap::Args)]
+pub struct OracleArgs {
+    /// A case CSV written by `rauv sim` (OUT_DIR/CASE.csv): its demand columns are the
+    /// sequence the oracle optimises for.
+    pub csv: PathBuf,
+    /// The scenario (shipped name or file) whose robot and allocator weights price the
+    /// schedule. Default: `run.scenario_file` of OUT_DIR/summary.json.
+    #[arg(long)]
+    pub scenario: Option<String>,
+    /// Print the result as JSON.
+    #[arg(long)]
+    pub json: bool,
+    /// Where to write the schedule (CSV). Default: OUT_DIR/oracle-CASE.csv.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Constant-configuration starts: this many angles per joint, from its lower to its
+    /// upper limit. Default 3.
+    #[arg(long)]
+    pub start_grid_points: Option<usize>,
+    /// Threads for the starts. Default: the machine's cores.
+    #[arg(long)]
+    pub threads: Option<usize>,
+}
+
+/// One case of the run priced like the oracle.
+#[derive(Serialize)]
+struct CaseRatio {
+    name: String,
+    /// `sum dt ||F||^2` (N^2 s), the last value of the case's `energy_criterion_n2_s`.
+    energy_criterion_n2_s: f64,
+    /// The case's energy criterion over the oracle's.
+    energy_ratio: f64,
+    /// `sum dt (||W_F F||^2 + ||W_B r||^2)` (N^2 s) from its thrust and residual columns.
+    objective_n2_s: f64,
+    /// The case's objective over the oracle's.
+    objective_ratio: f64,
+    /// Whether its demand sequence is the one the oracle solved (the other cases of a run
+    /// fly the same mission, but their closed loops ask for slightly different wrenches).
+    same_demand: bool,
+}
+
+#[derive(Serialize)]
+struct StartJson {
+    label: String,
+    initial_objective_n2_s: f64,
+    objective_n2_s: f64,
+    iterations: usize,
+    rejected: usize,
+    qp_failures: usize,
+}
+
+#[derive(Serialize)]
+struct Report {
+    csv: PathBuf,
+    scenario_file: PathBuf,
+    samples: usize,
+    energy_criterion_n2_s: f64,
+    objective_n2_s: f64,
+    joint_travel_deg: f64,
+    best_start: String,
+    wall_time_s: f64,
+    schedule_csv: PathBuf,
+    starts: Vec<StartJson>,
+    cases: Vec<CaseRatio>,
+}
+
+/// A case CSV read back: its log and the file it came from.
+struct CaseLog {
+    path: PathBuf,
+    log: Log,
+}
+
+impl CaseLog {
+    fn read(path: &Path) -> Result<Self> {
+        Ok(Self {
+            path: path.to_path_buf(),
+            log: Log::read_csv(path)?,
+        })
+    }
+
+    fn column(&self, name: &str) -> Result<&[f64]> {
+        self.log.column(name).with_context(|| {
+            format!(
+                "{}: no column `{name}` (is it a case CSV of `rauv sim` for this robot?)",
+                self.path.display()
+            )
+        })
+    }
+
+    /// The named columns, row by row.
+    fn rows<const N: usize>(&self, names: [&str; N]) -> Result<Vec<[f64; N]>> {
+        let columns = names
+            .iter()
+            .map(|n| self.column(n))
+            .collect::<Result<Vec<_>>>()?;
+        Ok((0..self.log.len())
+            .map(|k| std::array::from_fn(|c| columns[c][k]))
+            .collect())
+    }
+
+    /// Columns `prefix{i}suffix` for i = 1..=count, row by row, flattened.
+    fn numbered(&self, prefix: &str, suffix: &str, count: usize) -> Result<Vec<f64>> {
+        let columns = (1..=count)
+            .map(|i| self.column(&format!("{prefix}{i}{suffix}")))
+            .collect::<Result<Vec<_>>>()?;
+        Ok((0..self.log.len())
+            .flat_map(|k| columns.iter().map(move |c| c[k]))
+            .collect())
+    }
+
+    /// The demand sequence, checked finite and sampled every `dt_s`.
+    fn demands(&self, dt_s: f64) -> Result<Vec<[f64; 6]>> {
+        if self.log.is_empty() {
+            bail!("{}: no samples", self.path.display());
+        }
+        let time = self.column("t_s")?;
+        for (k, &t) in time.iter().enumerate() {
+            let expected = time[0] + k as f64 * dt_s;
+            if !t.is_finite() || (t - expected).abs() > TIME_TOLERANCE_S {
+                bail!(
+                    "{}: column `t_s`, line {}: {t} s where the scenario's dt_s = {dt_s} s \
+                     gives {expected} s",
+                    self.path.display(),
+                    k + 2
+                );
+            }
+        }
+        let demands = self.rows(DEMAND_COLUMNS)?;
+        for (k, w) in demands.iter().enumerate() {
+            if let Some(c) = w.iter().position(|v| !v.is_finite()) {
+                bail!(
+                    "{}: column `{}`, line {}: {} is not finite",
+                    self.path.display(),
+                    DEMAND_COLUMNS[c],
+                    k + 2,
+                    w[c]
+                );
+            }
+        }
+        Ok(demands)
+    }
+}
+
+/// `W_F^2 ||F||^2 + ||W_B r||^2` of one sample (N^2).
+fn sample_objective(settings: &Settings, forces: &[f64], residual: &[f64]) -> f64 {
+    let thrust: f64 = forces.iter().map(|f| f * f).sum();
+    let unmet: f64 = residual
+        .iter()
+        .zip(&settings.wrench_weights)
+        .map(|(r, w)| (w * r).powi(2))
+        .sum();
+    settings.thrust_weight.powi(2) * thrust + unmet
+}
+
+/// The scenario file: `--scenario`, else `run.scenario_file` of the run's summary.json.
+fn scenario_file(given: Option<&str>, dir: &Path) -> Result<PathBuf> {
+    if let Some(given) = given {
+        return crate::sim::scenario_path(given);
+    }
+    let summary = dir.join("summary.json");
+    let missing = || {
+        format!(
+            "no scenario: give --scenario FILE ({} has no `run.scenario_file`)",
+            summary.display()
+        )
+    };
+    let text = std::fs::read_to_string(&summary).with_context(missing)?;
+    let json: serde_json::Value = serde_json::from_str(&text)
+        .with_context(|| format!("{}: not valid JSON", summary.display()))?;
+    let name = json["run"]["scenario_file"]
+        .as_str()
+        .with_context(missing)?;
+    crate::sim::scenario_path(name)
+        .with_context(|| format!("{}: `run.scenario_file`", summary.display()))
+}
+
+/// The case CSVs of the run: those summary.json lists, else only the one given.
+fn case_paths(csv: &Path, dir: &Path) -> Result<Vec<PathBuf>> {
+    let summary = dir.join("summary.json");
+    let Ok(text) = std::fs::read_to_string(&summary) else {
+        return Ok(vec![csv.to_path_buf()]);
+    };
+    let json: serde_json::Value = serde_json::from_str(&text)
+        .with_context(|| format!("{}: not valid JSON", summary.display()))?;
+    let cases = json["cases"]
+        .as_array()
+        .with_context(|| format!("{}: no `cases` list", summary.display()))?;
+    cases
+        .iter()
+        .map(|c| {
+            let name = c["name"]
+                .as_str()
+                .with_context(|| format!("{}: a case without a `name`", summary.display()))?;
+            Ok(dir.join(format!("{name}.csv")))
+        })
+        .collect()
+}
+
+/// Prices one case of the run against the oracle's solution.
+fn case_ratio(
+    path: &Path,
+    scenario: &Scenario,
+    demands: &[[f64; 6]],
+    best: &Schedule,
+) -> Result<CaseRatio> {
+    let case = CaseLog::read(path)?;
+    let n = scenario.robot.thruster_count();
+    let settings = &scenario.allocator;
+    let forces = case.numbered("thrust_", "_n", n)?;
+    let residual = case.rows(RESIDUAL_COLUMNS)?;
+    let objective: f64 = residual
+        .iter()
+        .enumerate()
+        .map(|(k, r)| sample_objective(settings, &forces[k * n..(k + 1) * n], r))
+        .sum::<f64>()
+        * settings.dt_s;
+    // The simulator's `energy_criterion_n2_s` at the last sample, summed from the thrusts
+    // so that a shortened CSV is priced over the rows it has.
+    let energy = forces.iter().map(|f| f * f).sum::<f64>() * settings.dt_s;
+    let name = path
+        .file_stem()
+        .map_or_else(String::new, |s| s.to_string_lossy().into_owned());
+    Ok(CaseRatio {
+        name,
+        energy_criterion_n2_s: energy,
+        energy_ratio: energy / best.energy_criterion_n2_s,
+        objective_n2_s: objective,
+        objective_ratio: objective / best.objective_n2_s,
+        same_demand: case.rows(DEMAND_COLUMNS)? == demands,
+    })
+}
+
+/// The schedule as CSV: time, demand, angles, thrusts, residual and the running totals.
+fn schedule_log(
+    time: &[f64],
+    demands: &[[f64; 6]],
+    schedule: &Schedule,
+    scenario: &Scenario,
+) -> Log {
+    let robot = &scenario.robot;
+    let mut names: Vec<String> = ["t_s"]
+        .iter()
+        .chain(&DEMAND_COLUMNS)
+        .map(|s| s.to_string())
+        .collect();
+    names.extend((1..=robot.joint_count()).map(|j| format!("alpha_{j}_deg")));
+    names.extend((1..=robot.thruster_count()).map(|i| format!("thrust_{i}_n")));
+    names.extend(RESIDUAL_COLUMNS.map(String::from));
+    names.extend(["energy_criterion_n2_s", "objective_n2_s"].map(String::from));
+    let mut log = Log::with_capacity(names, demands.len());
+    let (mut energy, mut objective) = (0.0, 0.0);
+    let dt = scenario.allocator.dt_s;
+    let mut row = Vec::new();
+    for (k, w) in demands.iter().enumerate() {
+        let (forces, residual) = (schedule.forces(k), schedule.residual(k));
+        energy += dt * forces.iter().map(|f| f * f).sum::<f64>();
+        objective += dt * sample_objective(&scenario.allocator, forces, residual);
+        row.clear();
+        row.push(time[k]);
+        row.extend_from_slice(w);
+        row.extend(schedule.alpha(k).iter().map(|a| a.to_degrees()));
+        row.extend_from_slice(forces);
+        row.extend_from_slice(residual);
+        row.extend([energy, objective]);
+        log.push_row(&row);
+    }
+    log
+}
+
+/// Joint travel of a schedule (deg): the sum over samples and joints of the angle change.
+fn travel_deg(schedule: &Schedule) -> f64 {
+    (1..schedule.samples())
+        .map(|k| {
+            let (a, b) = (schedule.alpha(k - 1), schedule.alpha(k));
+            a.iter().zip(b).map(|(x, y)| (y - x).abs()).sum::<f64>()
+        })
+        .sum::<f64>()
+        .to_degrees()
+}
+
+/// Runs `rauv oracle`.
+pub fn oracle(args: OracleArgs) -> Result<()> {
+    let dir = args.csv.parent().map(Path::to_path_buf).unwrap_or_default();
+    let scenario_path = scenario_file(args.scenario.as_deref(), &dir)?;
+    let scenario = Scenario::load(&scenario_path)?;
+    let case = CaseLog::read(&args.csv)?;
+    let dt = scenario.allocator.dt_s;
+    let demands = case.demands(dt)?;
+    let robot = &scenario.robot;
+    let online: Vec<f64> = case
+        .numbered("alpha_cmd_", "_deg", robot.joint_count())?
+        .iter()
+        .map(|a| a.to_radians())
+        .collect();
+    let defaults = OracleSettings::default();
+    let settings = OracleSettings {
+        start_grid_points: args.start_grid_points.unwrap_or(defaults.start_grid_points),
+        threads: args
+            .threads
+            .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, usize::from)),
+        ..defaults
+    };
+    let oracle = Oracle::new(robot.clone(), &scenario.allocator, settings)?;
+    let case_name = args
+        .csv
+        .file_stem()
+        .map_or_else(|| "case".into(), |s| s.to_string_lossy().into_owned());
+    let started = Instant::now();
+    let solution = oracle.solve(
+        &demands,
+        &[Start {
+            label: format!("online ({case_name})"),
+            alpha_rad: online,
+        }],
+    )?;
+    let wall_time_s = started.elapsed().as_secs_f64();
+    let Solution {
+        best,
+        best_start,
+        starts,
+    } = solution;
+
+    let out = args
+        .out
+        .unwrap_or_else(|| dir.join(format!("oracle-{case_name}.csv")));
+    schedule_log(case.column("t_s")?, &demands, &best, &scenario)
+        .write_csv(&out)
+        .context("writing the schedule")?;
+    let cases = case_paths(&args.csv, &dir)?
+        .iter()
+        .map(|p| case_ratio(p, &scenario, &demands, &best))
+        .collect::<Result<Vec<_>>>()?;
+    let report = Report {
+        csv: args.csv.clone(),
+        scenario_file: scenario_path,
+        samples: demands.len(),
+        energy_criterion_n2_s: best.energy_criterion_n2_s,
+        objective_n2_s: best.objective_n2_s,
+        joint_travel_deg: travel_deg(&best),
+        best_start: starts[best_start].label.clone(),
+        wall_time_s,
+        schedule_csv: out,
+        starts: starts
+            .into_iter()
+            .map(|s| StartJson {
+                label: s.label,
+                initial_objective_n2_s: s.initial_objective_n2_s,
+                objective_n2_s: s.objective_n2_s,
+                iterations: s.iterations,
+                rejected: s.rejected,
+                qp_failures: s.qp_failures,
+            })
+            .collect(),
+        cases,
+    };
+    let text = if args.json {
+        serde_json::to_string_pretty(&report)? + "\n"
+    } else {
+        table(&report)
+    };
+    crate::print_stdout(&text)
+}
+
+/// The human-readable report.
+fn table(r: &Report) -> String {
+    use std::fmt::Write as _;
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "oracle for {} ({} samples, {}): sum|F|^2dt {:.1} N^2 s, objective {:.1} N^2 s, \
+         joint travel {:.1} deg, best start {}, {:.1} s",
+        r.csv.display(),
+        r.samples,
+        r.scenario_file.display(),
+        r.energy_criterion_n2_s,
+        r.objective_n2_s,
+        r.joint_travel_deg,
+        r.best_start,
+        r.wall_time_s
+    );
+    let width = r
+        .starts
+        .iter()
+        .map(|s| s.label.len())
+        .max()
+        .unwrap_or(5)
+        .max(5);
+    let _ = writeln!(
+        out,
+        "{:<width$}  {:>12}  {:>12}  {:>5}  {:>8}",
+        "start", "initial", "final", "iter", "rejected"
+    );
+    for s in &r.starts {
+        let _ = writeln!(
+            out,
+            "{:<width$}  {:>12.1}  {:>12.1}  {:>5}  {:>8}",
+            s.label, s.initial_objective_n2_s, s.objective_n2_s, s.iterations, s.rejected
+        );
+    }
+    let width = r
+        .cases
+        .iter()
+        .map(|c| c.name.len())
+        .max()
+        .unwrap_or(4)
+        .max(4);
+    let _ = writeln!(
+        out,
+        "{:<width$}  {:>12}  {:>7}  {:>12}  {:>9}  {:>11}",
+        "case", "sum|F|^2dt", "ratio", "objective", "ratio", "same demand"
+    );
+    for c in &r.cases {
+        let _ = writeln!(
+            out,
+            "{:<width$}  {:>12.1}  {:>7.3}  {:>12.1}  {:>9.3}  {:>11}",
+            c.name,
+            c.energy_criterion_n2_s,
+            c.energy_ratio,
+            c.objective_n2_s,
+            c.objective_ratio,
+            if c.same_demand { "yes" } else { "no" }
+        );
+    }
+    let _ = writeln!(out, "schedule in {}", r.schedule_csv.display());
+    out
+}
