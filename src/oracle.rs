@@ -14,6 +14,19 @@ use serde::Serialize;
 /// nine significant digits.
 const TIME_TOLERANCE_S: f64 = 1e-6;
 
+/// Which wrench sequence of a case the oracle serves.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Demand {
+    /// The controller's desired wrench (the `*_d_*` columns): the problem the online
+    /// allocator was given.
+    Desired,
+    /// What the case's thrusts made, desired minus residual (the `*_res_*` columns): the
+    /// least thrust that delivers exactly what the case delivered, so that a case which
+    /// left demand unmet is not priced below the oracle.
+    Achieved,
+}
+
 /// Options of `rauv oracle`.
 #[derive(clap::Args)]
 pub struct OracleArgs {
@@ -27,6 +40,9 @@ pub struct OracleArgs {
     /// Print the result as JSON.
     #[arg(long)]
     pub json: bool,
+    /// The wrench sequence to serve.
+    #[arg(long, value_enum, default_value_t = Demand::Desired)]
+    pub demand: Demand,
     /// Where to write the schedule (CSV). Default: OUT_DIR/oracle-CASE.csv.
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -70,6 +86,7 @@ struct StartJson {
 struct Report {
     csv: PathBuf,
     scenario_file: PathBuf,
+    demand: Demand,
     samples: usize,
     energy_criterion_n2_s: f64,
     objective_n2_s: f64,
@@ -125,8 +142,8 @@ impl CaseLog {
             .collect())
     }
 
-    /// The demand sequence, checked finite and sampled every `dt_s`.
-    fn demands(&self, dt_s: f64) -> Result<Vec<[f64; 6]>> {
+    /// The demand sequence of this kind, checked finite and sampled every `dt_s`.
+    fn demands(&self, dt_s: f64, kind: Demand) -> Result<Vec<[f64; 6]>> {
         if self.log.is_empty() {
             bail!("{}: no samples", self.path.display());
         }
@@ -142,13 +159,21 @@ impl CaseLog {
                 );
             }
         }
-        let demands = self.rows(DEMAND_COLUMNS)?;
+        let mut demands = self.rows(DEMAND_COLUMNS)?;
+        if kind == Demand::Achieved {
+            for (w, r) in demands.iter_mut().zip(self.rows(RESIDUAL_COLUMNS)?) {
+                w.iter_mut().zip(r).for_each(|(w, r)| *w -= r);
+            }
+        }
         for (k, w) in demands.iter().enumerate() {
             if let Some(c) = w.iter().position(|v| !v.is_finite()) {
+                let column = match kind {
+                    Demand::Desired => DEMAND_COLUMNS[c].to_string(),
+                    Demand::Achieved => format!("{} - {}", DEMAND_COLUMNS[c], RESIDUAL_COLUMNS[c]),
+                };
                 bail!(
-                    "{}: column `{}`, line {}: {} is not finite",
+                    "{}: column `{column}`, line {}: {} is not finite",
                     self.path.display(),
-                    DEMAND_COLUMNS[c],
                     k + 2,
                     w[c]
                 );
@@ -213,18 +238,22 @@ fn case_paths(csv: &Path, dir: &Path) -> Result<Vec<PathBuf>> {
         .collect()
 }
 
-/// Prices one case of the run against the oracle's solution.
+/// Prices one case of the run against the oracle's solution for demands of this kind.
 fn case_ratio(
     path: &Path,
     scenario: &Scenario,
-    demands: &[[f64; 6]],
+    (demands, kind): (&[[f64; 6]], Demand),
     best: &Schedule,
 ) -> Result<CaseRatio> {
     let case = CaseLog::read(path)?;
     let n = scenario.robot.thruster_count();
     let settings = &scenario.allocator;
     let forces = case.numbered("thrust_", "_n", n)?;
-    let residual = case.rows(RESIDUAL_COLUMNS)?;
+    // Against what it achieved, a case leaves nothing unmet.
+    let residual = match kind {
+        Demand::Desired => case.rows(RESIDUAL_COLUMNS)?,
+        Demand::Achieved => vec![[0.0; 6]; case.log.len()],
+    };
     let objective: f64 = residual
         .iter()
         .enumerate()
@@ -243,7 +272,7 @@ fn case_ratio(
         energy_ratio: energy / best.energy_criterion_n2_s,
         objective_n2_s: objective,
         objective_ratio: objective / best.objective_n2_s,
-        same_demand: case.rows(DEMAND_COLUMNS)? == demands,
+        same_demand: case.demands(settings.dt_s, kind)? == demands,
     })
 }
 
@@ -302,7 +331,7 @@ pub fn oracle(args: OracleArgs) -> Result<()> {
     let scenario = Scenario::load(&scenario_path)?;
     let case = CaseLog::read(&args.csv)?;
     let dt = scenario.allocator.dt_s;
-    let demands = case.demands(dt)?;
+    let demands = case.demands(dt, args.demand)?;
     let robot = &scenario.robot;
     let online: Vec<f64> = case
         .numbered("alpha_cmd_", "_deg", robot.joint_count())?
@@ -345,11 +374,12 @@ pub fn oracle(args: OracleArgs) -> Result<()> {
         .context("writing the schedule")?;
     let cases = case_paths(&args.csv, &dir)?
         .iter()
-        .map(|p| case_ratio(p, &scenario, &demands, &best))
+        .map(|p| case_ratio(p, &scenario, (&demands, args.demand), &best))
         .collect::<Result<Vec<_>>>()?;
     let report = Report {
         csv: args.csv.clone(),
         scenario_file: scenario_path,
+        demand: args.demand,
         samples: demands.len(),
         energy_criterion_n2_s: best.energy_criterion_n2_s,
         objective_n2_s: best.objective_n2_s,
@@ -384,8 +414,12 @@ fn table(r: &Report) -> String {
     let mut out = String::new();
     let _ = writeln!(
         out,
-        "oracle for {} ({} samples, {}): sum|F|^2dt {:.1} N^2 s, objective {:.1} N^2 s, \
+        "oracle for the {} demand of {} ({} samples, {}): sum|F|^2dt {:.1} N^2 s, objective {:.1} N^2 s, \
          joint travel {:.1} deg, best start {}, {:.1} s",
+        match r.demand {
+            Demand::Desired => "desired",
+            Demand::Achieved => "achieved",
+        },
         r.csv.display(),
         r.samples,
         r.scenario_file.display(),

@@ -73,6 +73,28 @@ fn oracle_bounds_the_case_it_solved_and_prices_the_run() {
         "{case_energy} vs {last}"
     );
 
+    // Against the wrench it achieved, the case is a feasible schedule that leaves nothing
+    // unmet: the oracle's energy is at most its energy.
+    let achieved = json(&[
+        "oracle",
+        &csv,
+        "--scenario",
+        "ellipse",
+        "--demand",
+        "achieved",
+        "--json",
+        "--out",
+        &dir.path("achieved.csv"),
+    ]);
+    assert_eq!(achieved["demand"], "achieved");
+    let case = &achieved["cases"][2];
+    assert_eq!(
+        (&case["name"], &case["same_demand"]),
+        (&"dynamic".into(), &true.into())
+    );
+    let ratio = case["energy_ratio"].as_f64().unwrap();
+    assert!(ratio >= 1.0 - 1e-6, "{achieved}");
+
     let written = std::fs::read_to_string(&schedule).expect("schedule written");
     let header: Vec<&str> = written.lines().next().unwrap().split(',').collect();
     assert!(header.contains(&"alpha_2_deg") && header.contains(&"thrust_7_n"));

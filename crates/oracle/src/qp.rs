@@ -22,8 +22,10 @@
 //! `S_jj = H_aa[j, j] - ||H_aF[j, :]||^2 / (2 W_F^2)` is raised to at least
 //! `min_curvature`, which keeps Clarabel's problem convex.
 //!
-//! Sample-major variables make its KKT matrix banded. At `a = a^i` and `F = F^i` its
-//! objective is the exact one, so `exact - model` is the decrease the model predicts.
+//! The variables are the steps from the current point (where the model equals the exact
+//! objective), so Clarabel's relative accuracy applies to the predicted decrease, not to
+//! the objective: where demand is unattainable the objective can be 1e12 N^2 s while a
+//! step saves a few N^2 s. Sample-major variables make the KKT matrix banded.
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::SupportedConeT;
@@ -56,8 +58,9 @@ pub(crate) struct Step {
     /// New angles, `samples x joints` (rad), as Clarabel returned them (within its
     /// tolerance of the constraints).
     pub alpha: Vec<f64>,
-    /// The model objective at the solution (same units as [`crate::stage::Priced::total`]).
-    pub model: f64,
+    /// The decrease of the objective the model predicts (same units as
+    /// [`crate::stage::Priced::total`]).
+    pub decrease: f64,
 }
 
 /// Solves the QP linearised around `alpha`, `forces` with trust-region radius `radius`
@@ -74,6 +77,7 @@ pub(crate) fn solve(
     let block = n + nj + WRENCH;
     let vars = samples * block;
     let (f_min, f_max) = (robot.thruster.min_thrust_n(), robot.thruster.max_thrust_n());
+    let wf2 = b.thrust_weight.powi(2);
 
     let mut columns = column_buffer(n);
     let mut p = (Vec::new(), Vec::new(), Vec::new());
@@ -84,79 +88,76 @@ pub(crate) fn solve(
     // its row is its joint's).
     let mut jac = vec![0.0; WRENCH * nj];
     let mut h_aa = vec![0.0; nj];
+    let mut schur = vec![0.0; nj];
     let mut h_af = vec![0.0; n];
-    let mut hessians = Vec::with_capacity(samples * (nj + n));
     for (k, w) in demands.iter().enumerate() {
         let angles = &alpha[k * nj..(k + 1) * nj];
         robot.columns_into(angles, &mut columns);
         let f = &forces[k * n..(k + 1) * n];
-        let mut lambda = [0.0; WRENCH];
-        for (r, l) in lambda.iter_mut().enumerate() {
+        // The weighted slack y = W_B (A F - w) and the multipliers 2 W_B y.
+        let mut y = [0.0; WRENCH];
+        for (r, y) in y.iter_mut().enumerate() {
             let made: f64 = columns.iter().zip(f).map(|(c, fi)| c.column[r] * fi).sum();
-            *l = 2.0 * b.wrench_weights[r].powi(2) * (made - w[r]);
+            *y = b.wrench_weights[r] * (made - w[r]);
         }
-        let dot =
-            |v: &nalgebra::Vector6<f64>| v.iter().zip(&lambda).map(|(x, l)| x * l).sum::<f64>();
+        let lambda: [f64; WRENCH] = std::array::from_fn(|r| 2.0 * b.wrench_weights[r] * y[r]);
+        let dot = |v: &nalgebra::Vector6<f64>| v.iter().zip(&lambda).map(|(x, l)| x * l).sum();
         jac.fill(0.0);
         h_aa.fill(0.0);
-        h_af.fill(0.0);
-        let mut schur = vec![0.0; nj];
+        schur.fill(0.0);
         for (i, (c, m)) in columns.iter().zip(&robot.mounts).enumerate() {
+            h_af[i] = 0.0;
             if let Some(j) = m.joint {
                 for r in 0..WRENCH {
                     jac[j * WRENCH + r] += c.first[r] * f[i];
                 }
                 h_af[i] = dot(&c.first);
                 h_aa[j] += dot(&c.second) * f[i];
-                schur[j] += h_af[i].powi(2) / (2.0 * b.thrust_weight.powi(2));
+                schur[j] += h_af[i].powi(2) / (2.0 * wf2);
             }
         }
         for j in 0..nj {
             h_aa[j] = h_aa[j].max(b.min_curvature + schur[j]);
         }
-        hessians.extend_from_slice(&h_aa);
-        hessians.extend_from_slice(&h_af);
 
-        // Objective: W_F^2 ||F||^2 + ||y||^2 + 1/2 H_aa da^2 + da H_aF dF, in absolute
-        // variables (P upper triangular: F before the angles in each block).
+        // Objective in the steps d = x - x^i: 1/2 d^T P d + q^T d with the gradient
+        // q = (2 W_F^2 F^i, 0, 2 y^i) and P = (2 W_F^2 I, H_aa, 2 I) coupled by H_aF
+        // (upper triangular: F before the angles in each block).
         let base = k * block;
         for v in 0..n {
-            push(&mut p, base + v, base + v, 2.0 * b.thrust_weight.powi(2));
+            push(&mut p, base + v, base + v, 2.0 * wf2);
+            q[base + v] = 2.0 * wf2 * f[v];
         }
-        for r in 0..WRENCH {
-            let v = base + n + nj + r;
-            push(&mut p, v, v, 2.0);
-        }
-        for j in 0..nj {
-            push(&mut p, base + n + j, base + n + j, h_aa[j]);
-            q[base + n + j] -= h_aa[j] * angles[j];
+        for (j, h) in h_aa.iter().enumerate() {
+            push(&mut p, base + n + j, base + n + j, *h);
         }
         for (i, m) in robot.mounts.iter().enumerate() {
             if let Some(j) = m.joint {
                 push(&mut p, base + i, base + n + j, h_af[i]);
-                q[base + n + j] -= h_af[i] * f[i];
-                q[base + i] -= h_af[i] * angles[j];
             }
         }
+        for (r, y) in y.iter().enumerate() {
+            let v = base + n + nj + r;
+            push(&mut p, v, v, 2.0);
+            q[v] = 2.0 * y;
+        }
 
-        // Zero cone: the linearised wrench equality.
+        // Zero cone: the linearised wrench equality, which the current point meets.
         for r in 0..WRENCH {
             let row = rhs.len();
             for (i, c) in columns.iter().enumerate() {
                 push(&mut a, row, base + i, c.column[r]);
             }
-            let mut value = w[r];
             for j in 0..nj {
                 push(&mut a, row, base + n + j, jac[j * WRENCH + r]);
-                value += jac[j * WRENCH + r] * angles[j];
             }
             push(&mut a, row, base + n + nj + r, -1.0 / b.wrench_weights[r]);
-            rhs.push(value);
+            rhs.push(0.0);
         }
     }
     let p = CscMatrix::new_from_triplets(vars, vars, p.0, p.1, p.2);
     let n_zero = rhs.len();
-    // Nonnegative cone, `row . x <= rhs`: thrust box, joint box with trust region, rate.
+    // Nonnegative cone, `row . d <= rhs`: thrust box, joint box with trust region, rate.
     let mut upper = |a: &mut (Vec<usize>, Vec<usize>, Vec<f64>), terms: &[(usize, f64)], bound| {
         let row = rhs.len();
         for &(v, c) in terms {
@@ -165,18 +166,27 @@ pub(crate) fn solve(
         rhs.push(bound);
     };
     for k in 0..samples {
-        for v in k * block..k * block + n {
-            upper(&mut a, &[(v, 1.0)], f_max);
-            upper(&mut a, &[(v, -1.0)], -f_min);
+        for (i, v) in (k * block..k * block + n).enumerate() {
+            let f = forces[k * n + i];
+            upper(&mut a, &[(v, 1.0)], f_max - f);
+            upper(&mut a, &[(v, -1.0)], f - f_min);
         }
         for (j, joint) in robot.joints.iter().enumerate() {
             let (v, now) = (k * block + n + j, alpha[k * nj + j]);
-            upper(&mut a, &[(v, 1.0)], joint.max_rad.min(now + radius));
-            upper(&mut a, &[(v, -1.0)], -joint.min_rad.max(now - radius));
+            upper(
+                &mut a,
+                &[(v, 1.0)],
+                (joint.max_rad - now).min(radius).max(0.0),
+            );
+            upper(
+                &mut a,
+                &[(v, -1.0)],
+                (now - joint.min_rad).min(radius).max(0.0),
+            );
             if k + 1 < samples {
-                let next = v + block;
-                upper(&mut a, &[(next, 1.0), (v, -1.0)], b.rate_step[j]);
-                upper(&mut a, &[(v, 1.0), (next, -1.0)], b.rate_step[j]);
+                let (next, change) = (v + block, alpha[(k + 1) * nj + j] - now);
+                upper(&mut a, &[(next, 1.0), (v, -1.0)], b.rate_step[j] - change);
+                upper(&mut a, &[(v, 1.0), (next, -1.0)], b.rate_step[j] + change);
             }
         }
     }
@@ -186,30 +196,25 @@ pub(crate) fn solve(
         SupportedConeT::ZeroConeT(n_zero),
         SupportedConeT::NonnegativeConeT(n_nonneg),
     ];
-    let x = solve_conic(&p, &q, &a, &rhs, &cones, &TOLERANCES, MAX_ITERATIONS)?;
-
+    let d = solve_conic(&p, &q, &a, &rhs, &cones, &TOLERANCES, MAX_ITERATIONS)?;
+    // The model's change 1/2 d^T P d + q^T d, with P's upper triangle counted twice off
+    // the diagonal.
+    let mut change: f64 = q.iter().zip(&d).map(|(q, d)| q * d).sum();
+    for col in 0..vars {
+        for idx in p.colptr[col]..p.colptr[col + 1] {
+            let (row, v) = (p.rowval[idx], p.nzval[idx]);
+            let both = if row == col { 0.5 } else { 1.0 };
+            change += both * v * d[row] * d[col];
+        }
+    }
     let mut step_alpha = Vec::with_capacity(samples * nj);
-    let mut model = 0.0;
     for k in 0..samples {
-        let x = &x[k * block..(k + 1) * block];
-        let (h_aa, h_af) = hessians[k * (nj + n)..(k + 1) * (nj + n)].split_at(nj);
-        let f = &forces[k * n..(k + 1) * n];
-        let angles = &alpha[k * nj..(k + 1) * nj];
-        model += b.thrust_weight.powi(2) * x[..n].iter().map(|f| f * f).sum::<f64>();
-        model += x[n + nj..].iter().map(|y| y * y).sum::<f64>();
-        for j in 0..nj {
-            model += 0.5 * h_aa[j] * (x[n + j] - angles[j]).powi(2);
-        }
-        for (i, m) in robot.mounts.iter().enumerate() {
-            if let Some(j) = m.joint {
-                model += (x[n + j] - angles[j]) * h_af[i] * (x[i] - f[i]);
-            }
-        }
-        step_alpha.extend_from_slice(&x[n..n + nj]);
+        let base = k * block + n;
+        step_alpha.extend((0..nj).map(|j| alpha[k * nj + j] + d[base + j]));
     }
     Ok(Step {
         alpha: step_alpha,
-        model,
+        decrease: -change,
     })
 }
 

@@ -24,6 +24,7 @@ const RESIZE: f64 = 2.0;
 const MAX_EXTRAPOLATION: f64 = 64.0;
 
 /// A search from one start: where it is and how it went.
+#[derive(Clone)]
 struct Search {
     current: Priced,
     /// Trust-region radius (rad).
@@ -155,8 +156,9 @@ impl Oracle {
     }
 
     /// The oracle: searches from every grid start and every `extra` start to
-    /// [`OracleSettings::screening_tolerance`], then refines the best of them to
-    /// [`OracleSettings::tolerance`].
+    /// [`OracleSettings::screening_tolerance`], then refines the
+    /// [`OracleSettings::refined_starts`] best of them to [`OracleSettings::tolerance`] and
+    /// keeps the best.
     pub fn solve(
         &self,
         demands: &[[f64; WRENCH]],
@@ -168,47 +170,41 @@ impl Oracle {
         }
         let mut starts = self.grid_starts(demands.len());
         starts.extend_from_slice(extra);
-        let next = AtomicUsize::new(0);
-        let mut outcomes: Vec<Option<Result<Search, OracleError>>> =
-            (0..starts.len()).map(|_| None).collect();
-        std::thread::scope(|scope| {
-            let workers: Vec<_> = (0..self.settings.threads.min(starts.len()))
-                .map(|_| {
-                    scope.spawn(|| {
-                        let mut done = Vec::new();
-                        loop {
-                            let s = next.fetch_add(1, Ordering::Relaxed);
-                            let Some(start) = starts.get(s) else {
-                                return done;
-                            };
-                            let search = self.begin(demands, start).and_then(|mut search| {
-                                self.run(demands, &mut search, self.settings.screening_tolerance)?;
-                                Ok(search)
-                            });
-                            done.push((s, search));
-                        }
-                    })
-                })
-                .collect();
-            for worker in workers {
-                for (s, outcome) in worker.join().expect("an oracle thread panicked") {
-                    outcomes[s] = Some(outcome);
-                }
-            }
+        let threads = self.settings.threads;
+        let screened = parallel(threads, starts.len(), |s| {
+            let mut search = self.begin(demands, &starts[s])?;
+            let s = &self.settings;
+            self.run(
+                demands,
+                &mut search,
+                (s.screening_tolerance, s.screening_max_iterations),
+            )?;
+            Ok::<_, OracleError>(search)
         });
-        let mut searches = outcomes
-            .into_iter()
-            .map(|o| o.expect("every start ran"))
-            .collect::<Result<Vec<_>, _>>()?;
-        let best_start = (0..searches.len())
+        let mut searches = screened.into_iter().collect::<Result<Vec<_>, _>>()?;
+        let mut order: Vec<usize> = (0..searches.len()).collect();
+        order.sort_by(|&a, &b| {
+            let total = |s: usize| searches[s].current.total;
+            total(a).total_cmp(&total(b))
+        });
+        order.truncate(self.settings.refined_starts);
+        let refined = parallel(threads, order.len(), |r| {
+            let mut search = searches[order[r]].clone();
+            let s = &self.settings;
+            self.run(demands, &mut search, (s.tolerance, s.max_iterations))?;
+            Ok::<_, OracleError>(search)
+        });
+        for (&s, search) in order.iter().zip(refined) {
+            searches[s] = search?;
+        }
+        let best_start = order
+            .iter()
+            .copied()
             .min_by(|&a, &b| {
-                searches[a]
-                    .current
-                    .total
-                    .total_cmp(&searches[b].current.total)
+                let total = |s: usize| searches[s].current.total;
+                total(a).total_cmp(&total(b))
             })
             .expect("at least one start");
-        self.run(demands, &mut searches[best_start], self.settings.tolerance)?;
         let reports = searches.iter().map(|s| s.report.clone()).collect();
         let best = searches.swap_remove(best_start).current;
         Ok(Solution {
@@ -293,13 +289,13 @@ impl Oracle {
     }
 
     /// The trust-region SCP from `search` until the model predicts a decrease below
-    /// `tolerance` times the objective, the region shrinks below its minimum, or the
+    /// `tolerance` times the objective's thrust part, the region shrinks below its minimum, or the
     /// search has run `max_iterations` in all.
     fn run(
         &self,
         demands: &[[f64; WRENCH]],
         search: &mut Search,
-        tolerance: f64,
+        (tolerance, max_iterations): (f64, usize),
     ) -> Result<(), OracleError> {
         let s = &self.settings;
         let mut stages = self.stages();
@@ -320,7 +316,7 @@ impl Oracle {
             report,
         } = search;
         while self.robot.joint_count() > 0
-            && report.iterations < s.max_iterations
+            && report.iterations < max_iterations
             && *radius >= min_radius
         {
             report.iterations += 1;
@@ -330,8 +326,8 @@ impl Oracle {
                 *radius /= RESIZE;
                 continue;
             };
-            let predicted = current.total - step.model;
-            if predicted <= tolerance * current.total {
+            let predicted = step.decrease;
+            if predicted <= tolerance * current.effort {
                 break;
             }
             let largest_move = step
@@ -398,6 +394,37 @@ impl Oracle {
     fn schedule(&self, demands: &[[f64; WRENCH]], priced: Priced) -> Schedule {
         Schedule::new(&self.robot, demands, self.allocator.dt_s, priced)
     }
+}
+
+/// `f(0..count)` on at most `threads` threads (each index on one), results in index order.
+fn parallel<R: Send>(threads: usize, count: usize, f: impl Fn(usize) -> R + Sync) -> Vec<R> {
+    let next = AtomicUsize::new(0);
+    let mut results: Vec<Option<R>> = (0..count).map(|_| None).collect();
+    std::thread::scope(|scope| {
+        let workers: Vec<_> = (0..threads.clamp(1, count.max(1)))
+            .map(|_| {
+                scope.spawn(|| {
+                    let mut done = Vec::new();
+                    loop {
+                        let i = next.fetch_add(1, Ordering::Relaxed);
+                        if i >= count {
+                            return done;
+                        }
+                        done.push((i, f(i)));
+                    }
+                })
+            })
+            .collect();
+        for worker in workers {
+            for (i, r) in worker.join().expect("an oracle thread panicked") {
+                results[i] = Some(r);
+            }
+        }
+    });
+    results
+        .into_iter()
+        .map(|r| r.expect("every index ran"))
+        .collect()
 }
 
 fn check_demands(demands: &[[f64; WRENCH]]) -> Result<(), OracleError> {

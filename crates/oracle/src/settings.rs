@@ -20,11 +20,18 @@ pub struct OracleSettings {
     /// A start stops when the trust region shrinks below this (deg). Default 1e-4.
     pub min_trust_region_deg: f64,
     /// Every start is searched until the quadratic model predicts a decrease below this
-    /// fraction of the objective. Default 1e-3.
+    /// fraction of the objective's thrust part `sum ||W_F F||^2` (not of the whole
+    /// objective: a large unattainable-demand penalty would stop the search at once).
+    /// Default 1e-3.
     pub screening_tolerance: f64,
-    /// The best start after screening is searched on until the model predicts a decrease
-    /// below this fraction of the objective. Default 1e-5.
+    /// The best starts after screening are searched on until the model predicts a decrease
+    /// below this fraction of the objective's thrust part. Default 1e-5.
     pub tolerance: f64,
+    /// How many of the best starts after screening are refined. Default 3.
+    pub refined_starts: usize,
+    /// Iteration cap of a start's screening: a start still far from converged after it
+    /// (e.g. one where much of the demand is unattainable) stops there. Default 10.
+    pub screening_max_iterations: usize,
     /// Iteration cap per start, screening and refinement together (each iteration one
     /// sparse QP over the whole horizon). Default 60.
     pub max_iterations: usize,
@@ -46,6 +53,8 @@ impl Default for OracleSettings {
             min_trust_region_deg: 1e-4,
             screening_tolerance: 1e-3,
             tolerance: 1e-5,
+            refined_starts: 3,
+            screening_max_iterations: 10,
             max_iterations: 60,
             thrust_max_iterations: 100,
             min_curvature: 1e-3,
@@ -64,6 +73,8 @@ impl OracleSettings {
         };
         let counts = [
             ("start_grid_points", self.start_grid_points),
+            ("refined_starts", self.refined_starts),
+            ("screening_max_iterations", self.screening_max_iterations),
             ("max_iterations", self.max_iterations),
             ("thrust_max_iterations", self.thrust_max_iterations),
             ("threads", self.threads),

@@ -22,6 +22,7 @@ pub(crate) struct Stages<'a> {
     /// A(alpha), column-major 6 x n.
     a: Vec<f64>,
     max_iterations: usize,
+    thrust_weight: f64,
 }
 
 /// An angle trajectory priced sample by sample (all sample-major).
@@ -33,6 +34,10 @@ pub(crate) struct Priced {
     pub forces: Vec<f64>,
     /// Sum over the samples of the corrector objective (N^2, not yet times dt).
     pub total: f64,
+    /// Its thrust part, the sum of `||W_F F||^2` (N^2): the scale of the stopping test,
+    /// since where demand is unattainable the weighted slack can exceed it by orders of
+    /// magnitude and would hide every saving of thrust.
+    pub effort: f64,
 }
 
 impl<'a> Stages<'a> {
@@ -51,6 +56,7 @@ impl<'a> Stages<'a> {
             columns: column_buffer(n),
             a: vec![0.0; WRENCH * n],
             max_iterations,
+            thrust_weight: allocator.thrust_weight,
         }
     }
 
@@ -94,10 +100,12 @@ impl<'a> Stages<'a> {
             let angles = &alpha[k * nj..(k + 1) * nj];
             total += self.solve(k, angles, w, &mut forces[k * n..(k + 1) * n])?;
         }
+        let effort = self.thrust_weight.powi(2) * forces.iter().map(|f| f * f).sum::<f64>();
         Ok(Priced {
             alpha,
             forces,
             total,
+            effort,
         })
     }
 }
