@@ -35,7 +35,7 @@ pub struct SimArgs {
 
 /// The scenario file of a name or path: an existing file as given, else the shipped
 /// scenario of that name (see [`crate::shipped`] for where it is looked up).
-fn scenario_path(given: &str) -> Result<PathBuf> {
+pub(crate) fn scenario_path(given: &str) -> Result<PathBuf> {
     let as_given = PathBuf::from(given);
     if as_given.is_file() || given.ends_with(".toml") {
         return Ok(as_given);

@@ -162,12 +162,25 @@ fn one_joint_and_jointless_robots() {
     let table = root("scenarios/thrusters/t200-16v.csv");
     let start = karst.find("[[joints]]\nname = \"alpha_B\"").unwrap();
     let end = start + karst[start..].find("[[thrusters]]").unwrap();
-    let one = format!("{}{}", &karst[..start], &karst[end..])
-        .replace("joint = \"alpha_B\"\n", "")
-        .replace(
-            "\"../thrusters/t200-16v.csv\"",
-            &format!("{:?}", table.to_str().unwrap()),
-        );
+    // The backward thrusters lose their joint and its hinge (a fixed thruster has none).
+    let fixed_backward: Vec<String> = format!("{}{}", &karst[..start], &karst[end..])
+        .split("[[thrusters]]")
+        .map(|block| {
+            if block.contains("joint = \"alpha_B\"") {
+                block
+                    .lines()
+                    .filter(|l| !(l.starts_with("joint") || l.starts_with("hinge_")))
+                    .map(|l| format!("{l}\n"))
+                    .collect()
+            } else {
+                block.to_string()
+            }
+        })
+        .collect();
+    let one = fixed_backward.join("[[thrusters]]").replace(
+        "\"../thrusters/t200-16v.csv\"",
+        &format!("{:?}", table.to_str().unwrap()),
+    );
     let robot = tmp.0.join("one.toml");
     std::fs::write(&robot, one).unwrap();
     let out = tmp.path("one");

@@ -39,7 +39,10 @@ pub use error::SimError;
 pub use log::Log;
 pub use output::OutputDir;
 pub use overrides::Override;
-pub use run::{allocator_mode, initial_state, log_columns, run_case, run_cases, CaseResult};
+pub use run::{
+    allocator_mode, initial_state, log_columns, run_case, run_cases, thruster_labels, CaseResult,
+    DEMAND_COLUMNS, RESIDUAL_COLUMNS,
+};
 pub use scenario::{Case, CaseMode, Mission, Scenario};
 pub use summary::{CaseSummary, FailedCase, Summary};
 

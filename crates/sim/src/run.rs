@@ -37,6 +37,20 @@ pub struct CaseResult {
     pub wall_time_s: f64,
 }
 
+/// The log's columns of the desired wrench `w_d` (Fx, Fy, Fz in N, Tx, Ty, Tz in N m).
+pub const DEMAND_COLUMNS: [&str; 6] = [
+    "fx_d_n", "fy_d_n", "fz_d_n", "tx_d_n_m", "ty_d_n_m", "tz_d_n_m",
+];
+/// The log's columns of the unmet demand `w_d - A(alpha) F`, in the same order.
+pub const RESIDUAL_COLUMNS: [&str; 6] = [
+    "fx_res_n",
+    "fy_res_n",
+    "fz_res_n",
+    "tx_res_n_m",
+    "ty_res_n_m",
+    "tz_res_n_m",
+];
+
 /// The thruster names of `robot` as they appear in log columns (`thrust_NAME_n`): letters,
 /// digits and `_` (anything else becomes `_`), made unique by the thruster's number where
 /// two names would read the same.
@@ -94,21 +108,12 @@ pub fn log_columns(robot: &rauv_geometry::Robot) -> Vec<String> {
         "q_ref_rad_s",
         "r_ref_rad_s",
         "error_m",
-        "fx_d_n",
-        "fy_d_n",
-        "fz_d_n",
-        "tx_d_n_m",
-        "ty_d_n_m",
-        "tz_d_n_m",
-        "fx_res_n",
-        "fy_res_n",
-        "fz_res_n",
-        "tx_res_n_m",
-        "ty_res_n_m",
-        "tz_res_n_m",
     ]
-    .map(String::from)
-    .to_vec();
+    .iter()
+    .chain(&DEMAND_COLUMNS)
+    .chain(&RESIDUAL_COLUMNS)
+    .map(|s| s.to_string())
+    .collect();
     names.extend(thrusters.iter().map(|t| format!("thrust_{t}_n")));
     names.extend(thrusters.iter().map(|t| format!("pwm_{t}_us")));
     for j in 1..=joints {
