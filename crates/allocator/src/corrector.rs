@@ -51,18 +51,34 @@ impl Corrector {
             "weights must be finite and non-negative"
         );
         let rows = WRENCH + n;
-        let mut m = vec![0.0; rows * n];
-        for (j, &wf) in thrust_weights.iter().enumerate() {
-            m[j * rows + WRENCH + j] = wf;
-        }
         let mut ww = [0.0; WRENCH];
         ww.copy_from_slice(wrench_weights);
-        Self {
+        let mut corrector = Self {
             n,
             wrench_weights: ww,
-            m,
+            m: vec![0.0; rows * n],
             b: vec![0.0; rows],
             lsq: BoxLsq::new(rows, n),
+        };
+        corrector.set_thrust_weights(thrust_weights);
+        corrector
+    }
+
+    /// Replaces the thrust weights `W_F` (length `n`, `1/N` scale; the square roots of the
+    /// per-thruster costs `c_i` of `sum c_i F_i^2`) for the following solves. Allocates
+    /// nothing.
+    ///
+    /// # Panics
+    /// If `thrust_weights` does not have `n` entries.
+    pub fn set_thrust_weights(&mut self, thrust_weights: &[f64]) {
+        assert_eq!(
+            thrust_weights.len(),
+            self.n,
+            "thrust_weights must have n entries"
+        );
+        let rows = WRENCH + self.n;
+        for (j, &wf) in thrust_weights.iter().enumerate() {
+            self.m[j * rows + WRENCH + j] = wf;
         }
     }
 

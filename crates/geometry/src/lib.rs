@@ -24,5 +24,5 @@ mod toml_text;
 
 pub use error::GeometryError;
 pub use robot::{ColumnDerivatives, Joint, Mount, Pose, Robot};
-pub use thruster::{DeadZone, ThrusterModel};
+pub use thruster::{DeadZone, TableRow, ThrusterModel};
 pub use toml_text::{parse_toml, toml_error_line};

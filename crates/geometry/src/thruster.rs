@@ -241,6 +241,11 @@ impl ThrusterModel {
         [self.rows[0].pwm_us, self.rows[self.rows.len() - 1].pwm_us]
     }
 
+    /// The bench table's rows, sorted by PWM (SI units).
+    pub fn rows(&self) -> &[TableRow] {
+        &self.rows
+    }
+
     /// Smallest producible thrust magnitude on each side (N): [reverse (negative), forward].
     pub fn smallest_thrust_n(&self) -> [f64; 2] {
         [
