@@ -8,8 +8,9 @@ use crate::corrector::Corrector;
 use crate::error::{AllocError, ConfigError};
 use crate::lsq::LsqOutcome;
 use crate::predictor::{Linearisation, Predictor};
-use crate::settings::{Mode, Settings};
+use crate::settings::{DeadZoneSearch, Mode, Objective, Settings};
 use crate::supervisor::{fill_matrix, regularised_gram, Plan, Supervisor};
+use crate::thrust_cost::{BranchAndBound, PowerModel, SearchOutcome};
 
 /// Rows of a wrench.
 const WRENCH: usize = 6;
@@ -42,6 +43,20 @@ pub struct Status {
     /// multiplier limit per unit of wrench (near a singular configuration), so the part
     /// priced above it was left in the residual.
     pub price_capped: bool,
+    /// `exact` dead-zone search: box least-squares problems solved by the branch and
+    /// bound, over every search of the sample (the `electrical` objective runs several).
+    pub dead_zone_nodes: usize,
+    /// `exact` dead-zone search: a search reached [`Settings::dead_zone_max_nodes`] and
+    /// kept the best allocation it had found, which may not be the exact optimum.
+    pub node_limit_hit: bool,
+}
+
+impl Status {
+    /// Adds one corrector solve's iterations and iteration-cap flag.
+    fn count_corrector(&mut self, outcome: LsqOutcome) {
+        self.corrector_iterations += outcome.iterations;
+        self.iteration_limit_hit |= !outcome.converged;
+    }
 }
 
 /// The result of one step. Its vectors are allocated in [`Allocator::new`] and overwritten
@@ -62,6 +77,9 @@ pub struct Allocation {
     pub residual: Vector6<f64>,
     /// `||F||^2` of the commanded thrusts (N^2): the paper's energy-like criterion.
     pub energy: f64,
+    /// Electrical power of the commanded thrusts from the bench table (W), summed over the
+    /// thrusters.
+    pub power_w: f64,
     /// Per thruster: the commanded thrust is at its lower or upper limit.
     pub saturated: Vec<bool>,
     /// What the solvers did.
@@ -137,6 +155,19 @@ pub struct Allocator {
     corrected: Vec<f64>,
     /// A re-solve with pinned thrusts, before it is kept as the output.
     candidate: Vec<f64>,
+    /// The thruster-level cost: the exact dead-zone search, the electrical power model and
+    /// the current thrust weights of the `pinned` corrector.
+    search: BranchAndBound,
+    power: PowerModel,
+    weights: Vec<f64>,
+    /// Bounds of the dead-zone step (the thrust box, or one thruster pinned off).
+    base_lo: Vec<f64>,
+    base_hi: Vec<f64>,
+    /// The continuous optimum the dead-zone step starts from, its result, and the best
+    /// switch-off candidate of the electrical objective.
+    continuous: Vec<f64>,
+    dead_zone_best: Vec<f64>,
+    switched_off: Vec<f64>,
     out: Allocation,
 }
 
@@ -246,6 +277,7 @@ impl Allocator {
                 wrench_achieved: Vector6::zeros(),
                 residual: Vector6::zeros(),
                 energy: 0.0,
+                power_w: 0.0,
                 saturated: vec![false; n],
                 status: Status::default(),
             },
@@ -263,6 +295,14 @@ impl Allocator {
             pin_hi: vec![max_n; n],
             corrected: vec![0.0; n],
             candidate: vec![0.0; n],
+            search: BranchAndBound::new(n, &robot.thruster),
+            power: PowerModel::new(&robot.thruster),
+            weights: thrust_weights,
+            base_lo: vec![min_n; n],
+            base_hi: vec![max_n; n],
+            continuous: vec![0.0; n],
+            dead_zone_best: vec![0.0; n],
+            switched_off: vec![0.0; n],
             robot,
             settings,
         })
@@ -577,10 +617,8 @@ impl Allocator {
         Ok(())
     }
 
-    /// Corrector at `A(alpha_new)`, then dead-zone compensation: thrusts the thruster
-    /// cannot produce are pinned at their rounded value and the corrector is solved once
-    /// more, so the other thrusters make up the difference; with `round-to-min` also with
-    /// them pinned at zero; and no thrust at all. The cheapest candidate is kept.
+    /// Corrector at `A(alpha_new)`, then the dead zone (see [`Allocator::dead_zone`]) and,
+    /// with the `electrical` objective, the re-weighted solves.
     fn correct(&mut self, wrench: &Vector6<f64>, status: &mut Status) {
         let mut w: [f64; WRENCH] = (*wrench).into();
         self.corrected.copy_from_slice(&self.forces);
@@ -606,27 +644,68 @@ impl Allocator {
                 status.price_capped = true;
             }
         }
+        self.weights.fill(self.settings.thrust_weight);
+        self.pinned.set_thrust_weights(&self.weights);
+        self.base_lo.copy_from_slice(&self.f_lo);
+        self.base_hi.copy_from_slice(&self.f_hi);
+        self.continuous.copy_from_slice(&self.corrected);
+        self.dead_zone(&w, status);
+        self.out.forces_n.copy_from_slice(&self.dead_zone_best);
+        if self.settings.objective == Objective::Electrical {
+            self.electrical(&w, status);
+        }
+    }
+
+    /// The dead zone, from `continuous` (the optimum within `base_lo..base_hi` at the
+    /// `pinned` corrector's weights) into `dead_zone_best`.
+    ///
+    /// `exact`: the branch and bound of [`crate::thrust_cost`]. `candidates`: every
+    /// thrust that `ThrusterModel::compensate` changes is pinned at its rounded value and
+    /// the corrector is solved once more, so the other thrusters make up the difference;
+    /// with `round-to-min` also with them pinned at zero; and no thrust at all. The
+    /// cheapest candidate is kept.
+    fn dead_zone(&mut self, w: &[f64; WRENCH], status: &mut Status) {
         let thruster = &self.robot.thruster;
-        let mut any_pinned = false;
-        for i in 0..self.corrected.len() {
-            let f = self.corrected[i];
+        // Without a thrust inside the dead zone, the continuous optimum is the exact one.
+        if self.continuous.iter().all(|&f| thruster.compensate(f) == f) {
+            self.dead_zone_best.copy_from_slice(&self.continuous);
+            return;
+        }
+        if self.settings.dead_zone_search == DeadZoneSearch::Exact {
+            let SearchOutcome {
+                nodes,
+                iterations,
+                node_limit_hit,
+                iteration_limit_hit,
+            } = self.search.solve(
+                &mut self.pinned,
+                &self.a,
+                w,
+                [&self.base_lo, &self.base_hi],
+                &self.continuous,
+                self.settings.corrector_max_iterations,
+                self.settings.dead_zone_max_nodes,
+                &mut self.dead_zone_best,
+            );
+            status.dead_zone_nodes += nodes;
+            status.corrector_iterations += iterations;
+            status.node_limit_hit |= node_limit_hit;
+            status.iteration_limit_hit |= iteration_limit_hit;
+            return;
+        }
+        for i in 0..self.continuous.len() {
+            let f = self.continuous[i];
             let commanded = thruster.compensate(f);
             if commanded != f {
-                any_pinned = true;
                 self.pin_lo[i] = commanded;
                 self.pin_hi[i] = commanded;
             } else {
-                self.pin_lo[i] = self.f_lo[i];
-                self.pin_hi[i] = self.f_hi[i];
+                self.pin_lo[i] = self.base_lo[i];
+                self.pin_hi[i] = self.base_hi[i];
             }
         }
-        // Without a pinned thrust every thrust is already its own compensation.
-        if !any_pinned {
-            self.out.forces_n.copy_from_slice(&self.corrected);
-            return;
-        }
-        self.resolve_pinned(&w, status);
-        std::mem::swap(&mut self.out.forces_n, &mut self.candidate);
+        self.resolve_pinned(w, status);
+        std::mem::swap(&mut self.dead_zone_best, &mut self.candidate);
         if self.robot.thruster.dead_zone == DeadZone::RoundToMin {
             // Rounding every small thrust up can overshoot a small demand by more than the
             // demand itself (seven thrusters at their smallest thrust for a 0.5 N surge), so
@@ -637,7 +716,7 @@ impl Allocator {
                     (*lo, *hi) = (0.0, 0.0);
                 }
             }
-            self.resolve_pinned(&w, status);
+            self.resolve_pinned(w, status);
             self.keep_cheaper_candidate();
         }
         // A re-solve can push other thrusts into the dead zone, and their rounding can
@@ -645,6 +724,80 @@ impl Allocator {
         // no thrust at all is the last candidate.
         self.candidate.fill(0.0);
         self.keep_cheaper_candidate();
+    }
+
+    /// The `electrical` objective from the effort allocation in `out.forces_n`: up to
+    /// `electrical_iterations` re-weighted solves (thrust weights from the power model at
+    /// the best allocation so far, then the dead zone), each kept only if the electrical
+    /// value (table power plus the wrench error) falls; then each working thruster pinned
+    /// off in turn, the best kept if it lowers the value.
+    fn electrical(&mut self, w: &[f64; WRENCH], status: &mut Status) {
+        let mut best = self.electrical_value(&self.out.forces_n, w);
+        for _ in 0..self.settings.electrical_iterations {
+            self.reweight();
+            self.solve_continuous(w, status);
+            self.dead_zone(w, status);
+            let value = self.electrical_value(&self.dead_zone_best, w);
+            if value >= best {
+                break;
+            }
+            best = value;
+            std::mem::swap(&mut self.out.forces_n, &mut self.dead_zone_best);
+        }
+        self.reweight();
+        let mut switched = false;
+        for i in 0..self.out.forces_n.len() {
+            if self.out.forces_n[i] == 0.0 {
+                continue;
+            }
+            self.base_lo.copy_from_slice(&self.f_lo);
+            self.base_hi.copy_from_slice(&self.f_hi);
+            (self.base_lo[i], self.base_hi[i]) = (0.0, 0.0);
+            self.solve_continuous(w, status);
+            self.dead_zone(w, status);
+            let value = self.electrical_value(&self.dead_zone_best, w);
+            if value < best {
+                best = value;
+                switched = true;
+                std::mem::swap(&mut self.switched_off, &mut self.dead_zone_best);
+            }
+        }
+        if switched {
+            self.out.forces_n.copy_from_slice(&self.switched_off);
+        }
+    }
+
+    /// The `pinned` corrector's thrust weights from the power model at `out.forces_n`.
+    fn reweight(&mut self) {
+        for (weight, &f) in self.weights.iter_mut().zip(&self.out.forces_n) {
+            *weight = self.power.weight(f).sqrt();
+        }
+        self.pinned.set_thrust_weights(&self.weights);
+    }
+
+    /// The `pinned` corrector within `base_lo..base_hi` from `corrected`, into
+    /// `continuous`.
+    fn solve_continuous(&mut self, w: &[f64; WRENCH], status: &mut Status) {
+        self.continuous.copy_from_slice(&self.corrected);
+        let outcome = self.pinned.solve(
+            &self.a,
+            w,
+            &self.base_lo,
+            &self.base_hi,
+            &mut self.continuous,
+            self.settings.corrector_max_iterations,
+        );
+        status.count_corrector(outcome);
+    }
+
+    /// Table power of `forces` (W) plus the wrench error `||W_B (A F - w)||^2`.
+    fn electrical_value(&self, forces: &[f64], w: &[f64; WRENCH]) -> f64 {
+        let power: f64 = forces.iter().map(|&f| self.robot.thruster.power_w(f)).sum();
+        let made = wrench_made(&self.a, forces);
+        let error: f64 = (0..WRENCH)
+            .map(|k| (self.settings.wrench_weights[k] * (made[k] - w[k])).powi(2))
+            .sum();
+        power + error
     }
 
     /// The main corrector at `A(alpha_new)` for the demand `w`, from `corrected` (the warm
@@ -658,21 +811,20 @@ impl Allocator {
             &mut self.corrected,
             self.settings.corrector_max_iterations,
         );
-        status.corrector_iterations += outcome.iterations;
-        status.iteration_limit_hit |= !outcome.converged;
+        status.count_corrector(outcome);
     }
 
-    /// Keeps `candidate` as the output if eq. (15)'s objective is lower there.
+    /// Keeps `candidate` as the dead zone's result if eq. (15)'s objective is lower there.
     fn keep_cheaper_candidate(&mut self) {
-        if self.pinned.objective(&self.candidate) < self.pinned.objective(&self.out.forces_n) {
-            std::mem::swap(&mut self.out.forces_n, &mut self.candidate);
+        if self.pinned.objective(&self.candidate) < self.pinned.objective(&self.dead_zone_best) {
+            std::mem::swap(&mut self.dead_zone_best, &mut self.candidate);
         }
     }
 
-    /// The corrector re-solved from its first solution with the thrusts pinned in
+    /// The corrector re-solved from the continuous optimum with the thrusts pinned in
     /// `pin_lo`/`pin_hi`, compensated, in `candidate`.
     fn resolve_pinned(&mut self, w: &[f64; WRENCH], status: &mut Status) {
-        self.candidate.copy_from_slice(&self.corrected);
+        self.candidate.copy_from_slice(&self.continuous);
         let outcome = self.pinned.solve(
             &self.a,
             w,
@@ -681,8 +833,7 @@ impl Allocator {
             &mut self.candidate,
             self.settings.corrector_max_iterations,
         );
-        status.corrector_iterations += outcome.iterations;
-        status.iteration_limit_hit |= !outcome.converged;
+        status.count_corrector(outcome);
         for f in &mut self.candidate {
             *f = self.robot.thruster.compensate(*f);
         }
@@ -742,6 +893,11 @@ impl Allocator {
         out.wrench_achieved = achieved;
         out.residual = wrench - achieved;
         out.energy = out.forces_n.iter().map(|f| f * f).sum();
+        out.power_w = out
+            .forces_n
+            .iter()
+            .map(|&f| self.robot.thruster.power_w(f))
+            .sum();
         out.status = status;
         Ok(())
     }

@@ -22,6 +22,7 @@
 pub mod corrector;
 pub mod lsq;
 pub mod reference;
+pub mod thrust_cost;
 
 // The allocator (predictor + corrector + modes) and its settings and errors.
 mod allocator;
@@ -32,4 +33,4 @@ mod supervisor;
 
 pub use allocator::{Allocation, Allocator, Status};
 pub use error::{AllocError, ConfigError};
-pub use settings::{Mode, Settings, SupervisorSettings};
+pub use settings::{DeadZoneSearch, Mode, Objective, Settings, SupervisorSettings};

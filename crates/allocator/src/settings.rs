@@ -74,6 +74,76 @@ impl FromStr for Mode {
     }
 }
 
+/// What the thrusts minimise (besides the wrench error `||W_B (A F - w)||^2`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Objective {
+    /// `||W_F F||^2`, the paper's energy-like criterion.
+    #[default]
+    Effort,
+    /// The thrusters' summed electrical power from the robot's bench table (W), with the
+    /// dead zone respected: re-weighted least squares from the effort solution, then each
+    /// working thruster tried switched off (see `docs/allocator.md`).
+    Electrical,
+}
+
+/// How the corrector honours the thruster dead zone (a thrust is 0 or at least the table's
+/// smallest on its side).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum DeadZoneSearch {
+    /// Three candidates after the continuous solve (rounded as the thruster model's
+    /// `dead_zone` says and re-solved, pinned at zero and re-solved, no thrust): bounded and
+    /// cheap, not exact.
+    #[default]
+    Candidates,
+    /// Branch and bound over the thrusters inside the dead zone (each off, forward or
+    /// reverse), the box relaxation as the bound: the exact optimum of the mixed-integer
+    /// problem unless [`Settings::dead_zone_max_nodes`] stops it first.
+    Exact,
+}
+
+/// A name list of a kebab-case enum for error messages and `FromStr`.
+macro_rules! named_enum {
+    ($ty:ty, $($variant:path => $name:literal),+ $(,)?) => {
+        impl $ty {
+            /// The name used in files and on the command line (kebab-case).
+            pub fn name(self) -> &'static str {
+                match self {
+                    $($variant => $name,)+
+                }
+            }
+        }
+
+        impl fmt::Display for $ty {
+            fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                f.write_str(self.name())
+            }
+        }
+
+        impl FromStr for $ty {
+            type Err = String;
+
+            fn from_str(s: &str) -> Result<Self, Self::Err> {
+                match s {
+                    $($name => Ok($variant),)+
+                    _ => Err(format!(
+                        "unknown value `{s}` (expected {})",
+                        [$($name),+].join(" or ")
+                    )),
+                }
+            }
+        }
+    };
+}
+
+named_enum!(Objective, Objective::Effort => "effort", Objective::Electrical => "electrical");
+named_enum!(
+    DeadZoneSearch,
+    DeadZoneSearch::Candidates => "candidates",
+    DeadZoneSearch::Exact => "exact",
+);
+
 /// Everything the allocator needs besides the robot. Defaults suit the karst robot with
 /// T200 thrusters (forces of tens of N, torques of a few N m).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -119,6 +189,17 @@ pub struct Settings {
     /// `pinv` mode: damping delta (N^2, N^2 m^2 scale) in `A^T (A A^T + delta I)^-1`, which
     /// keeps the inverse defined where A loses rank (e.g. 45/45 on karst). Default 1e-12.
     pub pinv_damping: f64,
+    /// What the thrusts minimise. Default: `effort`.
+    pub objective: Objective,
+    /// How the dead zone is honoured. Default: `candidates`.
+    pub dead_zone_search: DeadZoneSearch,
+    /// `exact` search: most box least-squares problems (nodes) one search solves; at the cap
+    /// the best allocation found is kept and `Status::node_limit_hit` set. Default 500 (small
+    /// demands took at most 49 nodes on karst and 211 on the 8-thruster bluerov2-heavy).
+    pub dead_zone_max_nodes: usize,
+    /// `electrical` objective: most re-weighted solves before the switch-off candidates.
+    /// Default 3.
+    pub electrical_iterations: usize,
     /// The status reports the predictor's slack as active when one of its components
     /// exceeds this (N or N m). It is never exactly zero: `s = -lambda / rho`. Default 1e-3.
     pub slack_active_threshold: f64,
@@ -198,6 +279,10 @@ impl Default for Settings {
             converged_max_iterations: 30,
             converged_step_tolerance: 1e-9,
             pinv_damping: 1e-12,
+            objective: Objective::Effort,
+            dead_zone_search: DeadZoneSearch::Candidates,
+            dead_zone_max_nodes: 500,
+            electrical_iterations: 3,
             slack_active_threshold: 1e-3,
             supervisor: SupervisorSettings::default(),
         }
@@ -245,6 +330,7 @@ impl Settings {
         at_least_one("predictor_max_iterations", self.predictor_max_iterations)?;
         at_least_one("corrector_max_iterations", self.corrector_max_iterations)?;
         at_least_one("converged_max_iterations", self.converged_max_iterations)?;
+        at_least_one("dead_zone_max_nodes", self.dead_zone_max_nodes)?;
         let sup = &self.supervisor;
         positive("supervisor.horizon_s", sup.horizon_s)?;
         positive("supervisor.basin_radius_deg", sup.basin_radius_deg)?;
@@ -315,11 +401,20 @@ mod tests {
             assert_eq!(mode.name().parse::<Mode>().unwrap(), mode);
         }
         assert!("bogus".parse::<Mode>().is_err());
+        for objective in [Objective::Effort, Objective::Electrical] {
+            assert_eq!(objective.name().parse::<Objective>().unwrap(), objective);
+        }
+        for search in [DeadZoneSearch::Candidates, DeadZoneSearch::Exact] {
+            assert_eq!(search.name().parse::<DeadZoneSearch>().unwrap(), search);
+        }
+        let error = "watts".parse::<Objective>().unwrap_err();
+        assert!(error.contains("effort or electrical"), "{error}");
     }
 
     #[test]
     fn bad_values_are_rejected() {
-        let cases: [fn(&mut Settings); 13] = [
+        let cases: [fn(&mut Settings); 14] = [
+            |s| s.dead_zone_max_nodes = 0,
             |s| s.dt_s = 0.0,
             |s| s.slack_weight = f64::NAN,
             |s| s.wrench_weights[3] = -1.0,

@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{jalpha_fd, karst, wrench_of};
+use common::{corrector_objective, jalpha_fd, karst, wrench_of};
 use nalgebra::{DMatrix, DVector, Vector6};
 use proptest::prelude::*;
 use proptest::test_runner::FileFailurePersistence;
@@ -335,19 +335,6 @@ fn saturation_and_residual_are_reported() {
         .unwrap();
     assert!(out.saturated.iter().any(|&s| s));
     assert!(out.residual[0] > 500.0);
-}
-
-/// Eq. (15)'s objective `||W_F F||^2 + ||W_B (A F - w)||^2` at the thrusts `forces`.
-fn corrector_objective(robot: &Robot, alpha: &[f64], forces: &[f64], w: &Vector6<f64>) -> f64 {
-    let s = Settings::default();
-    let wrench_error = wrench_of(robot, alpha, forces) - w;
-    let thrust_part: f64 = forces.iter().map(|f| (s.thrust_weight * f).powi(2)).sum();
-    let wrench_part: f64 = wrench_error
-        .iter()
-        .zip(&s.wrench_weights)
-        .map(|(e, wb)| (wb * e).powi(2))
-        .sum();
-    thrust_part + wrench_part
 }
 
 proptest! {

@@ -71,3 +71,57 @@ fn steps_allocate_nothing_in_any_mode() {
         }
     }
 }
+
+/// The thruster-level cost's paths allocate nothing either: the exact dead-zone search
+/// (with a node cap that stops it), the electrical objective with either search.
+#[test]
+fn thrust_cost_paths_allocate_nothing() {
+    use rauv_allocator::{DeadZoneSearch, Objective};
+    assert!(rauv_testkit::counter_works());
+    let robot = common::karst();
+    let variants = [
+        (DeadZoneSearch::Exact, Objective::Effort, 200),
+        (DeadZoneSearch::Exact, Objective::Effort, 3),
+        (DeadZoneSearch::Exact, Objective::Electrical, 200),
+        (DeadZoneSearch::Candidates, Objective::Electrical, 200),
+    ];
+    for mode in [Mode::Fixed, Mode::Dynamic] {
+        for (search, objective, max_nodes) in variants {
+            let settings = Settings {
+                mode,
+                dead_zone_search: search,
+                objective,
+                dead_zone_max_nodes: max_nodes,
+                ..Settings::default()
+            };
+            let mut allocator = Allocator::new(robot.clone(), settings).unwrap();
+            allocator.reset(&[1.2, 1.2]).unwrap();
+            allocator.step(&wrenches()[0]).unwrap(); // warm-up
+            let (mut searched, mut capped) = (0, 0);
+            let (count, ()) = rauv_testkit::allocations_during(|| {
+                for k in 0..60 {
+                    let phase = k as f64;
+                    let w = Vector6::new(
+                        phase.sin(),
+                        0.5 * (0.7 * phase).cos(),
+                        0.8 * (1.3 * phase).sin(),
+                        0.05 * phase.cos(),
+                        0.1 * (0.4 * phase).sin(),
+                        0.05,
+                    );
+                    let out = allocator.step(&w).unwrap();
+                    searched += usize::from(out.status.dead_zone_nodes > 0);
+                    capped += usize::from(out.status.node_limit_hit);
+                }
+            });
+            let label = format!("{mode} {search} {objective} cap {max_nodes}");
+            assert_eq!(count, 0, "{label} allocated");
+            if search == DeadZoneSearch::Exact {
+                assert!(searched > 10, "{label}: {searched} samples searched");
+            }
+            if max_nodes == 3 {
+                assert!(capped > 0, "{label}: the cap never stopped a search");
+            }
+        }
+    }
+}

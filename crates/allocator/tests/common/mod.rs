@@ -66,6 +66,20 @@ pub fn hessian_fd(
     hess
 }
 
+/// Eq. (15)'s objective `||W_F F||^2 + ||W_B (A F - w)||^2` at the thrusts `forces`, with
+/// the default weights, written out independently of the corrector.
+pub fn corrector_objective(robot: &Robot, alpha: &[f64], forces: &[f64], w: &Vector6<f64>) -> f64 {
+    let s = rauv_allocator::Settings::default();
+    let wrench_error = wrench_of(robot, alpha, forces) - w;
+    let thrust_part: f64 = forces.iter().map(|f| (s.thrust_weight * f).powi(2)).sum();
+    let wrench_part: f64 = wrench_error
+        .iter()
+        .zip(&s.wrench_weights)
+        .map(|(e, wb)| (wb * e).powi(2))
+        .sum();
+    thrust_part + wrench_part
+}
+
 /// A tiny deterministic generator (xorshift64) for test data outside proptest.
 pub struct Rng(pub u64);
 

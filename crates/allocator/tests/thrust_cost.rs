@@ -1,0 +1,424 @@
+//! The thruster-level cost against independent references: the exact dead zone against
+//! brute force over every on/off/sign pattern, and the electrical objective against the
+//! exact minimum of the bench table's power (an LP per pattern, through Clarabel).
+
+mod common;
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::SupportedConeT;
+use common::{corrector_objective, karst, shipped_robot, wrench_of, Rng};
+use nalgebra::Vector6;
+use rauv_allocator::corrector::Corrector;
+use rauv_allocator::reference::solve_conic;
+use rauv_allocator::{Allocation, Allocator, DeadZoneSearch, Mode, Objective, Settings};
+use rauv_geometry::Robot;
+
+/// Where a thruster is in a pattern.
+#[derive(Clone, Copy, PartialEq)]
+enum State {
+    Off,
+    Forward,
+    Reverse,
+}
+
+/// Pattern number `k` of `3^n` (base-3 digits).
+fn pattern(mut k: usize, n: usize) -> Vec<State> {
+    (0..n)
+        .map(|_| {
+            let s = [State::Off, State::Forward, State::Reverse][k % 3];
+            k /= 3;
+            s
+        })
+        .collect()
+}
+
+/// `[lo, hi]` of a thruster in a state.
+fn state_bounds(robot: &Robot, state: State) -> [f64; 2] {
+    let t = &robot.thruster;
+    let [reverse, forward] = t.smallest_thrust_n();
+    match state {
+        State::Off => [0.0, 0.0],
+        State::Forward => [forward, t.max_thrust_n()],
+        State::Reverse => [t.min_thrust_n(), reverse],
+    }
+}
+
+/// The best of all `3^n` patterns, each a box QP solved cold: (objective, thrusts).
+fn brute_force(robot: &Robot, alpha: &[f64], w: &Vector6<f64>) -> (f64, Vec<f64>) {
+    let s = Settings::default();
+    let n = robot.thruster_count();
+    let a = robot.configuration_matrix(alpha);
+    let wrench: [f64; 6] = (*w).into();
+    let mut best = (f64::INFINITY, vec![0.0; n]);
+    let (mut lo, mut hi) = (vec![0.0; n], vec![0.0; n]);
+    for k in 0..3usize.pow(n as u32) {
+        for (i, state) in pattern(k, n).into_iter().enumerate() {
+            [lo[i], hi[i]] = state_bounds(robot, state);
+        }
+        let mut corrector = Corrector::new(n, &vec![s.thrust_weight; n], &s.wrench_weights);
+        let mut f = vec![0.0; n];
+        assert!(
+            corrector
+                .solve(a.as_slice(), &wrench, &lo, &hi, &mut f, 200)
+                .converged
+        );
+        let value = corrector_objective(robot, alpha, &f, w);
+        if value < best.0 {
+            best = (value, f);
+        }
+    }
+    best
+}
+
+fn settings(search: DeadZoneSearch, objective: Objective) -> Settings {
+    Settings {
+        mode: Mode::Fixed,
+        dead_zone_search: search,
+        objective,
+        ..Settings::default()
+    }
+}
+
+/// One fixed-angle step.
+fn allocate(robot: &Robot, settings: Settings, alpha: &[f64], w: &Vector6<f64>) -> Allocation {
+    let mut allocator = Allocator::new(robot.clone(), settings).unwrap();
+    allocator.reset(alpha).unwrap();
+    allocator.step(w).unwrap().clone()
+}
+
+/// Torque (N m) per newton of force in the random demands: about the lever arm of karst's
+/// thrusters, so that torques ask about as much thrust as forces.
+const TORQUE_ARM_M: f64 = 0.2;
+
+/// A force of random direction and a magnitude uniform in `[lo, hi]` (N), with a torque of
+/// random direction up to `TORQUE_ARM_M` times that magnitude.
+fn random_demand(rng: &mut Rng, lo: f64, hi: f64) -> Vector6<f64> {
+    let mut unit = || nalgebra::Vector3::from_fn(|_, _| rng.uniform(-1.0, 1.0)).normalize();
+    let (force, torque) = (unit(), unit());
+    let size = rng.uniform(lo, hi);
+    let arm = TORQUE_ARM_M * rng.uniform(0.0, 1.0);
+    let (f, t) = (force * size, torque * size * arm);
+    Vector6::new(f[0], f[1], f[2], t[0], t[1], t[2])
+}
+
+/// Every thrust is zero or at least the smallest on its side.
+fn producible(robot: &Robot, forces: &[f64]) -> bool {
+    let [reverse, forward] = robot.thruster.smallest_thrust_n();
+    forces
+        .iter()
+        .all(|&f| f == 0.0 || f >= forward || f <= reverse)
+}
+
+/// A node cap no search on 8 thrusters reaches: `(3^9 - 1) / 2` nodes at most.
+const NO_NODE_CAP: usize = 10_000;
+
+/// Small demands at fixed angles: the exact search equals the best of all `3^n` patterns
+/// to 1e-9 relative. Returns how many demands needed the search (some thrust in the dead
+/// zone) so the caller can check the comparison was not vacuous.
+fn exact_equals_brute_force(robot: &Robot, demands: usize, seed: u64) -> usize {
+    let mut rng = Rng(seed);
+    let mut searched = 0;
+    let mut nodes = Vec::new();
+    for _ in 0..demands {
+        let alpha: Vec<f64> = robot
+            .joints
+            .iter()
+            .map(|j| rng.uniform(j.min_rad, j.max_rad))
+            .collect();
+        let w = random_demand(&mut rng, 0.2, 4.0);
+        let out = allocate(
+            robot,
+            Settings {
+                dead_zone_max_nodes: NO_NODE_CAP,
+                ..settings(DeadZoneSearch::Exact, Objective::Effort)
+            },
+            &alpha,
+            &w,
+        );
+        assert!(!out.status.node_limit_hit);
+        nodes.push(out.status.dead_zone_nodes);
+        assert!(producible(robot, &out.forces_n), "{:?}", out.forces_n);
+        searched += usize::from(out.status.dead_zone_nodes > 0);
+        let ours = corrector_objective(robot, &alpha, &out.forces_n, &w);
+        let (best, _) = brute_force(robot, &alpha, &w);
+        assert!(
+            (ours - best).abs() <= 1e-9 * best,
+            "exact {ours} vs brute force {best} for {w:?} at {alpha:?}"
+        );
+    }
+    nodes.sort_unstable();
+    eprintln!(
+        "{}: nodes per search median {}, p90 {}, max {}",
+        robot.name,
+        nodes[nodes.len() / 2],
+        nodes[nodes.len() * 9 / 10],
+        nodes[nodes.len() - 1]
+    );
+    searched
+}
+
+#[test]
+fn exact_dead_zone_equals_brute_force_on_karst() {
+    let searched = exact_equals_brute_force(&karst(), 12, 0x0DD_5EED);
+    assert!(searched >= 6, "only {searched} of 12 demands searched");
+}
+
+#[test]
+fn exact_dead_zone_equals_brute_force_on_bluerov2_heavy() {
+    let robot = shipped_robot("bluerov2-heavy");
+    assert_eq!(robot.thruster_count(), 8);
+    let searched = exact_equals_brute_force(&robot, 3, 0xB10E);
+    assert!(searched >= 2, "only {searched} of 3 demands searched");
+}
+
+#[test]
+#[ignore = "about a minute in release: 200 karst and 40 bluerov2-heavy demands"]
+fn exact_dead_zone_equals_brute_force_many() {
+    let searched = exact_equals_brute_force(&karst(), 200, 1);
+    eprintln!("karst: {searched} of 200 demands searched");
+    let robot = shipped_robot("bluerov2-heavy");
+    let searched = exact_equals_brute_force(&robot, 40, 2);
+    eprintln!("bluerov2-heavy: {searched} of 40 demands searched");
+}
+
+/// Small demands (0.2-4 N) at 70/70 that the exact problem meets: the share that a search
+/// meets (residual <= 1e-4 N) with `||F||^2` within 1 % of the exact optimum.
+fn share_met_at_70_70(search: DeadZoneSearch, demands: usize) -> (usize, usize) {
+    let robot = karst();
+    let alpha = [70f64.to_radians(); 2];
+    let mut rng = Rng(0x7070);
+    let (mut meetable, mut met) = (0, 0);
+    for _ in 0..demands {
+        let w = random_demand(&mut rng, 0.2, 4.0);
+        let (_, exact) = brute_force(&robot, &alpha, &w);
+        if (wrench_of(&robot, &alpha, &exact) - w).norm() > 1e-4 {
+            continue;
+        }
+        meetable += 1;
+        let out = allocate(&robot, settings(search, Objective::Effort), &alpha, &w);
+        let effort = |f: &[f64]| f.iter().map(|f| f * f).sum::<f64>();
+        if out.residual_norm() <= 1e-4 && effort(&out.forces_n) <= 1.01 * effort(&exact) {
+            met += 1;
+        }
+    }
+    (met, meetable)
+}
+
+#[test]
+fn exact_dead_zone_meets_small_demands_at_70_70() {
+    let (met, meetable) = share_met_at_70_70(DeadZoneSearch::Exact, 40);
+    assert!(meetable >= 20, "only {meetable} of 40 demands meetable");
+    assert!(
+        met as f64 >= 0.95 * meetable as f64,
+        "exact: {met} of {meetable} met"
+    );
+    let (met, meetable) = share_met_at_70_70(DeadZoneSearch::Candidates, 40);
+    eprintln!("candidates: {met} of {meetable} met");
+}
+
+// ---------------------------------------------------------------------------------------
+// The electrical objective against the exact minimum of the table's power.
+// ---------------------------------------------------------------------------------------
+
+/// The lower convex envelope of one side of the table, `(|F|, P)` from the smallest thrust
+/// to the largest, by gift wrapping (each next point the one of least slope).
+fn envelope(robot: &Robot, sign: f64) -> Vec<(f64, f64)> {
+    let smallest = robot.thruster.smallest_thrust_n()[usize::from(sign > 0.0)].abs();
+    let mut points: Vec<(f64, f64)> = robot
+        .thruster
+        .rows()
+        .iter()
+        .filter(|r| sign * r.thrust_n >= smallest)
+        .map(|r| (sign * r.thrust_n, r.power_w))
+        .collect();
+    points.sort_by(|p, q| p.0.total_cmp(&q.0).then(p.1.total_cmp(&q.1)));
+    let mut hull = vec![points[0]];
+    let mut at = 0;
+    while at + 1 < points.len() {
+        let (t0, p0) = points[at];
+        let next = (at + 1..points.len())
+            .filter(|&k| points[k].0 > t0)
+            .min_by(|&j, &k| {
+                let slope = |k: usize| (points[k].1 - p0) / (points[k].0 - t0);
+                // The farthest point among equal slopes, so the hull has no collinear points.
+                slope(j).total_cmp(&slope(k)).then(k.cmp(&j))
+            })
+            .expect("a point beyond");
+        hull.push(points[next]);
+        at = next;
+    }
+    hull
+}
+
+/// The least summed power of `A F = w` over the pattern `states`, with each working
+/// thruster's power the envelope of its side: an LP (variables `F`, then the power `t`
+/// of each thruster). `None` when the pattern cannot meet `w` (or Clarabel fails).
+fn pattern_lp(
+    robot: &Robot,
+    alpha: &[f64],
+    w: &Vector6<f64>,
+    states: &[State],
+    envelopes: &[Vec<(f64, f64)>; 2],
+) -> Option<Vec<f64>> {
+    let n = states.len();
+    let a = robot.configuration_matrix(alpha);
+    let (mut ri, mut ci, mut vals, mut rhs) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let mut row = |entries: &[(usize, f64)], b: f64, rhs: &mut Vec<f64>| {
+        for &(c, v) in entries {
+            ri.push(rhs.len());
+            ci.push(c);
+            vals.push(v);
+        }
+        rhs.push(b);
+    };
+    for k in 0..6 {
+        let entries: Vec<(usize, f64)> = (0..n).map(|i| (i, a[(k, i)])).collect();
+        row(&entries, w[k], &mut rhs);
+    }
+    for (i, &state) in states.iter().enumerate() {
+        if state == State::Off {
+            row(&[(i, 1.0)], 0.0, &mut rhs);
+            row(&[(n + i, 1.0)], 0.0, &mut rhs);
+        }
+    }
+    let zero = rhs.len();
+    for (i, &state) in states.iter().enumerate() {
+        let sign = match state {
+            State::Off => continue,
+            State::Forward => 1.0,
+            State::Reverse => -1.0,
+        };
+        let env = &envelopes[usize::from(sign > 0.0)];
+        // smallest <= sign F <= largest
+        row(&[(i, -sign)], -env[0].0, &mut rhs);
+        row(&[(i, sign)], env[env.len() - 1].0, &mut rhs);
+        // t >= p0 + k (sign F - t0) on every segment
+        for seg in env.windows(2) {
+            let k = (seg[1].1 - seg[0].1) / (seg[1].0 - seg[0].0);
+            row(
+                &[(i, k * sign), (n + i, -1.0)],
+                k * seg[0].0 - seg[0].1,
+                &mut rhs,
+            );
+        }
+    }
+    let m = rhs.len();
+    let a_mat = CscMatrix::new_from_triplets(m, 2 * n, ri, ci, vals);
+    let p = CscMatrix::zeros((2 * n, 2 * n));
+    let q: Vec<f64> = (0..2 * n).map(|j| if j < n { 0.0 } else { 1.0 }).collect();
+    let cones = [
+        SupportedConeT::ZeroConeT(zero),
+        SupportedConeT::NonnegativeConeT(m - zero),
+    ];
+    solve_conic(&p, &q, &a_mat, &rhs, &cones, &[1e-10, 1e-8], 200)
+        .ok()
+        .map(|x| x[..n].to_vec())
+}
+
+/// The exact minimum of the table's summed power meeting `w` with the dead zone respected,
+/// bracketed: (lower bound from the envelopes, the best table power at an LP solution).
+/// Patterns with fewer working thrusters than 6 cannot meet a generic demand and are
+/// skipped.
+fn electrical_minimum(robot: &Robot, alpha: &[f64], w: &Vector6<f64>) -> (f64, f64) {
+    let n = robot.thruster_count();
+    let envelopes = [envelope(robot, -1.0), envelope(robot, 1.0)];
+    let (mut lower, mut upper) = (f64::INFINITY, f64::INFINITY);
+    for k in 0..3usize.pow(n as u32) {
+        let states = pattern(k, n);
+        if states.iter().filter(|&&s| s != State::Off).count() < 6 {
+            continue;
+        }
+        let Some(f) = pattern_lp(robot, alpha, w, &states, &envelopes) else {
+            continue;
+        };
+        let env_power: f64 = f
+            .iter()
+            .map(|&f| {
+                if f == 0.0 {
+                    return 0.0;
+                }
+                let env = &envelopes[usize::from(f > 0.0)];
+                let t = f.abs();
+                let s = env
+                    .windows(2)
+                    .find(|s| t <= s[1].0)
+                    .unwrap_or(&env[env.len() - 2..]);
+                s[0].1 + (s[1].1 - s[0].1) * (t - s[0].0) / (s[1].0 - s[0].0)
+            })
+            .sum();
+        let table_power: f64 = f
+            .iter()
+            .map(|&f| robot.thruster.power_w(if f.abs() < 1e-9 { 0.0 } else { f }))
+            .sum();
+        lower = lower.min(env_power);
+        upper = upper.min(table_power);
+    }
+    (lower, upper)
+}
+
+/// Demands of 1-15 N at 70/70: the electrical objective's power against the exact minimum
+/// (median gap), and never above the effort objective's. Returns the sorted gaps.
+fn electrical_gaps(demands: usize, seed: u64) -> Vec<f64> {
+    let robot = karst();
+    let alpha = [70f64.to_radians(); 2];
+    let mut rng = Rng(seed);
+    let mut gaps = Vec::new();
+    let mut bracket: f64 = 0.0;
+    for _ in 0..demands {
+        let w = random_demand(&mut rng, 1.0, 15.0);
+        let electrical = allocate(
+            &robot,
+            settings(DeadZoneSearch::Exact, Objective::Electrical),
+            &alpha,
+            &w,
+        );
+        let effort = allocate(
+            &robot,
+            settings(DeadZoneSearch::Exact, Objective::Effort),
+            &alpha,
+            &w,
+        );
+        if effort.residual_norm() > 1e-4 {
+            continue; // not attainable with the dead zone
+        }
+        assert!(electrical.residual_norm() <= 1e-4, "{w:?} not met");
+        // Both also pay the wrench error W_B^2 |A F - w|^2 (about 1e-8 at W_B = 1e5), which
+        // the electrical objective may trade for microwatts.
+        assert!(
+            electrical.power_w <= effort.power_w * (1.0 + 1e-6),
+            "electrical {} W > effort {} W for {w:?}",
+            electrical.power_w,
+            effort.power_w
+        );
+        let (lower, upper) = electrical_minimum(&robot, &alpha, &w);
+        bracket = bracket.max(upper / lower - 1.0);
+        gaps.push(electrical.power_w / upper - 1.0);
+    }
+    gaps.sort_by(f64::total_cmp);
+    eprintln!(
+        "electrical vs exact minimum over {} demands: median {:+.3} %, worst {:+.3} %, \
+         best {:+.3} %; the exact minimum is bracketed to {:.3} % (envelope LP)",
+        gaps.len(),
+        100.0 * gaps[gaps.len() / 2],
+        100.0 * gaps[gaps.len() - 1],
+        100.0 * gaps[0],
+        100.0 * bracket
+    );
+    gaps
+}
+
+#[test]
+fn electrical_objective_is_near_the_exact_minimum() {
+    let gaps = electrical_gaps(8, 0xE1EC);
+    assert!(gaps.len() >= 6, "only {} demands attainable", gaps.len());
+    let median = gaps[gaps.len() / 2];
+    assert!(median <= 0.005, "median gap {median}");
+}
+
+#[test]
+#[ignore = "a few minutes: 100 demands, each 576 Clarabel LPs"]
+fn electrical_objective_is_near_the_exact_minimum_many() {
+    let gaps = electrical_gaps(100, 0xE1EC7);
+    let median = gaps[gaps.len() / 2];
+    assert!(median <= 0.005, "median gap {median}");
+}
