@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use clap::Args;
 use nalgebra::Vector6;
-use rauv_allocator::{Allocator, Mode, Settings};
+use rauv_allocator::{Allocator, DeadZoneSearch, Mode, Objective, Settings};
 use serde::Serialize;
 
 use crate::{load_robot, parse_angles, parse_numbers};
@@ -31,11 +31,21 @@ pub struct AllocateArgs {
     /// converged. Default dynamic.
     #[arg(long, allow_hyphen_values = true, default_value = "dynamic")]
     mode: String,
+    /// What the thrusts minimise: effort (||F||^2, the paper's) or electrical (the bench
+    /// table's power). Default effort.
+    #[arg(long, allow_hyphen_values = true, default_value = "effort")]
+    objective: String,
+    /// How the dead zone is honoured: candidates (bounded heuristic) or exact (branch and
+    /// bound). Default candidates.
+    #[arg(long, allow_hyphen_values = true, default_value = "candidates")]
+    dead_zone_search: String,
 }
 
 #[derive(Serialize)]
 struct AllocateReport {
     mode: String,
+    objective: String,
+    dead_zone_search: String,
     alpha_deg: Vec<f64>,
     forces_n: Vec<f64>,
     pwm_us: Vec<f64>,
@@ -43,8 +53,14 @@ struct AllocateReport {
     /// Norm of the unallocated wrench.
     residual: f64,
     energy: f64,
+    /// Electrical power of the thrusts from the bench table (W).
+    power_w: f64,
     saturated: Vec<bool>,
     steps: usize,
+    /// Box least-squares problems of the exact dead-zone search in the last sample.
+    dead_zone_nodes: usize,
+    /// The exact search stopped at its node cap in the last sample.
+    node_limit_hit: bool,
 }
 
 /// Runs `rauv allocate`.
@@ -57,6 +73,14 @@ pub fn allocate(args: AllocateArgs) -> Result<()> {
         .mode
         .parse()
         .map_err(|e: String| anyhow::anyhow!("--mode: {e}"))?;
+    let objective: Objective = args
+        .objective
+        .parse()
+        .map_err(|e: String| anyhow::anyhow!("--objective: {e}"))?;
+    let dead_zone_search: DeadZoneSearch = args
+        .dead_zone_search
+        .parse()
+        .map_err(|e: String| anyhow::anyhow!("--dead-zone-search: {e}"))?;
     let steps: usize = args
         .steps
         .trim()
@@ -72,6 +96,8 @@ pub fn allocate(args: AllocateArgs) -> Result<()> {
     let wrench = Vector6::from_column_slice(&parse_numbers("wrench", &args.wrench, 6)?);
     let settings = Settings {
         mode,
+        objective,
+        dead_zone_search,
         ..Settings::default()
     };
     let mut allocator = Allocator::new(robot, settings)?;
@@ -85,14 +111,19 @@ pub fn allocate(args: AllocateArgs) -> Result<()> {
     let out = allocator.step(&wrench)?;
     let report = AllocateReport {
         mode: mode.name().to_string(),
+        objective: objective.name().to_string(),
+        dead_zone_search: dead_zone_search.name().to_string(),
         alpha_deg: out.alpha_rad.iter().map(|a| a.to_degrees()).collect(),
         forces_n: out.forces_n.clone(),
         pwm_us: out.pwm_us.clone(),
         wrench_achieved: out.wrench_achieved.iter().copied().collect(),
         residual: out.residual_norm(),
         energy: out.energy,
+        power_w: out.power_w,
         saturated: out.saturated.clone(),
         steps,
+        dead_zone_nodes: out.status.dead_zone_nodes,
+        node_limit_hit: out.status.node_limit_hit,
     };
     crate::print_stdout(&(serde_json::to_string(&report)? + "\n"))
 }

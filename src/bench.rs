@@ -12,7 +12,9 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use clap::Args;
 use nalgebra::Vector6;
-use rauv_allocator::{AllocError, Allocation, Allocator, Mode, Settings};
+use rauv_allocator::{
+    AllocError, Allocation, Allocator, DeadZoneSearch, Mode, Objective, Settings,
+};
 use rauv_geometry::Robot;
 use serde::Serialize;
 
@@ -124,12 +126,23 @@ fn clarabel(a: &mut Allocator, w: &Vector6<f64>) -> Result<(), AllocError> {
     })
 }
 
-/// Times every step of every case for one method; returns the sorted step times (ns).
-fn time_method(robot: &Robot, cases: &[Case], mode: Mode, step: StepFn) -> Result<Vec<u64>> {
-    let settings = Settings {
+/// The settings of a method: a mode, a dead-zone search and an objective.
+fn method(mode: Mode, dead_zone_search: DeadZoneSearch, objective: Objective) -> Settings {
+    Settings {
         mode,
+        dead_zone_search,
+        objective,
         ..Settings::default()
-    };
+    }
+}
+
+/// Times every step of every case for one method; returns the sorted step times (ns).
+fn time_method(
+    robot: &Robot,
+    cases: &[Case],
+    settings: Settings,
+    step: StepFn,
+) -> Result<Vec<u64>> {
     let mut allocator = Allocator::new(robot.clone(), settings)?;
     let mut times = Vec::with_capacity(cases.len() * STEPS_PER_CASE);
     for case in cases {
@@ -166,19 +179,39 @@ pub fn bench(args: BenchArgs) -> Result<()> {
         })?;
     let robot = load_robot(args.robot)?;
     let cases = cases(&robot, count);
-    let methods: [(&'static str, Mode, StepFn); 5] = [
-        ("dynamic", Mode::Dynamic, dense),
-        ("local", Mode::Local, dense),
-        ("local-clarabel", Mode::Local, clarabel),
-        ("corrector", Mode::Fixed, dense),
-        ("pinv", Mode::Pinv, dense),
+    let (candidates, exact) = (DeadZoneSearch::Candidates, DeadZoneSearch::Exact);
+    let (effort, electrical) = (Objective::Effort, Objective::Electrical);
+    let (dynamic, local, fixed) = (Mode::Dynamic, Mode::Local, Mode::Fixed);
+    let methods: [(&'static str, Settings, StepFn); 9] = [
+        ("dynamic", method(dynamic, candidates, effort), dense),
+        ("dynamic-exact", method(dynamic, exact, effort), dense),
+        (
+            "dynamic-electrical",
+            method(dynamic, exact, electrical),
+            dense,
+        ),
+        ("local", method(local, candidates, effort), dense),
+        (
+            "local-clarabel",
+            method(local, candidates, effort),
+            clarabel,
+        ),
+        ("corrector", method(fixed, candidates, effort), dense),
+        ("corrector-exact", method(fixed, exact, effort), dense),
+        (
+            "corrector-electrical",
+            method(fixed, exact, electrical),
+            dense,
+        ),
+        ("pinv", method(Mode::Pinv, candidates, effort), dense),
     ];
     let mut report = BenchReport {
         cases: count,
         methods: Vec::new(),
     };
-    for (name, mode, step) in methods {
-        let times = time_method(&robot, &cases, mode, step).with_context(|| name.to_string())?;
+    for (name, settings, step) in methods {
+        let times =
+            time_method(&robot, &cases, settings, step).with_context(|| name.to_string())?;
         report.methods.push(MethodReport {
             name,
             median_ns: quantile(&times, 0.5),
@@ -189,11 +222,11 @@ pub fn bench(args: BenchArgs) -> Result<()> {
         serde_json::to_string(&report)? + "\n"
     } else {
         let mut text = format!(
-            "{} cases x {STEPS_PER_CASE} samples on `{}`, time of one step:\n{:<18} {:>12} {:>12}\n",
+            "{} cases x {STEPS_PER_CASE} samples on `{}`, time of one step:\n{:<21} {:>12} {:>12}\n",
             count, robot.name, "method", "median (ns)", "p99 (ns)"
         );
         for m in &report.methods {
-            text += &format!("{:<18} {:>12} {:>12}\n", m.name, m.median_ns, m.p99_ns);
+            text += &format!("{:<21} {:>12} {:>12}\n", m.name, m.median_ns, m.p99_ns);
         }
         text
     };

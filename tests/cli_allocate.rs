@@ -22,8 +22,13 @@ fn json_shape() {
         "wrench_achieved",
         "residual",
         "energy",
+        "power_w",
         "saturated",
         "steps",
+        "objective",
+        "dead_zone_search",
+        "dead_zone_nodes",
+        "node_limit_hit",
     ] {
         assert!(keys.contains(&key), "missing {key} in {keys:?}");
     }
@@ -120,6 +125,10 @@ fn bad_input_is_a_one_line_error() {
     assert!(fails(&["allocate", "--wrench", "1,0,inf,0,0,0"]).contains("--wrench"));
     assert!(fails(&["allocate", "--wrench", "1,0,0,0,0"]).contains("expected 6"));
     assert!(fails(&["allocate", "--wrench", w, "--mode", "fast"]).contains("--mode"));
+    let objective = fails(&["allocate", "--wrench", w, "--objective", "watts"]);
+    assert!(objective.contains("--objective") && objective.contains("electrical"));
+    let search = fails(&["allocate", "--wrench", w, "--dead-zone-search", "all"]);
+    assert!(search.contains("--dead-zone-search") && search.contains("exact"));
     assert!(fails(&["allocate", "--wrench", w, "--alpha-deg", "30,60"]).contains("alpha_F"));
     assert!(fails(&["allocate", "--wrench", w, "--alpha-deg", "60"]).contains("--alpha-deg"));
     assert!(fails(&["allocate", "--wrench", w, "--steps", "0"]).contains("--steps"));
@@ -161,6 +170,55 @@ fn bench_json_shape() {
         .collect();
     assert_eq!(
         names,
-        ["dynamic", "local", "local-clarabel", "corrector", "pinv"]
+        [
+            "dynamic",
+            "dynamic-exact",
+            "dynamic-electrical",
+            "local",
+            "local-clarabel",
+            "corrector",
+            "corrector-exact",
+            "corrector-electrical",
+            "pinv"
+        ]
     );
+}
+
+/// A small demand at 70/70 (the example): the candidates leave part of it unmet,
+/// the exact search meets it, and the electrical objective meets it with no more power
+/// than the exact effort allocation (`power_w` is the table power of `forces_n`).
+#[test]
+fn exact_and_electrical_meet_a_small_demand() {
+    let run = |search: &str, objective: &str| {
+        json(&[
+            "allocate",
+            "--mode",
+            "fixed",
+            "--alpha-deg",
+            "70,70",
+            "--wrench",
+            "0.6,0.4,-0.5,0,0.05,0",
+            "--dead-zone-search",
+            search,
+            "--objective",
+            objective,
+        ])
+    };
+    let residual = |v: &Value| v["residual"].as_f64().unwrap();
+    let power = |v: &Value| v["power_w"].as_f64().unwrap();
+    let candidates = run("candidates", "effort");
+    let exact = run("exact", "effort");
+    let electrical = run("exact", "electrical");
+    assert!(residual(&candidates) > 1e-3, "{candidates}");
+    assert!(residual(&exact) < 1e-4 && residual(&electrical) < 1e-4);
+    assert!(exact["dead_zone_nodes"].as_u64().unwrap() > 0);
+    assert!(power(&electrical) <= power(&exact) * (1.0 + 1e-6));
+    let robot =
+        Robot::from_file(Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/robots/karst.toml"))
+            .unwrap();
+    let table: f64 = numbers(&exact["forces_n"])
+        .iter()
+        .map(|&f| robot.thruster.power_w(f))
+        .sum();
+    assert!((power(&exact) - table).abs() <= 1e-9 * table);
 }
