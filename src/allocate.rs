@@ -100,6 +100,7 @@ pub fn allocate(args: AllocateArgs) -> Result<()> {
         dead_zone_search,
         ..Settings::default()
     };
+    let thruster = robot.thruster.clone();
     let mut allocator = Allocator::new(robot, settings)?;
     if let Some(text) = args.alpha_deg.as_deref() {
         let (_, alpha) = parse_angles(allocator.robot(), Some(text))?;
@@ -119,7 +120,7 @@ pub fn allocate(args: AllocateArgs) -> Result<()> {
         wrench_achieved: out.wrench_achieved.iter().copied().collect(),
         residual: out.residual_norm(),
         energy: out.energy,
-        power_w: out.power_w,
+        power_w: thruster.power_sum_w(&out.forces_n),
         saturated: out.saturated.clone(),
         steps,
         dead_zone_nodes: out.status.dead_zone_nodes,

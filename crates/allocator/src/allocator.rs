@@ -75,11 +75,10 @@ pub struct Allocation {
     pub wrench_achieved: Vector6<f64>,
     /// `wrench_desired - wrench_achieved`: the unallocated wrench.
     pub residual: Vector6<f64>,
-    /// `||F||^2` of the commanded thrusts (N^2): the paper's energy-like criterion.
+    /// `||F||^2` of the commanded thrusts (N^2): the paper's energy-like criterion (their
+    /// electrical power is `ThrusterModel::power_sum_w`, not computed here: it costs a
+    /// table look-up per thruster).
     pub energy: f64,
-    /// Electrical power of the commanded thrusts from the bench table (W), summed over the
-    /// thrusters.
-    pub power_w: f64,
     /// Per thruster: the commanded thrust is at its lower or upper limit.
     pub saturated: Vec<bool>,
     /// What the solvers did.
@@ -277,7 +276,6 @@ impl Allocator {
                 wrench_achieved: Vector6::zeros(),
                 residual: Vector6::zeros(),
                 energy: 0.0,
-                power_w: 0.0,
                 saturated: vec![false; n],
                 status: Status::default(),
             },
@@ -792,7 +790,7 @@ impl Allocator {
 
     /// Table power of `forces` (W) plus the wrench error `||W_B (A F - w)||^2`.
     fn electrical_value(&self, forces: &[f64], w: &[f64; WRENCH]) -> f64 {
-        let power: f64 = forces.iter().map(|&f| self.robot.thruster.power_w(f)).sum();
+        let power = self.robot.thruster.power_sum_w(forces);
         let made = wrench_made(&self.a, forces);
         let error: f64 = (0..WRENCH)
             .map(|k| (self.settings.wrench_weights[k] * (made[k] - w[k])).powi(2))
@@ -893,11 +891,6 @@ impl Allocator {
         out.wrench_achieved = achieved;
         out.residual = wrench - achieved;
         out.energy = out.forces_n.iter().map(|f| f * f).sum();
-        out.power_w = out
-            .forces_n
-            .iter()
-            .map(|&f| self.robot.thruster.power_w(f))
-            .sum();
         out.status = status;
         Ok(())
     }

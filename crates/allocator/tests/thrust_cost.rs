@@ -346,10 +346,12 @@ fn electrical_minimum(robot: &Robot, alpha: &[f64], w: &Vector6<f64>) -> (f64, f
                 s[0].1 + (s[1].1 - s[0].1) * (t - s[0].0) / (s[1].0 - s[0].0)
             })
             .sum();
-        let table_power: f64 = f
+        // Clarabel's zero is within its tolerance of 0.
+        let f: Vec<f64> = f
             .iter()
-            .map(|&f| robot.thruster.power_w(if f.abs() < 1e-9 { 0.0 } else { f }))
-            .sum();
+            .map(|&f| if f.abs() < 1e-9 { 0.0 } else { f })
+            .collect();
+        let table_power = robot.thruster.power_sum_w(&f);
         lower = lower.min(env_power);
         upper = upper.min(table_power);
     }
@@ -362,7 +364,7 @@ fn electrical_gaps(demands: usize, seed: u64) -> Vec<f64> {
     let robot = karst();
     let alpha = [70f64.to_radians(); 2];
     let mut rng = Rng(seed);
-    let mut gaps = Vec::new();
+    let (mut gaps, mut effort_gaps) = (Vec::new(), Vec::new());
     let mut bracket: f64 = 0.0;
     for _ in 0..demands {
         let w = random_demand(&mut rng, 1.0, 15.0);
@@ -382,26 +384,33 @@ fn electrical_gaps(demands: usize, seed: u64) -> Vec<f64> {
             continue; // not attainable with the dead zone
         }
         assert!(electrical.residual_norm() <= 1e-4, "{w:?} not met");
+        let electrical_power = robot.thruster.power_sum_w(&electrical.forces_n);
+        let effort_power = robot.thruster.power_sum_w(&effort.forces_n);
         // Both also pay the wrench error W_B^2 |A F - w|^2 (about 1e-8 at W_B = 1e5), which
         // the electrical objective may trade for microwatts.
         assert!(
-            electrical.power_w <= effort.power_w * (1.0 + 1e-6),
+            electrical_power <= effort_power * (1.0 + 1e-6),
             "electrical {} W > effort {} W for {w:?}",
-            electrical.power_w,
-            effort.power_w
+            electrical_power,
+            effort_power
         );
         let (lower, upper) = electrical_minimum(&robot, &alpha, &w);
         bracket = bracket.max(upper / lower - 1.0);
-        gaps.push(electrical.power_w / upper - 1.0);
+        gaps.push(electrical_power / upper - 1.0);
+        effort_gaps.push(effort_power / upper - 1.0);
     }
     gaps.sort_by(f64::total_cmp);
+    effort_gaps.sort_by(f64::total_cmp);
     eprintln!(
         "electrical vs exact minimum over {} demands: median {:+.3} %, worst {:+.3} %, \
-         best {:+.3} %; the exact minimum is bracketed to {:.3} % (envelope LP)",
+         best {:+.3} % (effort objective: median {:+.3} %, worst {:+.3} %); the exact \
+         minimum is bracketed to {:.3} % (envelope LP)",
         gaps.len(),
         100.0 * gaps[gaps.len() / 2],
         100.0 * gaps[gaps.len() - 1],
         100.0 * gaps[0],
+        100.0 * effort_gaps[effort_gaps.len() / 2],
+        100.0 * effort_gaps[effort_gaps.len() - 1],
         100.0 * bracket
     );
     gaps

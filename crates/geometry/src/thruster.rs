@@ -302,6 +302,12 @@ impl ThrusterModel {
         }
     }
 
+    /// Summed electrical power (W) of several thrusters at the thrusts `thrusts_n` (N), each
+    /// by [`ThrusterModel::power_w`].
+    pub fn power_sum_w(&self, thrusts_n: &[f64]) -> f64 {
+        thrusts_n.iter().map(|&t| self.power_w(t)).sum()
+    }
+
     /// Electrical power (W) drawn at a thrust (N), interpolated in the table on the thrust's
     /// side; between zero and the smallest tabulated thrust it rises linearly from 0 W; NaN for
     /// NaN.
