@@ -81,7 +81,7 @@ fn writes_the_table_summary_csv_and_figures() {
     assert_eq!(top, ["cases", "scenario"]);
     assert_eq!(summary["scenario"], "ellipse");
     let cases = summary["cases"].as_array().expect("cases");
-    assert_eq!(cases.len(), 4);
+    assert_eq!(cases.len(), 8);
     let mut keys: Vec<&String> = cases[0].as_object().expect("case").keys().collect();
     keys.sort();
     assert_eq!(
@@ -152,7 +152,7 @@ fn unknown_key_in_a_nested_table_names_it() {
 #[test]
 fn bad_values_name_the_key() {
     let dir = TempDir::new("sim-cli-bad-values");
-    let cases: [(&str, &str, &str); 8] = [
+    let cases: [(&str, &str, &str); 10] = [
         // More samples than a run may hold in memory.
         ("duration_s = 210.0", "duration_s = 1e12", "duration_s"),
         ("dt_s = 0.1", "dt_s = -0.1", "dt_s"),
@@ -168,6 +168,16 @@ fn bad_values_name_the_key() {
             "cases[0].alpha_deg",
         ),
         ("mode = \"fixed\"", "mode = \"fastest\"", "fastest"),
+        (
+            "objective = \"electrical\"",
+            "objective = \"watts\"",
+            "watts",
+        ),
+        (
+            "[allocator]",
+            "[allocator]\ndead_zone_max_nodes = 0",
+            "dead_zone_max_nodes",
+        ),
         ("speed_m_s = 2.0", "speed_m_s = nan", "path_following.los"),
         (
             "[allocator]",

@@ -16,7 +16,12 @@ fn shipped(name: &str) -> (String, std::path::PathBuf) {
 /// Runs a shipped scenario, its text edited by `edit`.
 fn run(name: &str, edit: impl Fn(String) -> String) -> Vec<CaseResult> {
     let (text, path) = shipped(name);
-    let scenario = Scenario::from_toml_str(&edit(text), &path).expect("loads");
+    let mut scenario = Scenario::from_toml_str(&edit(text), &path).expect("loads");
+    // The thruster-level cost's variants (tests/sim_ellipse.rs, tests/sim_pool.rs) say
+    // nothing about the configuration and would only lengthen these runs.
+    scenario
+        .cases
+        .retain(|c| c.objective.is_none() && c.dead_zone_search.is_none());
     let progress: Vec<AtomicUsize> = scenario.cases.iter().map(|_| AtomicUsize::new(0)).collect();
     run_cases(&scenario, 2, &progress)
         .into_iter()

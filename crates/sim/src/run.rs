@@ -147,6 +147,8 @@ pub fn run_case(
     };
     let mut settings = scenario.allocator.clone();
     settings.mode = allocator_mode(case.mode);
+    settings.objective = case.objective.unwrap_or(settings.objective);
+    settings.dead_zone_search = case.dead_zone_search.unwrap_or(settings.dead_zone_search);
     let mut allocator =
         Allocator::new(robot.clone(), settings).map_err(|e| fail(0.0, e.to_string()))?;
     allocator
@@ -207,7 +209,7 @@ pub fn run_case(
         }
         let force_sq: f64 = alloc.forces_n.iter().map(|f| f * f).sum();
         energy += force_sq * dt;
-        let power: f64 = thrust.iter().map(|&t| robot.thruster.power_w(t)).sum();
+        let power = robot.thruster.power_sum_w(&thrust);
         wh += power * dt / 3600.0;
         let any_saturated = alloc.saturated.iter().any(|s| *s);
         summary.add(

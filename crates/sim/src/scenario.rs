@@ -7,7 +7,7 @@
 use std::path::{Path, PathBuf};
 
 use nalgebra::Vector3;
-use rauv_allocator::Settings as AllocatorSettings;
+use rauv_allocator::{DeadZoneSearch, Objective, Settings as AllocatorSettings};
 use rauv_control::{AttitudeGains, Ellipse, LosSettings, PidGains, Waypoints};
 use rauv_geometry::Robot;
 use rauv_plant::{PlantParams, WrenchPulse};
@@ -261,6 +261,12 @@ pub struct CaseSpec {
     /// Target angles over time (`scheduled` only).
     #[serde(default)]
     pub schedule: Vec<ScheduleEntry>,
+    /// This case's allocator objective, instead of `[allocator] objective`.
+    #[serde(default)]
+    pub objective: Option<Objective>,
+    /// This case's dead-zone search, instead of `[allocator] dead_zone_search`.
+    #[serde(default)]
+    pub dead_zone_search: Option<DeadZoneSearch>,
 }
 
 /// From a time or from the start of a leg on, the joints go to `alpha_deg`.
@@ -295,6 +301,10 @@ pub struct Case {
     pub alpha_rad: Vec<f64>,
     /// Schedule (`scheduled` only): trigger and target angles (rad), in file order.
     pub schedule: Vec<(Trigger, Vec<f64>)>,
+    /// The case's allocator objective, if it sets its own.
+    pub objective: Option<Objective>,
+    /// The case's dead-zone search, if it sets its own.
+    pub dead_zone_search: Option<DeadZoneSearch>,
 }
 
 /// The mission the scenario defines (exactly one per file).
@@ -730,5 +740,7 @@ fn check_case(spec: &CaseSpec, robot: &Robot, mission: &Mission) -> Result<Case,
         mode: spec.mode,
         alpha_rad,
         schedule,
+        objective: spec.objective,
+        dead_zone_search: spec.dead_zone_search,
     })
 }
