@@ -11,6 +11,9 @@
 //! - [`lsq`]: a warm-started active-set solver for box-constrained linear least squares
 //!   (QR on the free columns, no heap allocation per solve).
 //! - [`corrector`]: eq. (15) as such a problem.
+//! - [`thrust_cost`]: the thruster-level cost: the exact dead zone (branch and bound over
+//!   eq. 15 with each thrust off or outside the dead zone, [`DeadZoneSearch`]) and the
+//!   power model of the electrical objective ([`Objective`]).
 //! - [`reference`](mod@reference): the same problem through Clarabel, for tests and benchmarks.
 //! - [`predictor`]: the SQP step on the angles (exact Hessian, slack, convexification).
 //! - the configuration supervisor of [`Mode::Dynamic`] (private): a map of the joint box
