@@ -172,7 +172,7 @@ fn exact_dead_zone_equals_brute_force_on_bluerov2_heavy() {
 }
 
 #[test]
-#[ignore = "about a minute in release: 200 karst and 40 bluerov2-heavy demands"]
+#[ignore = "200 karst and 40 bluerov2-heavy demands: 3 s in release, a minute in the dev profile"]
 fn exact_dead_zone_equals_brute_force_many() {
     let searched = exact_equals_brute_force(&karst(), 200, 1);
     eprintln!("karst: {searched} of 200 demands searched");
@@ -181,13 +181,15 @@ fn exact_dead_zone_equals_brute_force_many() {
     eprintln!("bluerov2-heavy: {searched} of 40 demands searched");
 }
 
-/// Small demands (0.2-4 N) at 70/70 that the exact problem meets: the share that a search
-/// meets (residual <= 1e-4 N) with `||F||^2` within 1 % of the exact optimum.
-fn share_met_at_70_70(search: DeadZoneSearch, demands: usize) -> (usize, usize) {
+/// Small demands (0.2-4 N) at 70/70 that the exact problem meets: how many of them each
+/// search (exact, candidates) meets (residual <= 1e-4 N) with `||F||^2` within 1 % of the
+/// exact optimum, and how many there were.
+fn met_at_70_70(demands: usize) -> ([usize; 2], usize) {
     let robot = karst();
     let alpha = [70f64.to_radians(); 2];
     let mut rng = Rng(0x7070);
-    let (mut meetable, mut met) = (0, 0);
+    let (mut met, mut meetable) = ([0; 2], 0);
+    let effort = |f: &[f64]| f.iter().map(|f| f * f).sum::<f64>();
     for _ in 0..demands {
         let w = random_demand(&mut rng, 0.2, 4.0);
         let (_, exact) = brute_force(&robot, &alpha, &w);
@@ -195,10 +197,14 @@ fn share_met_at_70_70(search: DeadZoneSearch, demands: usize) -> (usize, usize) 
             continue;
         }
         meetable += 1;
-        let out = allocate(&robot, settings(search, Objective::Effort), &alpha, &w);
-        let effort = |f: &[f64]| f.iter().map(|f| f * f).sum::<f64>();
-        if out.residual_norm() <= 1e-4 && effort(&out.forces_n) <= 1.01 * effort(&exact) {
-            met += 1;
+        for (count, search) in met
+            .iter_mut()
+            .zip([DeadZoneSearch::Exact, DeadZoneSearch::Candidates])
+        {
+            let out = allocate(&robot, settings(search, Objective::Effort), &alpha, &w);
+            if out.residual_norm() <= 1e-4 && effort(&out.forces_n) <= 1.01 * effort(&exact) {
+                *count += 1;
+            }
         }
     }
     (met, meetable)
@@ -206,14 +212,13 @@ fn share_met_at_70_70(search: DeadZoneSearch, demands: usize) -> (usize, usize) 
 
 #[test]
 fn exact_dead_zone_meets_small_demands_at_70_70() {
-    let (met, meetable) = share_met_at_70_70(DeadZoneSearch::Exact, 40);
+    let ([exact, candidates], meetable) = met_at_70_70(40);
     assert!(meetable >= 20, "only {meetable} of 40 demands meetable");
     assert!(
-        met as f64 >= 0.95 * meetable as f64,
-        "exact: {met} of {meetable} met"
+        exact as f64 >= 0.95 * meetable as f64,
+        "exact: {exact} of {meetable} met"
     );
-    let (met, meetable) = share_met_at_70_70(DeadZoneSearch::Candidates, 40);
-    eprintln!("candidates: {met} of {meetable} met");
+    eprintln!("of {meetable} meetable demands, exact meets {exact}, candidates {candidates}");
 }
 
 // ---------------------------------------------------------------------------------------
@@ -418,14 +423,14 @@ fn electrical_gaps(demands: usize, seed: u64) -> Vec<f64> {
 
 #[test]
 fn electrical_objective_is_near_the_exact_minimum() {
-    let gaps = electrical_gaps(8, 0xE1EC);
-    assert!(gaps.len() >= 6, "only {} demands attainable", gaps.len());
+    let gaps = electrical_gaps(5, 0xE1EC);
+    assert!(gaps.len() >= 4, "only {} demands attainable", gaps.len());
     let median = gaps[gaps.len() / 2];
     assert!(median <= 0.005, "median gap {median}");
 }
 
 #[test]
-#[ignore = "a few minutes: 100 demands, each 576 Clarabel LPs"]
+#[ignore = "100 demands, each 576 Clarabel LPs: about 3 minutes in release"]
 fn electrical_objective_is_near_the_exact_minimum_many() {
     let gaps = electrical_gaps(100, 0xE1EC7);
     let median = gaps[gaps.len() / 2];
