@@ -172,7 +172,7 @@ fn exact_dead_zone_equals_brute_force_on_bluerov2_heavy() {
 }
 
 #[test]
-#[ignore = "200 karst and 40 bluerov2-heavy demands: 3 s in release, a minute in the dev profile"]
+#[ignore = "200 karst and 40 bluerov2-heavy demands: about 3 s in release"]
 fn exact_dead_zone_equals_brute_force_many() {
     let searched = exact_equals_brute_force(&karst(), 200, 1);
     eprintln!("karst: {searched} of 200 demands searched");
