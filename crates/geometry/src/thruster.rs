@@ -249,6 +249,11 @@ impl ThrusterModel {
         [self.rows[0].pwm_us, self.rows[self.rows.len() - 1].pwm_us]
     }
 
+    /// The bench table's rows, sorted by PWM (SI units).
+    pub fn rows(&self) -> &[TableRow] {
+        &self.rows
+    }
+
     /// Smallest producible thrust magnitude on each side (N): [reverse (negative), forward].
     pub fn smallest_thrust_n(&self) -> [f64; 2] {
         [
@@ -303,6 +308,12 @@ impl ThrusterModel {
         } else {
             self.neutral_us
         }
+    }
+
+    /// Summed electrical power (W) of several thrusters at the thrusts `thrusts_n` (N), each
+    /// by [`ThrusterModel::power_w`].
+    pub fn power_sum_w(&self, thrusts_n: &[f64]) -> f64 {
+        thrusts_n.iter().map(|&t| self.power_w(t)).sum()
     }
 
     /// Electrical power (W) drawn at a thrust (N), interpolated in the table on the thrust's
