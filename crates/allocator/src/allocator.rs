@@ -21,8 +21,9 @@ pub struct Status {
     /// Active-set iterations spent on predictor QPs (summed over the SQP iterations in
     /// `converged` mode; 0 in `fixed` and `pinv`).
     pub predictor_iterations: usize,
-    /// Active-set iterations of the corrector, including the re-solves after dead-zone
-    /// compensation (0 in `pinv`).
+    /// Active-set iterations of the corrector, including the re-solves of the dead zone
+    /// (candidates or branch-and-bound nodes) and of the electrical objective (0 in
+    /// `pinv`).
     pub corrector_iterations: usize,
     /// The QP with the exact Hessian was not convex enough (its Schur complement had an
     /// eigenvalue below [`Settings::hessian_min_eigenvalue`]) and the Hessian's angle block

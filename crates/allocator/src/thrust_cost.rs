@@ -7,9 +7,9 @@
 //! (`f_min <= F_i <= f_max`) is a lower bound on every allocation below a node; a node
 //! whose relaxed optimum has no thrust strictly inside the dead zone is an allocation the
 //! thrusters make (a leaf); otherwise it branches on the thruster inside the dead zone
-//! nearest its side's smallest thrust into off (`[0, 0]`), forward (`[f_small+, f_max]`) and reverse
-//! (`[f_min, f_small-]`), depth first, the child nearest the thruster model's rounding
-//! first, and prunes every node whose bound is not below the best leaf. Each node is a
+//! nearest its side's smallest thrust into off (`[0, 0]`), forward (`[f_small+, f_max]`)
+//! and reverse (`[f_min, f_small-]`), depth first, the child nearest the thruster model's
+//! rounding first, and prunes every node whose bound is not below the best leaf. Each node is a
 //! box least-squares problem warm-started from its parent's solution and the last node's
 //! active set. A branched thruster is never inside the dead zone again, so a path holds at
 //! most `n` branchings and the search visits at most `(3^(n+1) - 1) / 2` nodes; the node
