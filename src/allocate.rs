@@ -47,12 +47,15 @@ struct AllocateReport {
     objective: String,
     dead_zone_search: String,
     alpha_deg: Vec<f64>,
+    /// The robot's thruster names, in the order of `forces_n` and `pwm_us`.
+    thrusters: Vec<String>,
     forces_n: Vec<f64>,
     pwm_us: Vec<f64>,
     wrench_achieved: Vec<f64>,
-    /// Norm of the unallocated wrench.
-    residual: f64,
-    energy: f64,
+    /// Norm of the unallocated wrench `w - A F` (N and N m together).
+    residual_norm: f64,
+    /// `||F||^2` (N^2).
+    energy_n2: f64,
     /// Electrical power of the thrusts from the bench table (W).
     power_w: f64,
     saturated: Vec<bool>,
@@ -101,6 +104,7 @@ pub fn allocate(args: AllocateArgs) -> Result<()> {
         ..Settings::default()
     };
     let thruster = robot.thruster.clone();
+    let thrusters = robot.mounts.iter().map(|m| m.name.clone()).collect();
     let mut allocator = Allocator::new(robot, settings)?;
     if let Some(text) = args.alpha_deg.as_deref() {
         let (_, alpha) = parse_angles(allocator.robot(), Some(text))?;
@@ -115,11 +119,12 @@ pub fn allocate(args: AllocateArgs) -> Result<()> {
         objective: objective.name().to_string(),
         dead_zone_search: dead_zone_search.name().to_string(),
         alpha_deg: out.alpha_rad.iter().map(|a| a.to_degrees()).collect(),
+        thrusters,
         forces_n: out.forces_n.clone(),
         pwm_us: out.pwm_us.clone(),
         wrench_achieved: out.wrench_achieved.iter().copied().collect(),
-        residual: out.residual_norm(),
-        energy: out.energy,
+        residual_norm: out.residual_norm(),
+        energy_n2: out.energy,
         power_w: thruster.power_sum_w(&out.forces_n),
         saturated: out.saturated.clone(),
         steps,

@@ -154,6 +154,10 @@ fn parse_angles(robot: &Robot, text: Option<&str>) -> Result<(Vec<f64>, Vec<f64>
 #[derive(Serialize)]
 struct MatrixReport {
     alpha_deg: Vec<f64>,
+    /// What each row of `a` is: force (N) and torque (N m) per newton of thrust.
+    rows: [&'static str; 6],
+    /// The thruster of each column of `a` (and of `positions_m`, `directions`).
+    thrusters: Vec<String>,
     a: Vec<Vec<f64>>,
     positions_m: Vec<[f64; 3]>,
     directions: Vec<[f64; 3]>,
@@ -168,6 +172,8 @@ fn matrix(robot: Option<PathBuf>, alpha_deg: Option<&str>) -> Result<()> {
         .collect();
     let report = MatrixReport {
         alpha_deg: degrees,
+        rows: ["fx_n", "fy_n", "fz_n", "tx_n_m", "ty_n_m", "tz_n_m"],
+        thrusters: robot.mounts.iter().map(|m| m.name.clone()).collect(),
         a: a.row_iter()
             .map(|row| row.iter().copied().collect())
             .collect(),

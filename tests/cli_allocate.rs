@@ -17,11 +17,12 @@ fn json_shape() {
     for key in [
         "mode",
         "alpha_deg",
+        "thrusters",
         "forces_n",
         "pwm_us",
         "wrench_achieved",
-        "residual",
-        "energy",
+        "residual_norm",
+        "energy_n2",
         "power_w",
         "saturated",
         "steps",
@@ -38,12 +39,12 @@ fn json_shape() {
     assert_eq!(numbers(&v["forces_n"]).len(), 7);
     assert_eq!(numbers(&v["pwm_us"]).len(), 7);
     assert_eq!(numbers(&v["wrench_achieved"]).len(), 6);
-    assert!(v["residual"].as_f64().unwrap() >= 0.0);
+    assert!(v["residual_norm"].as_f64().unwrap() >= 0.0);
     let saturated = v["saturated"].as_array().unwrap();
     assert_eq!(saturated.len(), 7);
     assert!(saturated.iter().all(Value::is_boolean));
     let energy: f64 = numbers(&v["forces_n"]).iter().map(|f| f * f).sum();
-    assert!((v["energy"].as_f64().unwrap() - energy).abs() < 1e-9 * energy);
+    assert!((v["energy_n2"].as_f64().unwrap() - energy).abs() < 1e-9 * energy);
 }
 
 /// Pure surge at 45/45 (all thrusters along +x, A of rank 3): the minimum-norm thrusts
@@ -75,7 +76,7 @@ fn pure_surge_at_45_45_is_the_minimum_norm_answer() {
         for (got, want) in numbers(&v["forces_n"]).iter().zip(&expected) {
             assert!((got - want).abs() < 1e-6, "{mode}: {got} vs {want}");
         }
-        assert!(v["residual"].as_f64().unwrap() < 1e-6);
+        assert!(v["residual_norm"].as_f64().unwrap() < 1e-6);
         for a in numbers(&v["alpha_deg"]) {
             assert!((a - 45.0).abs() < 1e-6);
         }
@@ -115,7 +116,7 @@ fn fixed_mode_holds_the_given_angles() {
         "10",
     ]);
     assert_eq!(numbers(&v["alpha_deg"]), vec![90.0, 90.0]);
-    assert!(v["residual"].as_f64().unwrap() < 1e-6);
+    assert!(v["residual_norm"].as_f64().unwrap() < 1e-6);
 }
 
 #[test]
@@ -151,7 +152,7 @@ fn huge_finite_demand_reports_a_finite_residual() {
         "--wrench",
         "1e160,0,0,0,0,0",
     ]);
-    let residual = v["residual"].as_f64().expect("a number");
+    let residual = v["residual_norm"].as_f64().expect("a number");
     assert!((residual / 1e160 - 1.0).abs() < 1e-6, "{residual}");
 }
 
@@ -204,7 +205,7 @@ fn exact_and_electrical_meet_a_small_demand() {
             objective,
         ])
     };
-    let residual = |v: &Value| v["residual"].as_f64().unwrap();
+    let residual = |v: &Value| v["residual_norm"].as_f64().unwrap();
     let power = |v: &Value| v["power_w"].as_f64().unwrap();
     let candidates = run("candidates", "effort");
     let exact = run("exact", "effort");

@@ -31,7 +31,15 @@ fn matrix(v: &Value) -> Vec<Vec<f64>> {
 fn karst_at_60_80_golden_values() {
     let v = json(&["matrix", "--alpha-deg", "60,80"]);
     let keys: Vec<&str> = v.as_object().unwrap().keys().map(String::as_str).collect();
-    assert_eq!(keys.len(), 4, "{keys:?}");
+    assert_eq!(keys.len(), 6, "{keys:?}");
+    assert_eq!(
+        v["rows"],
+        serde_json::json!(["fx_n", "fy_n", "fz_n", "tx_n_m", "ty_n_m", "tz_n_m"])
+    );
+    assert_eq!(
+        v["thrusters"],
+        serde_json::json!(["1", "2", "3", "4", "5", "6", "7"])
+    );
     assert_eq!(
         matrix(&Value::Array(vec![v["alpha_deg"].clone()])),
         [vec![60.0, 80.0]]
