@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use clap::Args;
 use nalgebra::Vector6;
-use rauv_allocator::{Allocator, DeadZoneSearch, Mode, Objective, Settings};
+use rauv_allocator::{Allocator, DeadZoneSearch, Mode, Objective, RunContext, Settings};
 use serde::Serialize;
 
 use crate::{load_robot, parse_angles, parse_numbers};
@@ -98,14 +98,17 @@ pub fn allocate(args: AllocateArgs) -> Result<()> {
         })?;
     let wrench = Vector6::from_column_slice(&parse_numbers("wrench", &args.wrench, 6)?);
     let settings = Settings {
-        mode,
         objective,
         dead_zone_search,
         ..Settings::default()
     };
     let thruster = robot.thruster.clone();
     let thrusters = robot.mounts.iter().map(|m| m.name.clone()).collect();
-    let mut allocator = Allocator::new(robot, settings)?;
+    let run = RunContext {
+        mode,
+        ..RunContext::default()
+    };
+    let mut allocator = Allocator::new(robot, run, settings)?;
     if let Some(text) = args.alpha_deg.as_deref() {
         let (_, alpha) = parse_angles(allocator.robot(), Some(text))?;
         allocator.reset(&alpha)?;

@@ -13,7 +13,7 @@ use anyhow::{Context, Result};
 use clap::Args;
 use nalgebra::Vector6;
 use rauv_allocator::{
-    AllocError, Allocation, Allocator, DeadZoneSearch, Mode, Objective, Settings,
+    AllocError, Allocation, Allocator, DeadZoneSearch, Mode, Objective, RunContext, Settings,
 };
 use rauv_geometry::Robot;
 use serde::Serialize;
@@ -126,24 +126,32 @@ fn clarabel(a: &mut Allocator, w: &Vector6<f64>) -> Result<(), AllocError> {
     })
 }
 
-/// The settings of a method: a mode, a dead-zone search and an objective.
-fn method(mode: Mode, dead_zone_search: DeadZoneSearch, objective: Objective) -> Settings {
-    Settings {
+/// A method: a mode (at the paper's sample time), a dead-zone search and an objective.
+fn method(
+    mode: Mode,
+    dead_zone_search: DeadZoneSearch,
+    objective: Objective,
+) -> (RunContext, Settings) {
+    let run = RunContext {
         mode,
+        ..RunContext::default()
+    };
+    let settings = Settings {
         dead_zone_search,
         objective,
         ..Settings::default()
-    }
+    };
+    (run, settings)
 }
 
 /// Times every step of every case for one method; returns the sorted step times (ns).
 fn time_method(
     robot: &Robot,
     cases: &[Case],
-    settings: Settings,
+    (run, settings): (RunContext, Settings),
     step: StepFn,
 ) -> Result<Vec<u64>> {
-    let mut allocator = Allocator::new(robot.clone(), settings)?;
+    let mut allocator = Allocator::new(robot.clone(), run, settings)?;
     let mut times = Vec::with_capacity(cases.len() * STEPS_PER_CASE);
     for case in cases {
         allocator.reset(&case.alpha_rad)?;
@@ -182,7 +190,7 @@ pub fn bench(args: BenchArgs) -> Result<()> {
     let (candidates, exact) = (DeadZoneSearch::Candidates, DeadZoneSearch::Exact);
     let (effort, electrical) = (Objective::Effort, Objective::Electrical);
     let (dynamic, local, fixed) = (Mode::Dynamic, Mode::Local, Mode::Fixed);
-    let methods: [(&'static str, Settings, StepFn); 9] = [
+    let methods: [(&'static str, (RunContext, Settings), StepFn); 9] = [
         ("dynamic", method(dynamic, candidates, effort), dense),
         ("dynamic-exact", method(dynamic, exact, effort), dense),
         (
@@ -209,9 +217,8 @@ pub fn bench(args: BenchArgs) -> Result<()> {
         cases: count,
         methods: Vec::new(),
     };
-    for (name, settings, step) in methods {
-        let times =
-            time_method(&robot, &cases, settings, step).with_context(|| name.to_string())?;
+    for (name, method, step) in methods {
+        let times = time_method(&robot, &cases, method, step).with_context(|| name.to_string())?;
         report.methods.push(MethodReport {
             name,
             median_ns: quantile(&times, 0.5),

@@ -293,7 +293,7 @@ fn bad_values_name_the_key() {
         (
             "[allocator]",
             "[allocator]\nmode = \"pinv\"",
-            "allocator.mode",
+            "unknown field `mode`",
         ),
         (
             "[allocator]",

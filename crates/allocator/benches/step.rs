@@ -17,7 +17,7 @@ use std::hint::black_box;
 
 use criterion::Criterion;
 use nalgebra::Vector6;
-use rauv_allocator::{Allocator, DeadZoneSearch, Mode, Objective, Settings};
+use rauv_allocator::{Allocator, DeadZoneSearch, Mode, Objective, RunContext, Settings};
 use rauv_geometry::Robot;
 
 const SAMPLES: usize = 200;
@@ -56,14 +56,18 @@ fn small_demands() -> Vec<Vector6<f64>> {
 }
 
 /// Times `step` over the sequence `ws` in a loop, as `name`.
-fn bench_steps(c: &mut Criterion, name: &str, settings: Settings, ws: &[Vector6<f64>]) {
+fn bench_steps(c: &mut Criterion, name: &str, mode: Mode, settings: Settings, ws: &[Vector6<f64>]) {
     let robot = Robot::from_file(concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/../../scenarios/robots/karst.toml"
     ))
     .expect("the shipped robot loads");
-    let held = matches!(settings.mode, Mode::Fixed | Mode::Pinv);
-    let mut allocator = Allocator::new(robot, settings).expect("valid settings");
+    let held = matches!(mode, Mode::Fixed | Mode::Pinv);
+    let run = RunContext {
+        mode,
+        ..RunContext::default()
+    };
+    let mut allocator = Allocator::new(robot, run, settings).expect("valid settings");
     if held {
         allocator
             .reset(&[70f64.to_radians(), 70f64.to_radians()])
@@ -81,11 +85,7 @@ fn bench_steps(c: &mut Criterion, name: &str, settings: Settings, ws: &[Vector6<
 fn step(c: &mut Criterion) {
     let ws = wrenches();
     for mode in Mode::ALL {
-        let settings = Settings {
-            mode,
-            ..Settings::default()
-        };
-        bench_steps(c, &format!("step/{mode}"), settings, &ws);
+        bench_steps(c, &format!("step/{mode}"), mode, Settings::default(), &ws);
     }
     let ws = small_demands();
     for (name, dead_zone_search, objective) in [
@@ -94,12 +94,17 @@ fn step(c: &mut Criterion) {
         ("electrical", DeadZoneSearch::Exact, Objective::Electrical),
     ] {
         let settings = Settings {
-            mode: Mode::Fixed,
             dead_zone_search,
             objective,
             ..Settings::default()
         };
-        bench_steps(c, &format!("small-demand/{name}"), settings, &ws);
+        bench_steps(
+            c,
+            &format!("small-demand/{name}"),
+            Mode::Fixed,
+            settings,
+            &ws,
+        );
     }
 }
 

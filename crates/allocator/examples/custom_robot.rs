@@ -5,7 +5,7 @@
 //! Run with `cargo run -p rauv-allocator --example custom_robot`.
 
 use nalgebra::{Unit, Vector3, Vector6};
-use rauv_allocator::{Allocator, Mode, Settings};
+use rauv_allocator::{Allocator, Mode, RunContext, Settings};
 use rauv_geometry::thruster::TableRow;
 use rauv_geometry::{DeadZone, Joint, Mount, Robot, ThrusterModel};
 
@@ -71,7 +71,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
 
     // Surge, sway, heave and yaw: the sway needs the aft thrusters turned.
     let wrench = Vector6::new(12.0, 4.0, -6.0, 0.0, 0.0, 1.0);
-    let mut allocator = Allocator::new(robot, Settings::default())?;
+    let mut allocator = Allocator::new(robot, RunContext::default(), Settings::default())?;
     allocator.reset(&[0.0])?;
     for k in 0..30 {
         let out = allocator.step(&wrench)?;
@@ -87,11 +87,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
 
     // The same wrench with the joint held at zero (corrector only) cannot produce sway.
-    let held = Settings {
+    let held = RunContext {
         mode: Mode::Fixed,
-        ..Settings::default()
+        ..RunContext::default()
     };
-    let mut fixed = Allocator::new(allocator.robot().clone(), held)?;
+    let mut fixed = Allocator::new(allocator.robot().clone(), held, Settings::default())?;
     fixed.reset(&[0.0])?;
     let out = fixed.step(&wrench)?;
     println!(

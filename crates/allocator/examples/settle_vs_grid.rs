@@ -6,7 +6,7 @@
 //! Run with `cargo run --release -p rauv-allocator --example settle_vs_grid [CASES]`.
 
 use nalgebra::Vector6;
-use rauv_allocator::{Allocator, Mode, Settings};
+use rauv_allocator::{Allocator, Mode, RunContext, Settings};
 use rauv_geometry::Robot;
 
 /// Samples the wrench is held for (15 s at 0.1 s).
@@ -23,11 +23,12 @@ fn settle(
     w: &Vector6<f64>,
     steps: usize,
 ) -> (f64, f64, Vec<f64>) {
-    let settings = Settings {
+    let run = RunContext {
         mode,
-        ..Settings::default()
+        ..RunContext::default()
     };
-    let mut allocator = Allocator::new(robot.clone(), settings).expect("valid settings");
+    let mut allocator =
+        Allocator::new(robot.clone(), run, Settings::default()).expect("valid settings");
     allocator.reset(start).expect("angles in range");
     for _ in 1..steps {
         allocator.step(w).expect("finite");

@@ -8,7 +8,7 @@ use crate::corrector::Corrector;
 use crate::error::{AllocError, ConfigError};
 use crate::lsq::LsqOutcome;
 use crate::predictor::{Linearisation, Predictor};
-use crate::settings::{DeadZoneSearch, Mode, Objective, Settings};
+use crate::settings::{DeadZoneSearch, Mode, Objective, RunContext, Settings};
 use crate::supervisor::{fill_matrix, regularised_gram, Plan, Supervisor};
 use crate::thrust_cost::{BranchAndBound, PowerModel, SearchOutcome};
 
@@ -118,6 +118,7 @@ impl Allocation {
 pub struct Allocator {
     robot: Robot,
     settings: Settings,
+    run: RunContext,
     /// `Settings::multiplier_limit`, or the limit derived from the robot.
     multiplier_limit: f64,
     thrust_box_n: [f64; 2],
@@ -243,8 +244,8 @@ impl Allocator {
     /// # Errors
     /// [`ConfigError`] for an invalid setting or a thruster model whose thrust range does
     /// not contain zero.
-    pub fn new(robot: Robot, settings: Settings) -> Result<Self, ConfigError> {
-        settings.validate()?;
+    pub fn new(robot: Robot, run: RunContext, settings: Settings) -> Result<Self, ConfigError> {
+        settings.validate(run.dt_s)?;
         let (min_n, max_n) = (robot.thruster.min_thrust_n(), robot.thruster.max_thrust_n());
         if !(min_n <= 0.0 && 0.0 <= max_n) {
             return Err(ConfigError::ThrustRange { min_n, max_n });
@@ -258,8 +259,8 @@ impl Allocator {
         Ok(Self {
             multiplier_limit,
             demand_met: false,
-            supervisor: (settings.mode == Mode::Dynamic)
-                .then(|| Supervisor::new(&robot, &settings, multiplier_limit, &alpha))
+            supervisor: (run.mode == Mode::Dynamic)
+                .then(|| Supervisor::new(&robot, &settings, run.dt_s, multiplier_limit, &alpha))
                 .transpose()?,
             columns_new: columns.clone(),
             columns,
@@ -304,6 +305,7 @@ impl Allocator {
             switched_off: vec![0.0; n],
             robot,
             settings,
+            run,
         })
     }
 
@@ -374,6 +376,11 @@ impl Allocator {
         &self.settings
     }
 
+    /// The run's mode and sample time.
+    pub fn run(&self) -> RunContext {
+        self.run
+    }
+
     /// The multiplier limit in use (N scale): [`Settings::multiplier_limit`], or the one
     /// derived from the robot's thrust limits when that is `None`.
     pub fn multiplier_limit(&self) -> f64 {
@@ -435,7 +442,7 @@ impl Allocator {
                 &self.columns,
             )
         });
-        match (self.settings.mode, plan) {
+        match (self.run.mode, plan) {
             (Mode::Dynamic, Some((plan, moved))) => {
                 status.target_moved = moved;
                 match plan {
@@ -473,7 +480,7 @@ impl Allocator {
             _ => {}
         }
         fill_matrix(&self.columns_new, &mut self.a);
-        if self.settings.mode == Mode::Pinv {
+        if self.run.mode == Mode::Pinv {
             self.pseudo_inverse(wrench);
         } else {
             self.correct(wrench, &mut status);
@@ -493,7 +500,7 @@ impl Allocator {
             _ => &self.target,
         };
         for (j, joint) in self.robot.joints.iter().enumerate() {
-            let limit = joint.rate_max_rad_s * self.settings.dt_s;
+            let limit = joint.rate_max_rad_s * self.run.dt_s;
             let gap = target[j] - self.alpha[j];
             // The target itself once within reach (`a + (t - a)` need not round to `t`).
             let reached = if gap.abs() <= limit {
@@ -544,7 +551,7 @@ impl Allocator {
         for iteration in 0..cap {
             // The angle box intersected with the rate box around this sample's start angle.
             for (j, joint) in self.robot.joints.iter().enumerate() {
-                let limit = joint.rate_max_rad_s * s.dt_s;
+                let limit = joint.rate_max_rad_s * self.run.dt_s;
                 let mut lo = joint.min_rad.max(self.alpha[j] - limit);
                 let mut hi = joint.max_rad.min(self.alpha[j] + limit);
                 if let (true, Some(supervisor)) = (in_basin, &self.supervisor) {
@@ -588,7 +595,7 @@ impl Allocator {
             }
             let (nj, step) = (self.robot.joint_count(), self.predictor.step());
             for (j, joint) in self.robot.joints.iter().enumerate() {
-                let limit = joint.rate_max_rad_s * s.dt_s;
+                let limit = joint.rate_max_rad_s * self.run.dt_s;
                 // Clamp away rounding: the rate and angle bounds hold exactly.
                 self.alpha_new[j] = (self.alpha_new[j] + step[j])
                     .clamp(self.alpha[j] - limit, self.alpha[j] + limit)

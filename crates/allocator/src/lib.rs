@@ -36,4 +36,4 @@ mod supervisor;
 
 pub use allocator::{Allocation, Allocator, Status};
 pub use error::{AllocError, ConfigError};
-pub use settings::{DeadZoneSearch, Mode, Objective, Settings, SupervisorSettings};
+pub use settings::{DeadZoneSearch, Mode, Objective, RunContext, Settings, SupervisorSettings};

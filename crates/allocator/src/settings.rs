@@ -144,15 +144,12 @@ named_enum!(
     DeadZoneSearch::Exact => "exact",
 );
 
-/// Everything the allocator needs besides the robot. Defaults suit the karst robot with
-/// T200 thrusters (forces of tens of N, torques of a few N m).
+/// The solver's tuning: everything the allocator needs besides the robot and the
+/// [`RunContext`]. Defaults suit the karst robot with T200 thrusters (forces of tens of N,
+/// torques of a few N m).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Settings {
-    /// Allocation mode. Default: `dynamic`.
-    pub mode: Mode,
-    /// Sample time (s): a joint moves at most `rate_max_rad_s * dt_s` per step. Default 0.1.
-    pub dt_s: f64,
     /// Predictor slack weight rho (1/N^2 scale): the linearised wrench equality is enforced
     /// by the penalty `rho/2 ||s||^2`, so the predictor QP is always feasible. Default 1e6.
     pub slack_weight: f64,
@@ -267,8 +264,6 @@ impl Default for SupervisorSettings {
 impl Default for Settings {
     fn default() -> Self {
         Self {
-            mode: Mode::Dynamic,
-            dt_s: 0.1,
             slack_weight: 1e6,
             hessian_min_eigenvalue: 1e-3,
             multiplier_limit: None,
@@ -289,9 +284,37 @@ impl Default for Settings {
     }
 }
 
+/// How one run drives the allocator: its mode and its sample time. They belong to the run,
+/// not to the solver's tuning: a scenario's cases share one [`Settings`] and each picks its
+/// own mode, at the scenario's sample time.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunContext {
+    /// Allocation mode.
+    pub mode: Mode,
+    /// Sample time (s): a joint moves at most `rate_max_rad_s * dt_s` per step.
+    pub dt_s: f64,
+}
+
+impl RunContext {
+    /// A run in `mode` at a sample time of `dt_s` seconds.
+    pub fn new(mode: Mode, dt_s: f64) -> Self {
+        Self { mode, dt_s }
+    }
+}
+
+impl Default for RunContext {
+    /// `dynamic` at the paper's 0.1 s.
+    fn default() -> Self {
+        Self::new(Mode::Dynamic, 0.1)
+    }
+}
+
 impl Settings {
-    /// Checks every value: positive and finite where a scale, at least one iteration.
-    pub fn validate(&self) -> Result<(), ConfigError> {
+    /// Checks every value for a run at a sample time of `dt_s` seconds (which must be
+    /// positive, and bounds the demand window in samples): positive and finite where a
+    /// scale, at least one iteration.
+    pub fn validate(&self, dt_s: f64) -> Result<(), ConfigError> {
         let positive = |name: &'static str, value: f64| {
             if value.is_finite() && value > 0.0 {
                 Ok(())
@@ -303,7 +326,7 @@ impl Settings {
                 })
             }
         };
-        positive("dt_s", self.dt_s)?;
+        positive("dt_s", dt_s)?;
         positive("slack_weight", self.slack_weight)?;
         positive("hessian_min_eigenvalue", self.hessian_min_eigenvalue)?;
         // The shift is added to a Hessian whose slack term is of order slack_weight: below
@@ -384,8 +407,8 @@ impl Settings {
         within(
             "supervisor.demand_window_s",
             sup.demand_window_s,
-            self.dt_s * MIN_WINDOW_SAMPLES,
-            self.dt_s * MAX_WINDOW_SAMPLES,
+            dt_s * MIN_WINDOW_SAMPLES,
+            dt_s * MAX_WINDOW_SAMPLES,
             "must span 1 to 1e9 samples of dt_s",
         )?;
         at_least_one("supervisor.max_map_points", sup.max_map_points)?;
@@ -407,7 +430,7 @@ mod tests {
 
     #[test]
     fn defaults_are_valid_and_modes_round_trip() {
-        Settings::default().validate().unwrap();
+        Settings::default().validate(0.1).unwrap();
         for mode in Mode::ALL {
             assert_eq!(mode.name().parse::<Mode>().unwrap(), mode);
         }
@@ -424,9 +447,8 @@ mod tests {
 
     #[test]
     fn bad_values_are_rejected() {
-        let cases: [fn(&mut Settings); 15] = [
+        let cases: [fn(&mut Settings); 14] = [
             |s| s.dead_zone_max_nodes = 0,
-            |s| s.dt_s = 0.0,
             // Regression: 1e-15 passed and made ordinary demands overflow.
             |s| s.hessian_min_eigenvalue = 1e-15,
             |s| s.slack_weight = f64::NAN,
@@ -446,9 +468,12 @@ mod tests {
             let mut s = Settings::default();
             spoil(&mut s);
             assert!(matches!(
-                s.validate(),
+                s.validate(0.1),
                 Err(ConfigError::InvalidSetting { .. })
             ));
+        }
+        for dt_s in [0.0, -0.1, f64::NAN] {
+            assert!(Settings::default().validate(dt_s).is_err(), "dt_s = {dt_s}");
         }
     }
 }

@@ -335,6 +335,7 @@ impl Supervisor {
     pub(crate) fn new(
         robot: &Robot,
         settings: &Settings,
+        dt_s: f64,
         multiplier_limit: f64,
         alpha: &[f64],
     ) -> Result<Self, ConfigError> {
@@ -377,7 +378,7 @@ impl Supervisor {
         let thrust_box = [robot.thruster.min_thrust_n(), robot.thruster.max_thrust_n()];
         Ok(Self {
             window: DemandWindow {
-                decay: (-settings.dt_s / s.demand_window_s).exp(),
+                decay: (-dt_s / s.demand_window_s).exp(),
                 gate: s.outlier_gate,
                 weight: 0.0,
                 mean: Vector6::zeros(),

@@ -8,15 +8,15 @@ use common::{corrector_objective, jalpha_fd, karst, wrench_of};
 use nalgebra::{DMatrix, DVector, Vector6};
 use proptest::prelude::*;
 use proptest::test_runner::FileFailurePersistence;
-use rauv_allocator::{Allocator, Mode, Settings};
+use rauv_allocator::{Allocator, Mode, RunContext, Settings};
 use rauv_geometry::{DeadZone, Robot};
 
 fn allocator(robot: &Robot, mode: Mode) -> Allocator {
-    let settings = Settings {
+    let run = RunContext {
         mode,
-        ..Settings::default()
+        ..RunContext::default()
     };
-    Allocator::new(robot.clone(), settings).unwrap()
+    Allocator::new(robot.clone(), run, Settings::default()).unwrap()
 }
 
 fn mode_strategy() -> impl Strategy<Value = Mode> {
@@ -95,7 +95,7 @@ proptest! {
         for (j, joint) in robot.joints.iter().enumerate() {
             let a = out.alpha_rad[j];
             prop_assert!(a.is_finite() && a >= joint.min_rad && a <= joint.max_rad);
-            let limit = joint.rate_max_rad_s * alloc.settings().dt_s;
+            let limit = joint.rate_max_rad_s * alloc.run().dt_s;
             prop_assert!((a - before[j]).abs() <= limit + 1e-12, "joint {j} moved too fast");
         }
         let achieved = wrench_of(&robot, &out.alpha_rad, &out.forces_n);
@@ -311,7 +311,7 @@ fn dynamic_beats_fixed_90_90_on_surge() {
 fn fixed_mode_follows_its_target_at_the_rate_limit() {
     let robot = karst();
     let mut alloc = allocator(&robot, Mode::Fixed);
-    let limit = robot.joints[0].rate_max_rad_s * alloc.settings().dt_s;
+    let limit = robot.joints[0].rate_max_rad_s * alloc.run().dt_s;
     let target = [70f64.to_radians(), 50f64.to_radians()];
     alloc.set_target_angles(&target).unwrap();
     let w = Vector6::new(10.0, 0.0, 0.0, 0.0, 0.0, 0.0);

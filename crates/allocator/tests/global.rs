@@ -37,12 +37,20 @@ use common::{
 use nalgebra::Vector6;
 use proptest::prelude::*;
 use proptest::test_runner::{FileFailurePersistence, TestRunner};
-use rauv_allocator::{Allocator, Mode, Settings};
+use rauv_allocator::{Allocator, Mode, RunContext, Settings};
 use rauv_geometry::Robot;
 
 /// The mode under test: the supervised configuration (the paper's scheme alone is
 /// `Mode::Local`: 76.7 % of karst's cases within 1 %, worst 70.7x, 66 unmet).
 const MODE: Mode = Mode::Dynamic;
+
+/// [`MODE`] at the paper's sample time.
+fn mode_run() -> RunContext {
+    RunContext {
+        mode: MODE,
+        ..RunContext::default()
+    }
+}
 
 /// Samples a demand is held (40 s at 0.1 s, as in the issue): a joint crosses its whole
 /// range (45 deg on karst, 180 deg on tilt3) in 15 or 60 samples at its rate limit.
@@ -103,7 +111,8 @@ struct Yardstick {
 /// is left, as on karst, not on tilt3): `lambda_max / rho` is the most an attained demand
 /// keeps. 1e-4 on both yardsticks.
 fn unmet_above(robot: &Robot, settings: &Settings) -> f64 {
-    let allocator = Allocator::new(robot.clone(), settings.clone()).expect("valid settings");
+    let allocator =
+        Allocator::new(robot.clone(), mode_run(), settings.clone()).expect("valid settings");
     allocator.multiplier_limit() / settings.slack_weight
 }
 
@@ -111,10 +120,7 @@ fn karst_yardstick() -> Yardstick {
     Yardstick {
         name: "karst",
         robot: without_dead_zone(&karst()),
-        settings: Settings {
-            mode: MODE,
-            ..Settings::default()
-        },
+        settings: Settings::default(),
         nominal_start: vec![45f64.to_radians(); 2],
         // 46 x 46 points.
         grid: GridReference {
@@ -147,7 +153,6 @@ fn tilt3_yardstick() -> Yardstick {
         name: "tilt3",
         robot: without_dead_zone(&tilt3()),
         settings: Settings {
-            mode: MODE,
             multiplier_limit: Some(TILT3_MULTIPLIER_LIMIT),
             slack_weight: TILT3_SLACK_WEIGHT,
             ..Settings::default()
@@ -165,10 +170,7 @@ fn tilt3_yardstick() -> Yardstick {
         random_starts: 2,
         seed: 0x0074_696c_7433,
         // Today's scheme with the defaults, as the issue ran it.
-        baseline: Some(Settings {
-            mode: MODE,
-            ..Settings::default()
-        }),
+        baseline: Some(Settings::default()),
     }
 }
 
@@ -220,7 +222,7 @@ fn settle_with(
     start: &[f64],
     reference: &GlobalOptimum,
 ) -> Outcome {
-    let out = hold(&y.robot, settings, start, w, HOLD_SAMPLES);
+    let out = hold(&y.robot, mode_run(), settings, start, w, HOLD_SAMPLES);
     let residual = out.residual_norm();
     Outcome {
         start_deg: degrees(start),

@@ -4,7 +4,7 @@
 mod common;
 
 use nalgebra::Vector6;
-use rauv_allocator::{Allocator, Mode, Settings};
+use rauv_allocator::{Allocator, Mode, RunContext, Settings};
 
 #[global_allocator]
 static ALLOCATOR: rauv_testkit::CountingAllocator = rauv_testkit::CountingAllocator;
@@ -26,11 +26,11 @@ fn steps_allocate_nothing_in_any_mode() {
     assert!(rauv_testkit::counter_works());
     let robot = common::karst();
     for mode in Mode::ALL {
-        let settings = Settings {
+        let run = RunContext {
             mode,
-            ..Settings::default()
+            ..RunContext::default()
         };
-        let mut allocator = Allocator::new(robot.clone(), settings).unwrap();
+        let mut allocator = Allocator::new(robot.clone(), run, Settings::default()).unwrap();
         let ws = wrenches();
         allocator.step(&ws[0]).unwrap(); // warm-up
         let bad = Vector6::new(f64::NAN, 0.0, 0.0, 0.0, 0.0, 0.0);
@@ -88,13 +88,16 @@ fn thrust_cost_paths_allocate_nothing() {
     for mode in [Mode::Fixed, Mode::Dynamic] {
         for (search, objective, max_nodes) in variants {
             let settings = Settings {
-                mode,
                 dead_zone_search: search,
                 objective,
                 dead_zone_max_nodes: max_nodes,
                 ..Settings::default()
             };
-            let mut allocator = Allocator::new(robot.clone(), settings).unwrap();
+            let run = RunContext {
+                mode,
+                ..RunContext::default()
+            };
+            let mut allocator = Allocator::new(robot.clone(), run, settings).unwrap();
             allocator.reset(&[1.2, 1.2]).unwrap();
             allocator.step(&wrenches()[0]).unwrap(); // warm-up
             let (mut searched, mut capped) = (0, 0);

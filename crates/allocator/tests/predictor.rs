@@ -8,7 +8,7 @@ use common::{hessian_fd, jalpha_fd, karst, wrench_of};
 use nalgebra::{DMatrix, DVector, SymmetricEigen, Vector6};
 use proptest::prelude::*;
 use rauv_allocator::predictor::{Linearisation, Predictor};
-use rauv_allocator::{Allocator, Mode, Settings};
+use rauv_allocator::{Allocator, Mode, RunContext, Settings};
 use rauv_geometry::Robot;
 
 const RHO: f64 = 1e6;
@@ -87,11 +87,11 @@ fn converge(robot: &Robot, mut p: Point) -> Point {
 
 /// A converged point of the karst robot for `w`, found from the allocator's converged mode.
 fn converged_point(robot: &Robot, w: Vector6<f64>) -> Point {
-    let settings = Settings {
+    let run = RunContext {
         mode: Mode::Converged,
-        ..Settings::default()
+        ..RunContext::default()
     };
-    let mut allocator = Allocator::new(robot.clone(), settings).unwrap();
+    let mut allocator = Allocator::new(robot.clone(), run, Settings::default()).unwrap();
     for _ in 0..100 {
         allocator.step(&w).unwrap();
     }

@@ -5,7 +5,7 @@ mod common;
 
 use common::{hold, karst, without_dead_zone};
 use nalgebra::Vector6;
-use rauv_allocator::{Allocator, Mode, Settings};
+use rauv_allocator::{Allocator, Mode, RunContext, Settings};
 
 /// Samples a demand is held, as in `tests/global.rs`.
 const HOLD_SAMPLES: usize = 400;
@@ -16,10 +16,11 @@ fn demand() -> Vector6<f64> {
     Vector6::new(-4.45, -1.87, -0.76, -0.30, -0.40, 0.15)
 }
 
-fn dynamic() -> Settings {
-    Settings {
-        mode: Mode::Dynamic,
-        ..Settings::default()
+/// A run in `mode` at the paper's sample time.
+fn run(mode: Mode) -> RunContext {
+    RunContext {
+        mode,
+        ..RunContext::default()
     }
 }
 
@@ -30,7 +31,7 @@ fn start() -> Vec<f64> {
 /// Holds `w` after `before` (samples of other demands) and returns the settled energy and
 /// whether the joints are still travelling.
 fn settle_after(robot: &rauv_geometry::Robot, before: &[Vector6<f64>]) -> (f64, bool) {
-    let mut alloc = Allocator::new(robot.clone(), dynamic()).unwrap();
+    let mut alloc = Allocator::new(robot.clone(), run(Mode::Dynamic), Settings::default()).unwrap();
     alloc.reset(&start()).unwrap();
     for w in before {
         let _ = alloc.step(w);
@@ -63,7 +64,7 @@ fn a_zero_first_demand_does_not_close_the_demand_window() {
 fn an_overflowing_demand_leaves_the_supervisor_usable() {
     let robot = without_dead_zone(&karst());
     let huge = Vector6::repeat(1e300);
-    let mut probe = Allocator::new(robot.clone(), dynamic()).unwrap();
+    let mut probe = Allocator::new(robot.clone(), run(Mode::Dynamic), Settings::default()).unwrap();
     assert!(probe.step(&huge).is_err(), "the demand must overflow");
     let (fresh, _) = settle_after(&robot, &[]);
     let (after_error, _) = settle_after(&robot, &[huge]);
@@ -93,15 +94,25 @@ fn a_travel_arrives_whatever_the_joint_limits() {
 #[test]
 fn a_one_point_map_leaves_the_predictor_the_whole_range() {
     let robot = without_dead_zone(&karst());
-    let mut settings = dynamic();
+    let mut settings = Settings::default();
     settings.supervisor.max_map_points = 1;
     let middle = vec![67.5f64.to_radians(); 2];
-    let one_point = hold(&robot, &settings, &middle, &demand(), HOLD_SAMPLES);
-    let local = Settings {
-        mode: Mode::Local,
-        ..Settings::default()
-    };
-    let reference = hold(&robot, &local, &middle, &demand(), HOLD_SAMPLES);
+    let one_point = hold(
+        &robot,
+        run(Mode::Dynamic),
+        &settings,
+        &middle,
+        &demand(),
+        HOLD_SAMPLES,
+    );
+    let reference = hold(
+        &robot,
+        run(Mode::Local),
+        &Settings::default(),
+        &middle,
+        &demand(),
+        HOLD_SAMPLES,
+    );
     let farthest = one_point
         .alpha_rad
         .iter()
@@ -126,14 +137,7 @@ fn a_one_point_map_leaves_the_predictor_the_whole_range() {
 fn other_modes_are_not_supervised() {
     let robot = karst();
     for mode in [Mode::Local, Mode::Fixed, Mode::Pinv, Mode::Converged] {
-        let mut alloc = Allocator::new(
-            robot.clone(),
-            Settings {
-                mode,
-                ..Settings::default()
-            },
-        )
-        .unwrap();
+        let mut alloc = Allocator::new(robot.clone(), run(mode), Settings::default()).unwrap();
         for _ in 0..20 {
             let out = alloc.step(&demand()).unwrap();
             assert!(!out.status.travelling && !out.status.target_moved);
@@ -148,17 +152,9 @@ fn a_robot_without_joints_is_allocated_in_dynamic_mode() {
     let robot = common::shipped_robot("bluerov2-heavy");
     assert_eq!(robot.joint_count(), 0);
     let w = Vector6::new(10.0, 0.0, 2.0, 0.0, 0.0, 0.5);
-    let dynamic = hold(&robot, &dynamic(), &[], &w, 20);
-    let fixed = hold(
-        &robot,
-        &Settings {
-            mode: Mode::Fixed,
-            ..Settings::default()
-        },
-        &[],
-        &w,
-        20,
-    );
+    let settings = Settings::default();
+    let dynamic = hold(&robot, run(Mode::Dynamic), &settings, &[], &w, 20);
+    let fixed = hold(&robot, run(Mode::Fixed), &settings, &[], &w, 20);
     assert!(dynamic.residual_norm() < 1e-6, "{dynamic:?}");
     assert!((dynamic.energy - fixed.energy).abs() <= 1e-9 * fixed.energy);
 }
@@ -169,8 +165,10 @@ fn a_robot_without_joints_is_allocated_in_dynamic_mode() {
 fn extreme_wrench_weights_are_a_setting_error() {
     let settings = Settings {
         wrench_weights: [1e160; 6],
-        ..dynamic()
+        ..Settings::default()
     };
-    let err = Allocator::new(karst(), settings).unwrap_err().to_string();
+    let err = Allocator::new(karst(), run(Mode::Dynamic), settings)
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("wrench_weights"), "{err}");
 }

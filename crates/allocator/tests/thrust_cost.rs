@@ -10,7 +10,9 @@ use common::{corrector_objective, karst, shipped_robot, wrench_of, Rng};
 use nalgebra::Vector6;
 use rauv_allocator::corrector::Corrector;
 use rauv_allocator::reference::solve_conic;
-use rauv_allocator::{Allocation, Allocator, DeadZoneSearch, Mode, Objective, Settings};
+use rauv_allocator::{
+    Allocation, Allocator, DeadZoneSearch, Mode, Objective, RunContext, Settings,
+};
 use rauv_geometry::Robot;
 
 /// Where a thruster is in a pattern.
@@ -72,7 +74,6 @@ fn brute_force(robot: &Robot, alpha: &[f64], w: &Vector6<f64>) -> (f64, Vec<f64>
 
 fn settings(search: DeadZoneSearch, objective: Objective) -> Settings {
     Settings {
-        mode: Mode::Fixed,
         dead_zone_search: search,
         objective,
         ..Settings::default()
@@ -81,7 +82,11 @@ fn settings(search: DeadZoneSearch, objective: Objective) -> Settings {
 
 /// One fixed-angle step.
 fn allocate(robot: &Robot, settings: Settings, alpha: &[f64], w: &Vector6<f64>) -> Allocation {
-    let mut allocator = Allocator::new(robot.clone(), settings).unwrap();
+    let fixed = RunContext {
+        mode: Mode::Fixed,
+        ..RunContext::default()
+    };
+    let mut allocator = Allocator::new(robot.clone(), fixed, settings).unwrap();
     allocator.reset(alpha).unwrap();
     allocator.step(w).unwrap().clone()
 }

@@ -28,7 +28,8 @@
 //! let robot = rauv_geometry::Robot::from_file(concat!(
 //!     env!("CARGO_MANIFEST_DIR"), "/../../scenarios/robots/karst.toml"
 //! )).unwrap();
-//! let oracle = Oracle::new(robot, &Default::default(), OracleSettings::default()).unwrap();
+//! // The allocator's default weights, at the paper's 0.1 s sample time.
+//! let oracle = Oracle::new(robot, &Default::default(), 0.1, OracleSettings::default()).unwrap();
 //! let demands = vec![[10.0, 0.0, 5.0, 0.0, 0.0, 0.0]; 5];
 //! let solution = oracle.solve(&demands, &[]).unwrap();
 //! assert!(solution.best.objective_n2_s > 0.0);

@@ -76,29 +76,34 @@ pub struct Solution {
 pub struct Oracle {
     robot: Robot,
     allocator: Settings,
+    /// The sample time (s).
+    dt_s: f64,
     settings: OracleSettings,
     /// Most a joint moves in one sample (rad), per joint.
     rate_step: Vec<f64>,
 }
 
 impl Oracle {
-    /// An oracle for `robot`, priced with the weights `W_F`, `W_B` and the sample time of
-    /// `allocator` (so that its objective is the allocator's, sample by sample).
+    /// An oracle for `robot` at a sample time of `dt_s` seconds, priced with the weights
+    /// `W_F`, `W_B` of `allocator` (so that its objective is the allocator's, sample by
+    /// sample).
     pub fn new(
         robot: Robot,
         allocator: &Settings,
+        dt_s: f64,
         settings: OracleSettings,
     ) -> Result<Self, OracleError> {
-        allocator.validate()?;
+        allocator.validate(dt_s)?;
         settings.validate()?;
         let rate_step = robot
             .joints
             .iter()
-            .map(|j| j.rate_max_rad_s * allocator.dt_s)
+            .map(|j| j.rate_max_rad_s * dt_s)
             .collect();
         Ok(Self {
             robot,
             allocator: allocator.clone(),
+            dt_s,
             settings,
             rate_step,
         })
@@ -273,7 +278,7 @@ impl Oracle {
     fn begin(&self, demands: &[[f64; WRENCH]], start: &Start) -> Result<Search, OracleError> {
         let mut stages = self.stages();
         let current = stages.price(demands, self.project(start.alpha_rad.clone()), None)?;
-        let objective = current.total * self.allocator.dt_s;
+        let objective = current.total * self.dt_s;
         Ok(Search {
             current,
             radius: self.settings.trust_region_deg.to_radians(),
@@ -352,7 +357,7 @@ impl Oracle {
                 *radius /= RESIZE;
             }
         }
-        report.objective_n2_s = current.total * self.allocator.dt_s;
+        report.objective_n2_s = current.total * self.dt_s;
         Ok(())
     }
 
@@ -392,7 +397,7 @@ impl Oracle {
     }
 
     fn schedule(&self, demands: &[[f64; WRENCH]], priced: Priced) -> Schedule {
-        Schedule::new(&self.robot, demands, self.allocator.dt_s, priced)
+        Schedule::new(&self.robot, demands, self.dt_s, priced)
     }
 }
 

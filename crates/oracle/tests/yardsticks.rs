@@ -4,9 +4,12 @@
 
 use nalgebra::Vector6;
 use rauv_allocator::corrector::Corrector;
-use rauv_allocator::{Allocator, Mode, Settings};
+use rauv_allocator::{Allocator, Mode, RunContext, Settings};
 use rauv_geometry::Robot;
 use rauv_oracle::{Oracle, OracleError, OracleSettings, Schedule, Start};
+
+/// The sample time of every test here (s): the paper's.
+const DT_S: f64 = 0.1;
 
 /// Grid spacing of the dynamic programme (deg): 3 deg per sample (30 deg/s at 0.1 s) is
 /// six grid steps, so rounding a schedule to the grid keeps its rate limits.
@@ -32,7 +35,7 @@ fn switching_demands() -> Vec<[f64; 6]> {
 }
 
 fn oracle(robot: Robot) -> Oracle {
-    Oracle::new(robot, &Settings::default(), OracleSettings::default()).expect("oracle")
+    Oracle::new(robot, &Settings::default(), DT_S, OracleSettings::default()).expect("oracle")
 }
 
 /// The exact per-sample cost `||W_F F||^2 + ||W_B (A F - w)||^2` on every grid point, by
@@ -110,7 +113,7 @@ fn rounded(robot: &Robot, schedule: &Schedule) -> Vec<f64> {
 /// Checks the joint box and rate limits of a schedule and returns how many steps ride the
 /// rate limit.
 fn check_feasible(robot: &Robot, schedule: &Schedule) -> usize {
-    let dt = Settings::default().dt_s;
+    let dt = DT_S;
     let mut at_rate_limit = 0;
     for k in 0..schedule.samples() {
         for (j, joint) in robot.joints.iter().enumerate() {
@@ -142,7 +145,7 @@ fn equals_the_dynamic_programme_within_the_grid_error() {
     let robot = robot("karst.toml");
     let demands = switching_demands();
     let points = 1 + (45.0 / GRID_DEG).round() as usize;
-    let dt = Settings::default().dt_s;
+    let dt = DT_S;
     let reach = (robot.joints[0].rate_max_rad_s * dt).to_degrees() / GRID_DEG;
     assert!(
         (reach - reach.round()).abs() < 1e-9,
@@ -156,7 +159,7 @@ fn equals_the_dynamic_programme_within_the_grid_error() {
         tolerance: 1e-10,
         ..OracleSettings::default()
     };
-    let oracle = Oracle::new(robot.clone(), &Settings::default(), settings).expect("oracle");
+    let oracle = Oracle::new(robot.clone(), &Settings::default(), DT_S, settings).expect("oracle");
     let solution = oracle.solve(&demands, &[]).expect("solves");
     let best = &solution.best;
     let at_rate_limit = check_feasible(&robot, best);
@@ -193,7 +196,7 @@ fn never_below_the_pointwise_optimum() {
     let oracle = oracle(robot.clone());
     let points = 1 + (45.0 / GRID_DEG).round() as usize;
     let costs = grid_costs(&robot, &demands, points);
-    let dt = Settings::default().dt_s;
+    let dt = DT_S;
     let mut pointwise = 0.0;
     for (w, grid) in demands.iter().zip(&costs) {
         let one = oracle
@@ -235,7 +238,7 @@ fn objective(robot: &Robot, demands: &[[f64; 6]], alpha: &[Vec<f64>], forces: &[
             .map(|r| (s.wrench_weights[r] * (made[r] - w[r])).powi(2))
             .sum::<f64>();
     }
-    total * s.dt_s
+    total * DT_S
 }
 
 /// Every feasible schedule costs at least the oracle: each constant configuration of a
@@ -263,11 +266,9 @@ fn never_above_a_feasible_schedule() {
         }
     }
     for mode in [Mode::Dynamic, Mode::Local] {
-        let settings = Settings {
-            mode,
-            ..Settings::default()
-        };
-        let mut allocator = Allocator::new(robot.clone(), settings).expect("allocator");
+        let run = RunContext::new(mode, DT_S);
+        let mut allocator =
+            Allocator::new(robot.clone(), run, Settings::default()).expect("allocator");
         let (mut alpha, mut forces) = (Vec::new(), Vec::new());
         for w in &demands {
             let out = allocator
@@ -338,6 +339,6 @@ fn bad_input_is_an_error() {
         start_grid_points: 0,
         ..OracleSettings::default()
     };
-    let e = Oracle::new(robot("karst.toml"), &Settings::default(), settings).unwrap_err();
+    let e = Oracle::new(robot("karst.toml"), &Settings::default(), DT_S, settings).unwrap_err();
     assert!(e.to_string().contains("start_grid_points"), "{e}");
 }

@@ -13,7 +13,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 use nalgebra::{UnitQuaternion, Vector3, Vector6};
-use rauv_allocator::{Allocator, Mode};
+use rauv_allocator::{Allocator, Mode, RunContext};
 use rauv_plant::{disturbance_at, JointActuator, Plant, State};
 
 use crate::error::SimError;
@@ -176,11 +176,11 @@ pub fn run_case(
         message,
     };
     let mut settings = scenario.allocator.clone();
-    settings.mode = allocator_mode(case.mode);
+    let run = RunContext::new(allocator_mode(case.mode), dt);
     settings.objective = case.objective.unwrap_or(settings.objective);
     settings.dead_zone_search = case.dead_zone_search.unwrap_or(settings.dead_zone_search);
     let mut allocator =
-        Allocator::new(robot.clone(), settings).map_err(|e| fail(0.0, e.to_string()))?;
+        Allocator::new(robot.clone(), run, settings).map_err(|e| fail(0.0, e.to_string()))?;
     allocator
         .reset(&case.alpha_rad)
         .map_err(|e| fail(0.0, e.to_string()))?;

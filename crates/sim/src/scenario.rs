@@ -39,8 +39,8 @@ pub struct ScenarioFile {
     /// Initial state of the robot.
     #[serde(default)]
     pub initial: Initial,
-    /// Allocator settings shared by every case; each case sets the mode, the scenario sets
-    /// `dt_s` (so neither key may appear here).
+    /// Allocator settings shared by every case (the solver's tuning: each case sets its
+    /// mode, and the scenario's `dt_s` is the allocator's sample time).
     #[serde(default)]
     pub allocator: AllocatorSettings,
     /// Controller gains.
@@ -436,19 +436,7 @@ impl Scenario {
                 return Err(invalid(key, "must be finite".into()));
             }
         }
-        // The allocator's own settings have defaults for these keys, so look at the raw text.
-        let raw: toml::Table = toml::from_str(text).unwrap_or_default();
-        let given = raw.get("allocator").and_then(toml::Value::as_table);
-        for key in ["mode", "dt_s"] {
-            if given.is_some_and(|t| t.contains_key(key)) {
-                return Err(invalid(
-                    &format!("allocator.{key}"),
-                    "set by the case (`mode`) and the scenario (`dt_s`), not here".into(),
-                ));
-            }
-        }
-        let mut allocator = file.allocator.clone();
-        allocator.dt_s = file.dt_s;
+        let allocator = file.allocator.clone();
         let aw = &file.anti_windup;
         for (key, v) in [
             ("anti_windup.force_n", aw.force_n),
@@ -475,7 +463,7 @@ impl Scenario {
             }
         }
         allocator
-            .validate()
+            .validate(file.dt_s)
             .map_err(|e| invalid("allocator", e.to_string()))?;
         let mission = mission(&file).map_err(|(key, reason)| invalid(&key, reason))?;
         control_fits(&file.control, &mission).map_err(|(key, reason)| invalid(&key, reason))?;

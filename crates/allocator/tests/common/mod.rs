@@ -100,7 +100,7 @@ impl Rng {
 // ---------------------------------------------------------------------------------------
 
 use rauv_allocator::corrector::Corrector;
-use rauv_allocator::{Allocation, Allocator, Mode, Settings};
+use rauv_allocator::{Allocation, Allocator, Mode, RunContext, Settings};
 use rauv_geometry::thruster::{parse_table, TableRow};
 use rauv_geometry::{DeadZone, ThrusterModel};
 
@@ -194,12 +194,13 @@ pub fn without_dead_zone(robot: &Robot) -> Robot {
 /// and returns the last sample's output.
 pub fn hold(
     robot: &Robot,
+    run: RunContext,
     settings: &Settings,
     start: &[f64],
     w: &Vector6<f64>,
     samples: usize,
 ) -> Allocation {
-    let mut alloc = Allocator::new(robot.clone(), settings.clone()).expect("valid settings");
+    let mut alloc = Allocator::new(robot.clone(), run, settings.clone()).expect("valid settings");
     alloc
         .reset(start)
         .expect("the start is inside the joint box");
@@ -421,7 +422,6 @@ pub fn refinement_settings(settings: &Settings) -> Settings {
         "one slack weight matches equal wrench weights only"
     );
     Settings {
-        mode: Mode::Converged,
         slack_weight: 2.0 * w_b * w_b,
         multiplier_limit: Some(REFINEMENT_MULTIPLIER_LIMIT),
         ..settings.clone()
@@ -512,7 +512,11 @@ pub fn global_optimum(
         .expect("a non-empty grid");
     let grid_best = problem.optimum(&alpha_at(best_k));
     let mut best = grid_best.clone();
-    let mut refiner = Allocator::new(robot.clone(), refinement_settings(settings))
+    let converged = RunContext {
+        mode: Mode::Converged,
+        ..RunContext::default()
+    };
+    let mut refiner = Allocator::new(robot.clone(), converged, refinement_settings(settings))
         .expect("valid refinement settings");
     for &k in &minima {
         refiner
