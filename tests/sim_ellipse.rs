@@ -30,13 +30,12 @@ fn case<'a>(results: &'a [CaseResult], name: &str) -> &'a CaseResult {
 
 /// Energy criterion accumulated from `from_s` to the end (N^2 s).
 fn energy_after(result: &CaseResult, from_s: f64) -> f64 {
-    let t = result.log.column("t_s").expect("time");
-    let e = result.log.column("energy_criterion_n2_s").expect("energy");
-    let k = t
+    let samples = result.trace.samples();
+    let k = samples
         .iter()
-        .position(|&t| t >= from_s)
+        .position(|s| s.t_s >= from_s)
         .expect("the run is longer");
-    e[e.len() - 1] - e[k]
+    samples[samples.len() - 1].energy_criterion_n2_s - samples[k].energy_criterion_n2_s
 }
 
 /// Cross- and vertical-track bound after the approach (30 s): 2% of the 5 m lookahead, i.e.
@@ -55,13 +54,12 @@ fn every_case_follows_the_path_after_the_approach() {
     let scenario = ellipse();
     let settle_s = scenario.file.metrics.settle_s;
     for r in run(&scenario) {
-        let t = r.log.column("t_s").expect("time");
-        let err = r.log.column("error_m").expect("error");
+        let samples = r.trace.samples();
         let worst_after = |from_s: f64| {
-            t.iter()
-                .zip(err)
-                .filter(|(t, _)| **t >= from_s)
-                .map(|(_, e)| *e)
+            samples
+                .iter()
+                .filter(|s| s.t_s >= from_s)
+                .map(|s| s.error_m)
                 .fold(0.0, f64::max)
         };
         let worst = worst_after(settle_s);
@@ -80,12 +78,8 @@ fn every_case_follows_the_path_after_the_approach() {
         assert!((r.summary.error_max_m.expect("scored") - worst).abs() < 1e-12);
         // And the robot really went round: the path starts at (60, 0) heading east, so the
         // west side (y < -50 m) comes after about three quarters of the lap.
-        let y = r.log.column("y_m").expect("y");
-        assert!(
-            y.iter().copied().fold(f64::INFINITY, f64::min) < -50.0,
-            "{}",
-            r.name
-        );
+        let west = samples.iter().map(|s| s.position_ned_m.y);
+        assert!(west.fold(f64::INFINITY, f64::min) < -50.0, "{}", r.name);
     }
 }
 

@@ -23,26 +23,26 @@ fn scheduled_case_completes_the_four_legs_at_the_scheduled_angles() {
     assert_eq!(r.summary.legs.map(|l| (l.completed, l.total)), Some((4, 4)));
     assert_eq!(legs.legs.len(), 4);
     // It ends at D.
-    let last = r.log.len() - 1;
+    let last = r.trace.len() - 1;
     let end = legs.legs[3].to_ned_m;
-    for (k, c) in ["x_m", "y_m", "z_m"].iter().enumerate() {
-        let v = r.log.column(c).expect("position")[last];
-        assert!((v - end[k]).abs() < legs.acceptance_m, "{c} = {v}");
+    let reached = r.trace.samples()[last].position_ned_m;
+    for (v, e) in reached.iter().zip(end) {
+        assert!((v - e).abs() < legs.acceptance_m, "{reached} vs {end:?}");
     }
     // Each leg was flown at its configuration once the joints got there: on the leg's
     // samples after the joint travel time (40 deg at 30 deg/s < 2 s), the angles are the
     // scheduled ones.
-    let leg = r.log.column("leg").expect("leg");
-    let t = r.log.column("t_s").expect("time");
-    let a1 = r.log.column("alpha_1_deg").expect("alpha_F");
-    let a2 = r.log.column("alpha_2_deg").expect("alpha_B");
+    let leg = r.trace.series(|s| s.leg as f64);
+    let t = r.trace.series(|s| s.t_s);
+    let a1 = r.trace.alpha_deg(0);
+    let a2 = r.trace.alpha_deg(1);
     let expected = [[45.0, 45.0], [85.0, 45.0], [85.0, 85.0], [85.0, 85.0]];
     for (index, want) in expected.iter().enumerate() {
         let start = t[leg
             .iter()
             .position(|&l| l == index as f64)
             .expect("leg flown")];
-        for k in 0..r.log.len() {
+        for k in 0..r.trace.len() {
             if leg[k] == index as f64 && t[k] > start + 2.0 {
                 assert!(
                     (a1[k] - want[0]).abs() < 1e-6 && (a2[k] - want[1]).abs() < 1e-6,
@@ -79,9 +79,9 @@ schedule = [
     let mut scenario = Scenario::from_toml_str(&text, &path).expect("loads");
     scenario.set_duration_s(8.0).expect("duration");
     let r = run_case(&scenario, &scenario.cases[0], &AtomicUsize::new(0)).expect("runs");
-    let t = r.log.column("t_s").expect("time");
-    let a1 = r.log.column("alpha_1_deg").expect("alpha_F");
-    let a2 = r.log.column("alpha_2_deg").expect("alpha_B");
+    let t = r.trace.series(|s| s.t_s);
+    let a1 = r.trace.alpha_deg(0);
+    let a2 = r.trace.alpha_deg(1);
     let at = |time: f64| {
         t.iter()
             .position(|&x| (x - time).abs() < 1e-9)
@@ -123,8 +123,8 @@ fn heave_is_uncontrollable_at_45_45() {
             .find(|c| c.name == name)
             .expect("case");
         let r = run_case(&scenario, case, &AtomicUsize::new(0)).expect("runs");
-        let z = r.log.column("z_m").expect("depth");
-        let heave_residual = r.log.column("fz_res_n").expect("residual");
+        let z = r.trace.series(|s| s.position_ned_m.z);
+        let heave_residual = r.trace.series(|s| s.residual[2]);
         (z[z.len() - 1], heave_residual[10])
     };
     let (z45, residual45) = depth_at_end("fixed-45");

@@ -22,13 +22,14 @@ fn results() -> (Scenario, Vec<CaseResult>) {
     (scenario, results)
 }
 
-fn after<'a>(r: &'a CaseResult, column: &str) -> impl Iterator<Item = f64> + 'a {
-    let t = r.log.column("t_s").expect("time");
-    let v = r.log.column(column).expect("column");
-    t.iter()
-        .zip(v)
-        .filter(|(t, _)| **t >= SETTLED_S)
-        .map(|(_, v)| *v)
+/// The values of a series of `r` (one per sample) after the robot settled.
+fn after(r: &CaseResult, values: Vec<f64>) -> impl Iterator<Item = f64> + '_ {
+    r.trace
+        .samples()
+        .iter()
+        .zip(values)
+        .filter(|(s, _)| s.t_s >= SETTLED_S)
+        .map(|(_, v)| v)
 }
 
 fn case<'a>(results: &'a [CaseResult], name: &str) -> &'a CaseResult {
@@ -42,12 +43,12 @@ fn depth_is_held_within_a_decimetre_and_rates_are_tracked() {
         panic!("a station-keeping scenario");
     };
     for r in &results {
-        let depth_error = after(r, "z_m")
+        let depth_error = after(r, r.trace.series(|s| s.position_ned_m.z))
             .map(|z| (z - sk.position_ned_m[2]).abs())
             .fold(0.0, f64::max);
         assert!(depth_error < 0.1, "{}: depth error {depth_error} m", r.name);
         for (k, axis) in ["p", "q", "r"].iter().enumerate() {
-            let rate_error = after(r, &format!("{axis}_rad_s"))
+            let rate_error = after(r, r.trace.series(|s| s.omega_body_rad_s[k]))
                 .map(|w| (w - sk.omega_body_rad_s[k]).abs())
                 .fold(0.0, f64::max);
             assert!(
@@ -64,12 +65,9 @@ fn dynamic_angles_go_from_45_to_near_90() {
     let (_, results) = results();
     let dynamic = case(&results, "dynamic");
     for j in 1..=2 {
-        let alpha = dynamic
-            .log
-            .column(&format!("alpha_{j}_deg"))
-            .expect("angle");
+        let alpha = dynamic.trace.alpha_deg(j - 1);
         assert!((alpha[0] - 45.0).abs() < 1e-9, "starts at 45 deg");
-        let settled: Vec<f64> = after(dynamic, &format!("alpha_{j}_deg")).collect();
+        let settled: Vec<f64> = after(dynamic, alpha).collect();
         let lowest = settled.iter().copied().fold(f64::INFINITY, f64::min);
         assert!(
             lowest > 88.0,
@@ -109,14 +107,13 @@ fn a_jointless_robot_flies_the_same_mission() {
     // Eight thrusters logged, by the robot file's names.
     let labels = rauv_sim::thruster_labels(&scenario.robot);
     assert_eq!(labels.len(), 8);
-    for label in &labels {
-        assert!(
-            r.log.column(&format!("pwm_{label}_us")).is_some(),
-            "{label}"
-        );
-    }
-    assert!(r.log.column("pwm_front_starboard_us").is_some());
-    let depth_error = after(&r, "z_m")
+    assert_eq!(r.trace.pwm_us(0).len(), 8);
+    assert_eq!(r.trace.thruster_labels(), labels.as_slice());
+    assert!(r
+        .trace
+        .column_names()
+        .contains(&"pwm_front_starboard_us".to_string()));
+    let depth_error = after(&r, r.trace.series(|s| s.position_ned_m.z))
         .map(|z| (z - 1.0).abs())
         .fold(0.0, f64::max);
     assert!(depth_error < 0.1, "depth error {depth_error} m");

@@ -48,17 +48,17 @@ waypoints = { points_ned_m = [[0.0, 0.0, 3.0], [40.0, 0.0, 3.0], [40.0, 20.0, 3.
         .find(|c| c.name == "fixed-90")
         .expect("case");
     let r = run_case(&scenario, case, &AtomicUsize::new(0)).expect("runs");
-    let t = r.log.column("t_s").expect("time");
-    let err = r.log.column("error_m").expect("error");
+    let t = r.trace.series(|s| s.t_s);
+    let err = r.trace.series(|s| s.error_m);
     // Away from the corners the error stays small once joined. LOS cuts a corner and
     // rejoins the next leg with an overshoot that decays over a few lookahead distances
     // (5 m), so 10 m around each corner are left out.
     let (x, y) = (
-        r.log.column("x_m").expect("x"),
-        r.log.column("y_m").expect("y"),
+        r.trace.series(|s| s.position_ned_m.x),
+        r.trace.series(|s| s.position_ned_m.y),
     );
     let corners = [(40.0, 0.0), (40.0, 20.0)];
-    for k in 0..r.log.len() {
+    for k in 0..r.trace.len() {
         let near_corner = corners
             .iter()
             .any(|(cx, cy)| (x[k] - cx).abs() < 10.0 && (y[k] - cy).abs() < 10.0);
@@ -66,7 +66,7 @@ waypoints = { points_ned_m = [[0.0, 0.0, 3.0], [40.0, 0.0, 3.0], [40.0, 20.0, 3.
             assert!(err[k] < 0.3, "t = {} s: error {} m", t[k], err[k]);
         }
     }
-    let last = r.log.len() - 1;
+    let last = r.trace.len() - 1;
     assert!(
         x[last] < 10.0 && (y[last] - 20.0).abs() < 1.0,
         "ends on the last leg"

@@ -1,8 +1,11 @@
-//! The paper's figures (6-11) from the case logs, as SVG documents.
+//! The paper's figures (6-11) from the cases' traces, as SVG documents.
+
+use nalgebra::Vector3;
 
 use crate::plot::{grid, view_3d, Chart, Series, Series3, XSpan};
-use crate::run::{thruster_labels, CaseResult};
+use crate::run::CaseResult;
 use crate::scenario::Scenario;
+use crate::trace::{Sample, Trace};
 
 /// Size of one chart cell (px).
 const CELL: (f64, f64) = (460.0, 300.0);
@@ -19,26 +22,43 @@ pub struct Figure {
     pub svg: String,
 }
 
-fn column<'a>(result: &'a CaseResult, name: &str) -> &'a [f64] {
+/// `(t, f(sample))` of every sample of a case.
+fn over_time_of(result: &CaseResult, f: impl Fn(&Sample) -> f64) -> Vec<(f64, f64)> {
     result
-        .log
-        .column(name)
-        .unwrap_or_else(|| panic!("every log has column `{name}`"))
-}
-
-fn xy(result: &CaseResult, x: &str, y: &str) -> Vec<(f64, f64)> {
-    column(result, x)
+        .trace
+        .samples()
         .iter()
-        .zip(column(result, y))
-        .map(|(&a, &b)| (a, b))
+        .map(|s| (s.t_s, f(s)))
         .collect()
 }
 
-fn series_over_time(results: &[CaseResult], name: &str) -> Vec<Series> {
+/// `(t, f(trace, k))` of every sample `k` of a case: the per-thruster and per-joint series.
+fn indexed_over_time(result: &CaseResult, f: impl Fn(&Trace, usize) -> f64) -> Vec<(f64, f64)> {
+    let trace = &result.trace;
+    (0..trace.len())
+        .map(|k| (trace.samples()[k].t_s, f(trace, k)))
+        .collect()
+}
+
+/// One series per case of `f(sample)` over time, in the palette's order.
+fn series_over_time(results: &[CaseResult], f: impl Fn(&Sample) -> f64 + Copy) -> Vec<Series> {
     results
         .iter()
         .enumerate()
-        .map(|(k, r)| Series::new(r.name.clone(), xy(r, "t_s", name), k))
+        .map(|(k, r)| Series::new(r.name.clone(), over_time_of(r, f), k))
+        .collect()
+}
+
+/// The (east, north) points of a case for the top view: `position(sample)` is NED.
+fn top_view(result: &CaseResult, position: impl Fn(&Sample) -> Vector3<f64>) -> Vec<(f64, f64)> {
+    result
+        .trace
+        .samples()
+        .iter()
+        .map(|s| {
+            let p = position(s);
+            (p.y, p.x)
+        })
         .collect()
 }
 
@@ -46,9 +66,6 @@ fn series_over_time(results: &[CaseResult], name: &str) -> Vec<Series> {
 /// thruster plots are titled by the robot's thruster names, time charts mark the
 /// disturbance windows and the leg starts.
 ///
-/// # Panics
-/// If a log lacks a column of [`crate::log_columns`] (logs made by [`crate::run_case`]
-/// have them all).
 pub fn figures(scenario: &Scenario, results: &[CaseResult]) -> Vec<Figure> {
     let mut out = Vec::new();
     let Some(first) = results.first() else {
@@ -77,8 +94,11 @@ pub fn figures(scenario: &Scenario, results: &[CaseResult]) -> Vec<Figure> {
 
     // Trajectories against the reference (the first case's reference: the path point, the
     // station or the leg reference); each case's start and end marked.
-    let reference3: Vec<[f64; 3]> = (0..first.log.len())
-        .map(|r| ["x_ref_m", "y_ref_m", "z_ref_m"].map(|c| column(first, c)[r]))
+    let reference3: Vec<[f64; 3]> = first
+        .trace
+        .samples()
+        .iter()
+        .map(|s| s.reference_ned_m.into())
         .collect();
     let mut lines3 = vec![Series3 {
         label: "reference".into(),
@@ -87,8 +107,11 @@ pub fn figures(scenario: &Scenario, results: &[CaseResult]) -> Vec<Figure> {
         dashed: true,
     }];
     for (k, r) in results.iter().enumerate() {
-        let points = (0..r.log.len())
-            .map(|row| ["x_m", "y_m", "z_m"].map(|c| column(r, c)[row]))
+        let points = r
+            .trace
+            .samples()
+            .iter()
+            .map(|s| s.position_ned_m.into())
             .collect();
         lines3.push(Series3 {
             label: r.name.clone(),
@@ -107,15 +130,14 @@ pub fn figures(scenario: &Scenario, results: &[CaseResult]) -> Vec<Figure> {
             VIEW,
         ),
     });
-    let mut top = vec![Series::new("reference", xy(first, "y_ref_m", "x_ref_m"), 0)
-        .color(REFERENCE_COLOR)
-        .dashed()];
-    top.extend(
-        results
-            .iter()
-            .enumerate()
-            .map(|(k, r)| Series::new(r.name.clone(), xy(r, "y_m", "x_m"), k).start_end()),
-    );
+    let mut top = vec![
+        Series::new("reference", top_view(first, |s| s.reference_ned_m), 0)
+            .color(REFERENCE_COLOR)
+            .dashed(),
+    ];
+    top.extend(results.iter().enumerate().map(|(k, r)| {
+        Series::new(r.name.clone(), top_view(r, |s| s.position_ned_m), k).start_end()
+    }));
     out.push(Figure {
         file_name: "trajectory-top.svg".into(),
         svg: grid(
@@ -133,26 +155,27 @@ pub fn figures(scenario: &Scenario, results: &[CaseResult]) -> Vec<Figure> {
     });
     // Positions and rates against their references (paper Figures 10a,b and 11a,b).
     let mut states = Vec::new();
-    for (axis, label) in [
+    for (i, (axis, label)) in [
         ("x", "x north (m)"),
         ("y", "y east (m)"),
         ("z", "z down (m)"),
-    ] {
-        let mut series =
-            vec![
-                Series::new("reference", xy(first, "t_s", &format!("{axis}_ref_m")), 0)
-                    .color(REFERENCE_COLOR)
-                    .dashed(),
-            ];
-        series.extend(series_over_time(results, &format!("{axis}_m")));
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let reference = over_time_of(first, |s| s.reference_ned_m[i]);
+        let mut series = vec![Series::new("reference", reference, 0)
+            .color(REFERENCE_COLOR)
+            .dashed()];
+        series.extend(series_over_time(results, |s| s.position_ned_m[i]));
         states.push(Chart {
             y_down: axis == "z",
             ..over_time(format!("position {axis}"), label.into(), series)
         });
     }
-    for axis in ["p", "q", "r"] {
+    for (i, axis) in ["p", "q", "r"].into_iter().enumerate() {
         // A rate reference is drawn only where the mission sets one (station keeping, turns).
-        let reference = xy(first, "t_s", &format!("{axis}_ref_rad_s"));
+        let reference = over_time_of(first, |s| s.omega_ref_rad_s[i]);
         let mut series = Vec::new();
         if reference.iter().any(|p| p.1 != 0.0) {
             series.push(
@@ -161,7 +184,7 @@ pub fn figures(scenario: &Scenario, results: &[CaseResult]) -> Vec<Figure> {
                     .dashed(),
             );
         }
-        series.extend(series_over_time(results, &format!("{axis}_rad_s")));
+        series.extend(series_over_time(results, |s| s.omega_body_rad_s[i]));
         states.push(over_time(
             format!("angular rate {axis}"),
             format!("{axis} (rad/s)"),
@@ -172,24 +195,27 @@ pub fn figures(scenario: &Scenario, results: &[CaseResult]) -> Vec<Figure> {
         file_name: "states.svg".into(),
         svg: grid(&title("position and body rates"), &states, 3, CELL),
     });
-    let single = |file_name: &str, what: &str, y_label: &str, column: &str, height: f64| Figure {
-        file_name: file_name.into(),
-        svg: grid(
-            &title(what),
-            &[over_time(
-                String::new(),
-                y_label.into(),
-                series_over_time(results, column),
-            )],
-            1,
-            (VIEW.0, height),
-        ),
-    };
+    let single =
+        |file_name: &str, what: &str, y_label: &str, field: fn(&Sample) -> f64, height: f64| {
+            Figure {
+                file_name: file_name.into(),
+                svg: grid(
+                    &title(what),
+                    &[over_time(
+                        String::new(),
+                        y_label.into(),
+                        series_over_time(results, field),
+                    )],
+                    1,
+                    (VIEW.0, height),
+                ),
+            }
+        };
     out.push(single(
         "error.svg",
         "tracking error",
         "error (m)",
-        "error_m",
+        |s| s.error_m,
         CELL.1 + 40.0,
     ));
     // Energy criterion of all cases on one axis (paper Figure 9).
@@ -197,7 +223,7 @@ pub fn figures(scenario: &Scenario, results: &[CaseResult]) -> Vec<Figure> {
         "energy.svg",
         "energy-like criterion",
         "sum ||F||^2 dt (N^2 s)",
-        "energy_criterion_n2_s",
+        |s| s.energy_criterion_n2_s,
         CELL.1 + 100.0,
     ));
     // What the battery pays: electrical power and its running total.
@@ -209,12 +235,12 @@ pub fn figures(scenario: &Scenario, results: &[CaseResult]) -> Vec<Figure> {
                 over_time(
                     "power".into(),
                     "power (W)".into(),
-                    series_over_time(results, "power_w"),
+                    series_over_time(results, |s| s.power_w),
                 ),
                 over_time(
                     "cumulative energy".into(),
                     "energy (Wh)".into(),
-                    series_over_time(results, "electrical_energy_wh"),
+                    series_over_time(results, |s| s.electrical_energy_wh),
                 ),
             ],
             2,
@@ -240,7 +266,14 @@ pub fn figures(scenario: &Scenario, results: &[CaseResult]) -> Vec<Figure> {
             ..over_time(
                 format!("joint {}", joint.name),
                 format!("{} (deg)", joint.name),
-                series_over_time(results, &format!("alpha_{}_deg", j + 1)),
+                results
+                    .iter()
+                    .enumerate()
+                    .map(|(k, r)| {
+                        let angle = |t: &Trace, i: usize| t.alpha_rad(i)[j].to_degrees();
+                        Series::new(r.name.clone(), indexed_over_time(r, angle), k)
+                    })
+                    .collect(),
             )
         })
         .collect();
@@ -250,32 +283,31 @@ pub fn figures(scenario: &Scenario, results: &[CaseResult]) -> Vec<Figure> {
             svg: grid(&title("joint angles reached"), &angles, 2, CELL),
         });
     }
-    let labels = thruster_labels(robot);
     for (k, r) in results.iter().enumerate() {
-        let per_thruster = |prefix: &str, unit: &str, y_label: &str, y_range: (f64, f64)| {
-            robot
-                .mounts
-                .iter()
-                .zip(&labels)
-                .map(|(mount, label)| Chart {
-                    y_range: Some(y_range),
-                    ..over_time(
-                        format!("thruster {}", mount.name),
-                        y_label.into(),
-                        vec![Series::new(
-                            "",
-                            xy(r, "t_s", &format!("{prefix}_{label}_{unit}")),
-                            k,
-                        )],
-                    )
-                })
-                .collect::<Vec<_>>()
-        };
+        let per_thruster =
+            |series: fn(&Trace, usize) -> &[f64], y_label: &str, y_range: (f64, f64)| {
+                robot
+                    .mounts
+                    .iter()
+                    .enumerate()
+                    .map(|(i, mount)| Chart {
+                        y_range: Some(y_range),
+                        ..over_time(
+                            format!("thruster {}", mount.name),
+                            y_label.into(),
+                            vec![Series::new(
+                                "",
+                                indexed_over_time(r, |t, s| series(t, s)[i]),
+                                k,
+                            )],
+                        )
+                    })
+                    .collect::<Vec<_>>()
+            };
         // Thrust in newtons on one axis range shared by the thrusters, fitted to this case's
         // thrusts: the PWM axis's fixed 1100-1900 us hides the small thrusts of the ellipse.
-        let thrusts = labels
-            .iter()
-            .flat_map(|l| column(r, &format!("thrust_{l}_n")).iter().copied())
+        let thrusts = (0..r.trace.len())
+            .flat_map(|s| r.trace.thrust_n(s).iter().copied())
             .filter(|v| v.is_finite());
         let (thrust_lo, thrust_hi) =
             thrusts.fold((0.0f64, 0.0f64), |(lo, hi), v| (lo.min(v), hi.max(v)));
@@ -283,7 +315,7 @@ pub fn figures(scenario: &Scenario, results: &[CaseResult]) -> Vec<Figure> {
             file_name: format!("thrust-{}.svg", r.name),
             svg: grid(
                 &title(&format!("{}: thrust per thruster", r.name)),
-                &per_thruster("thrust", "n", "thrust (N)", (thrust_lo, thrust_hi)),
+                &per_thruster(Trace::thrust_n, "thrust (N)", (thrust_lo, thrust_hi)),
                 4,
                 (360.0, 240.0),
             ),
@@ -294,7 +326,7 @@ pub fn figures(scenario: &Scenario, results: &[CaseResult]) -> Vec<Figure> {
             file_name: format!("pwm-{}.svg", r.name),
             svg: grid(
                 &title(&format!("{}: thruster PWM", r.name)),
-                &per_thruster("pwm", "us", "PWM (us)", (pwm_lo, pwm_hi)),
+                &per_thruster(Trace::pwm_us, "PWM (us)", (pwm_lo, pwm_hi)),
                 4,
                 (360.0, 240.0),
             ),
@@ -302,22 +334,18 @@ pub fn figures(scenario: &Scenario, results: &[CaseResult]) -> Vec<Figure> {
         // Desired against achieved forces and torques (paper Figure 12b, c): the gap is
         // the allocation residual.
         let wrench: Vec<Chart> = [
-            ("fx", "n", "force x (N)"),
-            ("fy", "n", "force y (N)"),
-            ("fz", "n", "force z (N)"),
-            ("tx", "n_m", "torque x (N m)"),
-            ("ty", "n_m", "torque y (N m)"),
-            ("tz", "n_m", "torque z (N m)"),
+            "force x (N)",
+            "force y (N)",
+            "force z (N)",
+            "torque x (N m)",
+            "torque y (N m)",
+            "torque z (N m)",
         ]
         .iter()
-        .map(|(axis, unit, label)| {
-            let desired = xy(r, "t_s", &format!("{axis}_d_{unit}"));
-            let residual = column(r, &format!("{axis}_res_{unit}"));
-            let achieved = desired
-                .iter()
-                .zip(residual)
-                .map(|(&(t, d), res)| (t, d - res))
-                .collect();
+        .enumerate()
+        .map(|(axis, label)| {
+            let desired = over_time_of(r, |s| s.wrench_desired[axis]);
+            let achieved = over_time_of(r, |s| s.wrench_achieved()[axis]);
             over_time(
                 label.to_string(),
                 label.to_string(),
@@ -361,16 +389,12 @@ fn time_spans(scenario: &Scenario, first: &CaseResult) -> Vec<XSpan> {
     })
     .collect();
     if let crate::Mission::Legs(legs) = &scenario.mission {
-        let (t, leg) = (column(first, "t_s"), column(first, "leg"));
-        for k in 1..leg.len() {
-            if leg[k] != leg[k - 1] {
-                let name = legs
-                    .legs
-                    .get(leg[k] as usize)
-                    .map_or("", |l| l.name.as_str());
+        for pair in first.trace.samples().windows(2) {
+            if pair[1].leg != pair[0].leg {
+                let name = legs.legs.get(pair[1].leg).map_or("", |l| l.name.as_str());
                 spans.push(XSpan {
-                    from: t[k],
-                    to: t[k],
+                    from: pair[1].t_s,
+                    to: pair[1].t_s,
                     label: name.to_string(),
                 });
             }

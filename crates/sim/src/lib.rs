@@ -31,6 +31,7 @@ mod run;
 pub mod scenario;
 pub mod summary;
 pub mod sweep;
+pub mod trace;
 
 use std::fmt::Write as _;
 use std::path::Path;
@@ -39,12 +40,10 @@ pub use error::SimError;
 pub use log::Log;
 pub use output::OutputDir;
 pub use overrides::Override;
-pub use run::{
-    allocator_mode, initial_state, log_columns, run_case, run_cases, thruster_labels, CaseResult,
-    DEMAND_COLUMNS, RESIDUAL_COLUMNS,
-};
+pub use run::{allocator_mode, initial_state, run_case, run_cases, thruster_labels, CaseResult};
 pub use scenario::{Case, CaseMode, Mission, Scenario};
 pub use summary::{CaseSummary, FailedCase, Summary};
+pub use trace::{Sample, Trace, DEMAND_COLUMNS, RESIDUAL_COLUMNS};
 
 /// The comparison table printed by `rauv sim`: one line per case.
 pub fn comparison_table(results: &[CaseResult]) -> String {
@@ -173,7 +172,7 @@ pub fn write_outputs(
     written.push(path);
     for r in results {
         let path = dir.join(format!("{}.csv", r.name));
-        r.log.write_csv(&path)?;
+        r.trace.write_csv(&path)?;
         written.push(path);
     }
     let figures = figures::figures(scenario, results);

@@ -1,4 +1,6 @@
-//! Time-series logs: named columns filled one row per control sample, written as CSV.
+//! Tables of named `f64` columns as CSV: a case's CSV read back (by `rauv oracle`) and the
+//! tables written from numbers alone (the oracle's schedule). A run's own samples are a
+//! typed [`crate::Trace`].
 
 use std::path::Path;
 
@@ -146,7 +148,7 @@ impl Log {
 /// `v` rounded to `digits` significant digits, in the shortest form that reads back as the
 /// rounded value: plain decimals for ordinary magnitudes, exponent form for the very small
 /// and the very large (so no 300-digit fields); zero and non-finite values as Rust writes them.
-fn csv_number(v: f64, digits: usize) -> String {
+pub(crate) fn csv_number(v: f64, digits: usize) -> String {
     if v == 0.0 || !v.is_finite() {
         return v.to_string();
     }
@@ -156,34 +158,6 @@ fn csv_number(v: f64, digits: usize) -> String {
         format!("{rounded}")
     } else {
         format!("{rounded:e}")
-    }
-}
-
-/// Fills a row buffer value by value in column order.
-pub struct RowWriter<'a> {
-    row: &'a mut [f64],
-    at: usize,
-}
-
-impl<'a> RowWriter<'a> {
-    /// Starts writing at the first column.
-    pub fn new(row: &'a mut [f64]) -> Self {
-        Self { row, at: 0 }
-    }
-
-    /// Writes the next values.
-    ///
-    /// # Panics
-    /// If more values are written than the row has columns.
-    pub fn put(&mut self, values: &[f64]) -> &mut Self {
-        self.row[self.at..self.at + values.len()].copy_from_slice(values);
-        self.at += values.len();
-        self
-    }
-
-    /// Number of values written so far.
-    pub fn written(&self) -> usize {
-        self.at
     }
 }
 

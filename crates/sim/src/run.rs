@@ -17,10 +17,10 @@ use rauv_allocator::{Allocator, Mode, RunContext};
 use rauv_plant::{disturbance_at, JointActuator, Plant, State};
 
 use crate::error::SimError;
-use crate::log::{Log, RowWriter};
 use crate::mission::{AxisSaturation, Controller};
 use crate::scenario::{Case, CaseMode, Mission, Scenario, Trigger};
 use crate::summary::{CaseSummary, LegsCompleted, SampleStats, Totals};
+use crate::trace::{Sample, Trace};
 
 /// The outcome of one case.
 #[derive(Clone, Debug)]
@@ -29,29 +29,15 @@ pub struct CaseResult {
     pub name: String,
     /// The case's mode.
     pub mode: CaseMode,
-    /// One row per control sample (see [`log_columns`]).
-    pub log: Log,
+    /// One sample per control sample.
+    pub trace: Trace,
     /// The summary numbers.
     pub summary: CaseSummary,
     /// Wall-clock time of the run (s).
     pub wall_time_s: f64,
 }
 
-/// The log's columns of the desired wrench `w_d` (Fx, Fy, Fz in N, Tx, Ty, Tz in N m).
-pub const DEMAND_COLUMNS: [&str; 6] = [
-    "fx_d_n", "fy_d_n", "fz_d_n", "tx_d_n_m", "ty_d_n_m", "tz_d_n_m",
-];
-/// The log's columns of the unmet demand `w_d - A(alpha) F`, in the same order.
-pub const RESIDUAL_COLUMNS: [&str; 6] = [
-    "fx_res_n",
-    "fy_res_n",
-    "fz_res_n",
-    "tx_res_n_m",
-    "ty_res_n_m",
-    "tz_res_n_m",
-];
-
-/// The thruster names of `robot` as they appear in log columns (`thrust_NAME_n`): letters,
+/// The thruster names of `robot` as they appear in CSV columns (`thrust_NAME_n`): letters,
 /// digits and `_` (anything else becomes `_`), made unique by the thruster's number where
 /// two names would read the same.
 pub fn thruster_labels(robot: &rauv_geometry::Robot) -> Vec<String> {
@@ -76,63 +62,6 @@ pub fn thruster_labels(robot: &rauv_geometry::Robot) -> Vec<String> {
             }
         })
         .collect()
-}
-
-/// Names of the log's columns for `robot` (thrust and PWM columns named after its
-/// thrusters, see [`thruster_labels`]).
-pub fn log_columns(robot: &rauv_geometry::Robot) -> Vec<String> {
-    let thrusters = thruster_labels(robot);
-    let joints = robot.joint_count();
-    let mut names: Vec<String> = [
-        "t_s",
-        "x_m",
-        "y_m",
-        "z_m",
-        "qw",
-        "qx",
-        "qy",
-        "qz",
-        "roll_deg",
-        "pitch_deg",
-        "yaw_deg",
-        "u_m_s",
-        "v_m_s",
-        "w_m_s",
-        "p_rad_s",
-        "q_rad_s",
-        "r_rad_s",
-        "x_ref_m",
-        "y_ref_m",
-        "z_ref_m",
-        "p_ref_rad_s",
-        "q_ref_rad_s",
-        "r_ref_rad_s",
-        "error_m",
-    ]
-    .iter()
-    .chain(&DEMAND_COLUMNS)
-    .chain(&RESIDUAL_COLUMNS)
-    .map(|s| s.to_string())
-    .collect();
-    names.extend(thrusters.iter().map(|t| format!("thrust_{t}_n")));
-    names.extend(thrusters.iter().map(|t| format!("pwm_{t}_us")));
-    for j in 1..=joints {
-        names.push(format!("alpha_cmd_{j}_deg"));
-    }
-    for j in 1..=joints {
-        names.push(format!("alpha_{j}_deg"));
-    }
-    names.extend(
-        [
-            "saturated",
-            "leg",
-            "power_w",
-            "energy_criterion_n2_s",
-            "electrical_energy_wh",
-        ]
-        .map(String::from),
-    );
-    names
 }
 
 /// The initial plant state of a scenario.
@@ -192,9 +121,7 @@ pub fn run_case(
     let mut controller = Controller::new(&scenario.mission, &file.control, &initial, dt)
         .map_err(|e| fail(0.0, e.to_string()))?;
 
-    let names = log_columns(robot);
-    let mut row = vec![0.0; names.len()];
-    let mut log = Log::with_capacity(names, steps);
+    let mut trace = Trace::with_capacity(thruster_labels(robot), robot.joint_count(), steps);
     let mut thrust = vec![0.0; m];
     let mut saturated: AxisSaturation = [false; 6];
     let mut schedule_target: Option<usize> = None;
@@ -251,37 +178,31 @@ pub fn run_case(
         });
         summary.add_angles(&alloc.alpha_rad);
 
-        let p = state.position_ned_m;
-        let q = state.attitude.quaternion();
-        let euler = state.euler_zyx_rad().map(f64::to_degrees);
-        let (v, w) = (state.velocity_body_m_s, state.omega_body_rad_s);
-        let mut writer = RowWriter::new(&mut row);
-        writer
-            .put(&[time_s, p.x, p.y, p.z, q.w, q.i, q.j, q.k])
-            .put(euler.as_slice())
-            .put(v.as_slice())
-            .put(w.as_slice())
-            .put(command.reference_ned_m.as_slice())
-            .put(command.omega_ref_rad_s.as_slice())
-            .put(&[command.error_m])
-            .put(wrench_desired.as_slice())
-            .put(alloc.residual.as_slice())
-            .put(&alloc.forces_n)
-            .put(&alloc.pwm_us);
-        for a in &alloc.alpha_rad {
-            writer.put(&[a.to_degrees()]);
-        }
-        for a in joints.angles() {
-            writer.put(&[a.to_degrees()]);
-        }
-        writer.put(&[
-            f64::from(u8::from(any_saturated)),
-            command.leg as f64,
-            power,
-            energy,
-            wh,
-        ]);
-        log.push_row(&row);
+        let sample = Sample {
+            t_s: time_s,
+            position_ned_m: state.position_ned_m,
+            attitude: state.attitude,
+            euler_deg: state.euler_zyx_rad().map(f64::to_degrees).into(),
+            velocity_body_m_s: state.velocity_body_m_s,
+            omega_body_rad_s: state.omega_body_rad_s,
+            reference_ned_m: command.reference_ned_m,
+            omega_ref_rad_s: command.omega_ref_rad_s,
+            error_m: command.error_m,
+            wrench_desired,
+            residual: alloc.residual,
+            saturated: any_saturated,
+            leg: command.leg,
+            power_w: power,
+            energy_criterion_n2_s: energy,
+            electrical_energy_wh: wh,
+        };
+        trace.push(
+            sample,
+            &alloc.forces_n,
+            &alloc.pwm_us,
+            &alloc.alpha_rad,
+            joints.angles(),
+        );
 
         for sub in 0..file.plant_substeps {
             joints
@@ -323,7 +244,7 @@ pub fn run_case(
         name: case.name.clone(),
         mode: case.mode,
         summary,
-        log,
+        trace,
         wall_time_s: started.elapsed().as_secs_f64(),
     })
 }

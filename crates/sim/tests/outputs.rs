@@ -58,7 +58,7 @@ fn figures_mark_legs_and_name_thrusters() {
     let progress = [AtomicUsize::new(0)];
     let (finished, failed) = split_failures(&scenario, run_cases(&scenario, 1, &progress));
     assert!(failed.is_empty(), "{failed:?}");
-    let names = finished[0].log.names();
+    let names = finished[0].trace.column_names();
     assert!(
         names.contains(&"thrust_stern_port_n".to_string()),
         "{names:?}"
