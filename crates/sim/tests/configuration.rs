@@ -9,7 +9,7 @@ use std::sync::atomic::AtomicUsize;
 use rauv_sim::{run_cases, CaseResult, Scenario};
 
 fn shipped(name: &str) -> (String, std::path::PathBuf) {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("scenarios/{name}.toml"));
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../../scenarios/{name}.toml"));
     (std::fs::read_to_string(&path).expect("reads"), path)
 }
 
@@ -17,7 +17,7 @@ fn shipped(name: &str) -> (String, std::path::PathBuf) {
 fn run(name: &str, edit: impl Fn(String) -> String) -> Vec<CaseResult> {
     let (text, path) = shipped(name);
     let mut scenario = Scenario::from_toml_str(&edit(text), &path).expect("loads");
-    // The thruster-level cost's variants (tests/sim_ellipse.rs, tests/sim_pool.rs) say
+    // The thruster-level cost's variants (crates/sim/tests/ellipse.rs, crates/sim/tests/pool.rs) say
     // nothing about the configuration and would only lengthen these runs.
     scenario
         .cases

@@ -9,7 +9,7 @@ use rauv_sim::{run_case, Mission, Scenario};
 #[test]
 fn scheduled_case_completes_the_four_legs_at_the_scheduled_angles() {
     let scenario =
-        Scenario::load(Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/pool.toml"))
+        Scenario::load(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/pool.toml"))
             .expect("the shipped scenario loads");
     let Mission::Legs(legs) = &scenario.mission else {
         panic!("a legs mission");
@@ -60,7 +60,7 @@ fn scheduled_case_completes_the_four_legs_at_the_scheduled_angles() {
 /// at their rate limit (30 deg/s on the karst robot).
 #[test]
 fn a_time_schedule_moves_the_joints_at_their_rate_limit() {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/station-keep.toml");
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/station-keep.toml");
     let text = std::fs::read_to_string(&path).expect("reads");
     let start = text.find("[[cases]]").expect("cases");
     let text = format!(
@@ -101,7 +101,7 @@ schedule = [
 /// at 85/85 dives.
 #[test]
 fn heave_is_uncontrollable_at_45_45() {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/pool.toml");
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/pool.toml");
     let text = std::fs::read_to_string(&path).expect("reads");
     let legs = text.find("[[legs.legs]]").expect("legs");
     let control = text.find("[control]").expect("control");

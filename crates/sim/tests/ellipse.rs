@@ -17,7 +17,7 @@ fn run(scenario: &Scenario) -> Vec<CaseResult> {
 }
 
 fn ellipse() -> Scenario {
-    Scenario::load(Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/ellipse.toml"))
+    Scenario::load(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/ellipse.toml"))
         .expect("the shipped scenario loads")
 }
 
@@ -115,7 +115,7 @@ fn on_the_path_dynamic_spends_least_then_fixed_70_then_fixed_90() {
 /// The dynamic scheme started at 70/70 does better than holding 70/70.
 #[test]
 fn dynamic_from_70_beats_fixed_70() {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/ellipse.toml");
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/ellipse.toml");
     let text = std::fs::read_to_string(&path).expect("reads")
         + "\n[[cases]]\nname = \"dynamic-from-70\"\nmode = \"dynamic\"\nalpha_deg = [70.0, 70.0]\n";
     let scenario = Scenario::from_toml_str(&text, &path).expect("loads");

@@ -11,7 +11,8 @@ use rauv_sim::{run_case, Scenario};
 /// Residual RMS and electrical energy (Wh) of the cases `base`, `base-exact` and
 /// `base-electrical` of a shipped scenario.
 fn variants(scenario: &str, base: &str) -> [(f64, f64); 3] {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("scenarios/{scenario}.toml"));
+    let path =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../../scenarios/{scenario}.toml"));
     let scenario = Scenario::load(path).expect("the shipped scenario loads");
     [
         base.to_string(),

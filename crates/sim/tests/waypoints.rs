@@ -8,7 +8,7 @@ use rauv_sim::{run_case, Scenario};
 
 #[test]
 fn los_follows_straight_legs_and_reaches_the_last_point() {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/ellipse.toml");
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/ellipse.toml");
     let text = std::fs::read_to_string(&path).expect("reads");
     // A 40 m x 20 m box at 3 m depth, flown at 1 m/s from a start 5 m off the first leg.
     let mission = r#"[path_following]

@@ -11,9 +11,10 @@ use rauv_sim::{run_cases, CaseResult, Scenario};
 const SETTLED_S: f64 = 20.0;
 
 fn results() -> (Scenario, Vec<CaseResult>) {
-    let scenario =
-        Scenario::load(Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/station-keep.toml"))
-            .expect("the shipped scenario loads");
+    let scenario = Scenario::load(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/station-keep.toml"),
+    )
+    .expect("the shipped scenario loads");
     let progress: Vec<AtomicUsize> = scenario.cases.iter().map(|_| AtomicUsize::new(0)).collect();
     let results = run_cases(&scenario, 2, &progress)
         .into_iter()
@@ -92,7 +93,7 @@ fn fixed_90_is_no_worse_in_energy() {
 /// eight-thruster vectored ROV (scenarios/robots/bluerov2-heavy.toml) holds the depth too.
 #[test]
 fn a_jointless_robot_flies_the_same_mission() {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/station-keep.toml");
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/station-keep.toml");
     let text = std::fs::read_to_string(&path)
         .expect("reads")
         .replace("robots/karst.toml", "robots/bluerov2-heavy.toml");
