@@ -7,7 +7,9 @@
 //! through its own hinge point by `alpha_j - reference_j`, so each column depends on one
 //! angle only and its derivatives have closed forms ([`Robot::column`]).
 //!
-//! The crate also holds the thruster model built from a bench table ([`ThrusterModel`]).
+//! The crate also holds the thruster model built from a bench table ([`ThrusterModel`]),
+//! and a generator of synthetic modular robots of any size for scaling studies
+//! ([`ModularSpec`]).
 //!
 //! ```
 //! let robot = rauv_geometry::Robot::from_file(concat!(
@@ -18,11 +20,13 @@
 //! ```
 
 mod error;
+mod modular;
 mod robot;
 pub mod thruster;
 mod toml_text;
 
 pub use error::GeometryError;
+pub use modular::ModularSpec;
 pub use robot::{ColumnDerivatives, Joint, Mount, Pose, Robot};
 pub use thruster::{DeadZone, ThrusterModel};
 pub use toml_text::{parse_toml, toml_error_line};
