@@ -5,6 +5,11 @@
 //! a smooth random walk, as a controller produces), and runs it through a fresh allocator
 //! per method. Every step is timed on its own; the report gives the median and the 99th
 //! percentile over all steps of all cases.
+//!
+//! `--scale` runs the same on synthetic modular robots ([`ModularSpec`]) of
+//! [`SCALE_THRUSTERS`] thrusters on [`SCALE_JOINTS`] joints (the pairs with at least one
+//! thruster per joint), with the robot file's thruster model: the dynamic step and the
+//! corrector alone.
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -13,7 +18,7 @@ use anyhow::{Context, Result};
 use clap::Args;
 use nalgebra::Vector6;
 use rauv_allocator::{AllocError, Allocation, Allocator, Mode, Settings};
-use rauv_geometry::Robot;
+use rauv_geometry::{ModularSpec, Robot};
 use serde::Serialize;
 
 use crate::load_robot;
@@ -32,18 +37,54 @@ const MAX_CASES: usize = 100_000;
 /// Fraction of the scale the wrench may move by per sample in the random walk.
 const WALK_FRACTION: f64 = 0.05;
 
+/// Thruster counts of `--scale`.
+pub const SCALE_THRUSTERS: [usize; 7] = [4, 8, 16, 32, 64, 128, 256];
+/// Joint counts of `--scale`.
+pub const SCALE_JOINTS: [usize; 5] = [0, 2, 4, 8, 16];
+/// Default number of cases per robot size of `--scale` (each of 20 samples).
+const SCALE_DEFAULT_CASES: usize = 10;
+/// Default number of cases of a plain run.
+const DEFAULT_CASES: usize = 1000;
+
 /// Arguments of `rauv bench`.
 #[derive(Args)]
 pub struct BenchArgs {
     /// Robot file (TOML). Default: the shipped karst robot.
     #[arg(long)]
     robot: Option<PathBuf>,
-    /// Number of random wrench sequences (each of 20 samples). Default 1000.
-    #[arg(long, allow_hyphen_values = true, default_value = "1000")]
-    cases: String,
+    /// Number of random wrench sequences (each of 20 samples). Default 1000, or 10 per
+    /// robot size with --scale.
+    #[arg(long, allow_hyphen_values = true)]
+    cases: Option<String>,
+    /// Time the dynamic step and the corrector on synthetic modular robots of 4 to 256
+    /// thrusters on 0 to 16 joints (with the robot file's thruster model).
+    #[arg(long)]
+    scale: bool,
+    /// With --scale: only the robots of at most this many thrusters. Default 256.
+    #[arg(long, requires = "scale")]
+    max_thrusters: Option<usize>,
     /// Print JSON instead of a table.
     #[arg(long)]
     json: bool,
+}
+
+/// One robot size of `--scale`.
+#[derive(Serialize)]
+struct ScaleRow {
+    thrusters: usize,
+    joints: usize,
+    /// The dynamic step.
+    median_ns: u64,
+    p99_ns: u64,
+    /// The corrector alone (fixed angles).
+    corrector_median_ns: u64,
+    corrector_p99_ns: u64,
+}
+
+#[derive(Serialize)]
+struct ScaleReport {
+    cases: usize,
+    scale: Vec<ScaleRow>,
 }
 
 #[derive(Serialize)]
@@ -152,19 +193,27 @@ fn quantile(sorted: &[u64], q: f64) -> u64 {
 
 /// Runs `rauv bench`.
 pub fn bench(args: BenchArgs) -> Result<()> {
-    let count: usize = args
-        .cases
-        .trim()
-        .parse()
-        .ok()
-        .filter(|&n| (1..=MAX_CASES).contains(&n))
-        .with_context(|| {
-            format!(
-                "--cases: `{}` is not a whole number from 1 to {MAX_CASES}",
-                args.cases
-            )
-        })?;
+    let default = if args.scale {
+        SCALE_DEFAULT_CASES
+    } else {
+        DEFAULT_CASES
+    };
+    let count: usize = match &args.cases {
+        None => default,
+        Some(text) => text
+            .trim()
+            .parse()
+            .ok()
+            .filter(|&n| (1..=MAX_CASES).contains(&n))
+            .with_context(|| {
+                format!("--cases: `{text}` is not a whole number from 1 to {MAX_CASES}")
+            })?,
+    };
     let robot = load_robot(args.robot)?;
+    if args.scale {
+        let max = args.max_thrusters.unwrap_or(usize::MAX);
+        return scale(&robot, count, max, args.json);
+    }
     let cases = cases(&robot, count);
     let methods: [(&'static str, Mode, StepFn); 5] = [
         ("dynamic", Mode::Dynamic, dense),
@@ -194,6 +243,60 @@ pub fn bench(args: BenchArgs) -> Result<()> {
         );
         for m in &report.methods {
             text += &format!("{:<18} {:>12} {:>12}\n", m.name, m.median_ns, m.p99_ns);
+        }
+        text
+    };
+    crate::print_stdout(&text)
+}
+
+/// `rauv bench --scale`: the dynamic step and the corrector per modular robot size.
+fn scale(model: &Robot, count: usize, max_thrusters: usize, json: bool) -> Result<()> {
+    let mut report = ScaleReport {
+        cases: count,
+        scale: Vec::new(),
+    };
+    for &thrusters in SCALE_THRUSTERS.iter().filter(|&&n| n <= max_thrusters) {
+        for &joints in SCALE_JOINTS.iter().filter(|&&j| j <= thrusters) {
+            let robot = ModularSpec::new(thrusters, joints).build(model.thruster.clone())?;
+            let cases = cases(&robot, count);
+            let time = |mode| {
+                time_method(&robot, &cases, mode, dense)
+                    .with_context(|| format!("{thrusters} thrusters, {joints} joints, {mode}"))
+            };
+            let (dynamic, corrector) = (time(Mode::Dynamic)?, time(Mode::Fixed)?);
+            report.scale.push(ScaleRow {
+                thrusters,
+                joints,
+                median_ns: quantile(&dynamic, 0.5),
+                p99_ns: quantile(&dynamic, 0.99),
+                corrector_median_ns: quantile(&corrector, 0.5),
+                corrector_p99_ns: quantile(&corrector, 0.99),
+            });
+        }
+    }
+    let text = if json {
+        serde_json::to_string(&report)? + "\n"
+    } else {
+        let mut text = format!(
+            "{count} cases x {STEPS_PER_CASE} samples per modular robot, time of one step (ns):\n\
+             {:>9} {:>6} {:>14} {:>14} {:>16} {:>16}\n",
+            "thrusters",
+            "joints",
+            "dynamic median",
+            "dynamic p99",
+            "corrector median",
+            "corrector p99"
+        );
+        for r in &report.scale {
+            text += &format!(
+                "{:>9} {:>6} {:>14} {:>14} {:>16} {:>16}\n",
+                r.thrusters,
+                r.joints,
+                r.median_ns,
+                r.p99_ns,
+                r.corrector_median_ns,
+                r.corrector_p99_ns
+            );
         }
         text
     };

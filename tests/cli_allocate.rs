@@ -164,3 +164,47 @@ fn bench_json_shape() {
         ["dynamic", "local", "local-clarabel", "corrector", "pinv"]
     );
 }
+
+/// `bench --scale`'s JSON shape on the small modular robots (every thruster count up to
+/// 8 with each joint count that gives a joint at least one thruster); the full run to 256
+/// thrusters is the same code, only longer.
+#[test]
+fn bench_scale_json_shape() {
+    let v = json(&[
+        "bench",
+        "--scale",
+        "--max-thrusters",
+        "8",
+        "--cases",
+        "1",
+        "--json",
+    ]);
+    assert_eq!(v["cases"], 1);
+    let sizes: Vec<(u64, u64)> = v["scale"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|row| {
+            for key in [
+                "median_ns",
+                "p99_ns",
+                "corrector_median_ns",
+                "corrector_p99_ns",
+            ] {
+                assert!(row[key].as_u64().is_some_and(|t| t > 0), "{row}");
+            }
+            (
+                row["thrusters"].as_u64().unwrap(),
+                row["joints"].as_u64().unwrap(),
+            )
+        })
+        .collect();
+    assert_eq!(
+        sizes,
+        [(4, 0), (4, 2), (4, 4), (8, 0), (8, 2), (8, 4), (8, 8)]
+    );
+    // clap's own usage message, several lines.
+    let output = rauv(&["bench", "--max-thrusters", "8"]);
+    assert!(!output.status.success());
+    assert!(String::from_utf8_lossy(&output.stderr).contains("--scale"));
+}
