@@ -12,10 +12,12 @@ mod allocate;
 mod bench;
 mod map;
 mod oracle;
+mod shipped;
 mod sim;
+mod sweep;
 
-/// The shipped reference robot, relative to the workspace root.
-const DEFAULT_ROBOT: &str = "scenarios/robots/karst.toml";
+/// The shipped reference robot, relative to the scenarios folder.
+const DEFAULT_ROBOT: &str = "robots/karst.toml";
 
 #[derive(Parser)]
 #[command(
@@ -42,6 +44,9 @@ enum Command {
     },
     /// Run a scenario's cases (closed loop), print the comparison, write CSV, JSON and SVG.
     Sim(sim::SimArgs),
+    /// Run a scenario over every combination of several keys' values (in parallel) and
+    /// write one table of the summaries (sweep.csv).
+    Sweep(sweep::SweepArgs),
     /// Hold a desired wrench for N samples and print the allocation (angles, thrusts, PWM,
     /// achieved wrench, residual, energy, saturation) as JSON.
     Allocate(allocate::AllocateArgs),
@@ -61,6 +66,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Matrix { robot, alpha_deg } => matrix(robot, alpha_deg.as_deref()),
         Command::Sim(args) => sim::sim(args),
+        Command::Sweep(args) => sweep::sweep(args),
         Command::Allocate(args) => allocate::allocate(args),
         Command::Bench(args) => bench::bench(args),
         Command::Map(args) => map::map(args),
@@ -92,20 +98,16 @@ pub(crate) fn print_stdout(text: &str) -> Result<()> {
     }
 }
 
-/// Finds the robot file: the one given, or the shipped one next to the workspace.
-fn robot_path(given: Option<PathBuf>) -> PathBuf {
-    given.unwrap_or_else(|| {
-        let beside_cwd = PathBuf::from(DEFAULT_ROBOT);
-        if beside_cwd.exists() {
-            beside_cwd
-        } else {
-            PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(DEFAULT_ROBOT)
-        }
-    })
+/// Finds the robot file: the one given, or the shipped karst robot.
+fn robot_path(given: Option<PathBuf>) -> Result<PathBuf> {
+    match given {
+        Some(path) => Ok(path),
+        None => crate::shipped::find(DEFAULT_ROBOT)?.context("the shipped robot is embedded"),
+    }
 }
 
 fn load_robot(given: Option<PathBuf>) -> Result<Robot> {
-    Ok(Robot::from_file(robot_path(given))?)
+    Ok(Robot::from_file(robot_path(given)?)?)
 }
 
 /// Parses `count` comma-separated finite numbers given for option `name`.
@@ -152,6 +154,10 @@ fn parse_angles(robot: &Robot, text: Option<&str>) -> Result<(Vec<f64>, Vec<f64>
 #[derive(Serialize)]
 struct MatrixReport {
     alpha_deg: Vec<f64>,
+    /// What each row of `a` is: force (N) and torque (N m) per newton of thrust.
+    rows: [&'static str; 6],
+    /// The thruster of each column of `a` (and of `positions_m`, `directions`).
+    thrusters: Vec<String>,
     a: Vec<Vec<f64>>,
     positions_m: Vec<[f64; 3]>,
     directions: Vec<[f64; 3]>,
@@ -166,6 +172,8 @@ fn matrix(robot: Option<PathBuf>, alpha_deg: Option<&str>) -> Result<()> {
         .collect();
     let report = MatrixReport {
         alpha_deg: degrees,
+        rows: ["fx_n", "fy_n", "fz_n", "tx_n_m", "ty_n_m", "tz_n_m"],
+        thrusters: robot.mounts.iter().map(|m| m.name.clone()).collect(),
         a: a.row_iter()
             .map(|row| row.iter().copied().collect())
             .collect(),

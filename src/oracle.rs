@@ -133,9 +133,10 @@ impl CaseLog {
     }
 
     /// Columns `prefix{i}suffix` for i = 1..=count, row by row, flattened.
-    fn numbered(&self, prefix: &str, suffix: &str, count: usize) -> Result<Vec<f64>> {
-        let columns = (1..=count)
-            .map(|i| self.column(&format!("{prefix}{i}{suffix}")))
+    fn interleaved(&self, names: &[String]) -> Result<Vec<f64>> {
+        let columns = names
+            .iter()
+            .map(|name| self.column(name))
             .collect::<Result<Vec<_>>>()?;
         Ok((0..self.log.len())
             .flat_map(|k| columns.iter().map(move |c| c[k]))
@@ -238,6 +239,14 @@ fn case_paths(csv: &Path, dir: &Path) -> Result<Vec<PathBuf>> {
         .collect()
 }
 
+/// The thrust columns of a case log, named as `rauv sim` names them.
+fn thrust_columns(robot: &rauv_geometry::Robot) -> Vec<String> {
+    rauv_sim::thruster_labels(robot)
+        .iter()
+        .map(|t| format!("thrust_{t}_n"))
+        .collect()
+}
+
 /// Prices one case of the run against the oracle's solution for demands of this kind.
 fn case_ratio(
     path: &Path,
@@ -248,7 +257,7 @@ fn case_ratio(
     let case = CaseLog::read(path)?;
     let n = scenario.robot.thruster_count();
     let settings = &scenario.allocator;
-    let forces = case.numbered("thrust_", "_n", n)?;
+    let forces = case.interleaved(&thrust_columns(&scenario.robot))?;
     // Against what it achieved, a case leaves nothing unmet.
     let residual = match kind {
         Demand::Desired => case.rows(RESIDUAL_COLUMNS)?,
@@ -290,7 +299,7 @@ fn schedule_log(
         .map(|s| s.to_string())
         .collect();
     names.extend((1..=robot.joint_count()).map(|j| format!("alpha_{j}_deg")));
-    names.extend((1..=robot.thruster_count()).map(|i| format!("thrust_{i}_n")));
+    names.extend(thrust_columns(robot));
     names.extend(RESIDUAL_COLUMNS.map(String::from));
     names.extend(["energy_criterion_n2_s", "objective_n2_s"].map(String::from));
     let mut log = Log::with_capacity(names, demands.len());
@@ -334,7 +343,11 @@ pub fn oracle(args: OracleArgs) -> Result<()> {
     let demands = case.demands(dt, args.demand)?;
     let robot = &scenario.robot;
     let online: Vec<f64> = case
-        .numbered("alpha_cmd_", "_deg", robot.joint_count())?
+        .interleaved(
+            &(1..=robot.joint_count())
+                .map(|j| format!("alpha_cmd_{j}_deg"))
+                .collect::<Vec<_>>(),
+        )?
         .iter()
         .map(|a| a.to_radians())
         .collect();

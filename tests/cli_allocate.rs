@@ -17,13 +17,19 @@ fn json_shape() {
     for key in [
         "mode",
         "alpha_deg",
+        "thrusters",
         "forces_n",
         "pwm_us",
         "wrench_achieved",
-        "residual",
-        "energy",
+        "residual_norm",
+        "energy_n2",
+        "power_w",
         "saturated",
         "steps",
+        "objective",
+        "dead_zone_search",
+        "dead_zone_nodes",
+        "node_limit_hit",
     ] {
         assert!(keys.contains(&key), "missing {key} in {keys:?}");
     }
@@ -33,12 +39,12 @@ fn json_shape() {
     assert_eq!(numbers(&v["forces_n"]).len(), 7);
     assert_eq!(numbers(&v["pwm_us"]).len(), 7);
     assert_eq!(numbers(&v["wrench_achieved"]).len(), 6);
-    assert!(v["residual"].as_f64().unwrap() >= 0.0);
+    assert!(v["residual_norm"].as_f64().unwrap() >= 0.0);
     let saturated = v["saturated"].as_array().unwrap();
     assert_eq!(saturated.len(), 7);
     assert!(saturated.iter().all(Value::is_boolean));
     let energy: f64 = numbers(&v["forces_n"]).iter().map(|f| f * f).sum();
-    assert!((v["energy"].as_f64().unwrap() - energy).abs() < 1e-9 * energy);
+    assert!((v["energy_n2"].as_f64().unwrap() - energy).abs() < 1e-9 * energy);
 }
 
 /// Pure surge at 45/45 (all thrusters along +x, A of rank 3): the minimum-norm thrusts
@@ -70,7 +76,7 @@ fn pure_surge_at_45_45_is_the_minimum_norm_answer() {
         for (got, want) in numbers(&v["forces_n"]).iter().zip(&expected) {
             assert!((got - want).abs() < 1e-6, "{mode}: {got} vs {want}");
         }
-        assert!(v["residual"].as_f64().unwrap() < 1e-6);
+        assert!(v["residual_norm"].as_f64().unwrap() < 1e-6);
         for a in numbers(&v["alpha_deg"]) {
             assert!((a - 45.0).abs() < 1e-6);
         }
@@ -110,7 +116,7 @@ fn fixed_mode_holds_the_given_angles() {
         "10",
     ]);
     assert_eq!(numbers(&v["alpha_deg"]), vec![90.0, 90.0]);
-    assert!(v["residual"].as_f64().unwrap() < 1e-6);
+    assert!(v["residual_norm"].as_f64().unwrap() < 1e-6);
 }
 
 #[test]
@@ -120,6 +126,10 @@ fn bad_input_is_a_one_line_error() {
     assert!(fails(&["allocate", "--wrench", "1,0,inf,0,0,0"]).contains("--wrench"));
     assert!(fails(&["allocate", "--wrench", "1,0,0,0,0"]).contains("expected 6"));
     assert!(fails(&["allocate", "--wrench", w, "--mode", "fast"]).contains("--mode"));
+    let objective = fails(&["allocate", "--wrench", w, "--objective", "watts"]);
+    assert!(objective.contains("--objective") && objective.contains("electrical"));
+    let search = fails(&["allocate", "--wrench", w, "--dead-zone-search", "all"]);
+    assert!(search.contains("--dead-zone-search") && search.contains("exact"));
     assert!(fails(&["allocate", "--wrench", w, "--alpha-deg", "30,60"]).contains("alpha_F"));
     assert!(fails(&["allocate", "--wrench", w, "--alpha-deg", "60"]).contains("--alpha-deg"));
     assert!(fails(&["allocate", "--wrench", w, "--steps", "0"]).contains("--steps"));
@@ -142,7 +152,7 @@ fn huge_finite_demand_reports_a_finite_residual() {
         "--wrench",
         "1e160,0,0,0,0,0",
     ]);
-    let residual = v["residual"].as_f64().expect("a number");
+    let residual = v["residual_norm"].as_f64().expect("a number");
     assert!((residual / 1e160 - 1.0).abs() < 1e-6, "{residual}");
 }
 
@@ -161,7 +171,17 @@ fn bench_json_shape() {
         .collect();
     assert_eq!(
         names,
-        ["dynamic", "local", "local-clarabel", "corrector", "pinv"]
+        [
+            "dynamic",
+            "dynamic-exact",
+            "dynamic-electrical",
+            "local",
+            "local-clarabel",
+            "corrector",
+            "corrector-exact",
+            "corrector-electrical",
+            "pinv"
+        ]
     );
 }
 
@@ -207,4 +227,43 @@ fn bench_scale_json_shape() {
     let output = rauv(&["bench", "--max-thrusters", "8"]);
     assert!(!output.status.success());
     assert!(String::from_utf8_lossy(&output.stderr).contains("--scale"));
+}
+
+/// A small demand at 70/70 (the example): the candidates leave part of it unmet,
+/// the exact search meets it, and the electrical objective meets it with no more power
+/// than the exact effort allocation (`power_w` is the table power of `forces_n`).
+#[test]
+fn exact_and_electrical_meet_a_small_demand() {
+    let run = |search: &str, objective: &str| {
+        json(&[
+            "allocate",
+            "--mode",
+            "fixed",
+            "--alpha-deg",
+            "70,70",
+            "--wrench",
+            "0.6,0.4,-0.5,0,0.05,0",
+            "--dead-zone-search",
+            search,
+            "--objective",
+            objective,
+        ])
+    };
+    let residual = |v: &Value| v["residual_norm"].as_f64().unwrap();
+    let power = |v: &Value| v["power_w"].as_f64().unwrap();
+    let candidates = run("candidates", "effort");
+    let exact = run("exact", "effort");
+    let electrical = run("exact", "electrical");
+    assert!(residual(&candidates) > 1e-3, "{candidates}");
+    assert!(residual(&exact) < 1e-4 && residual(&electrical) < 1e-4);
+    assert!(exact["dead_zone_nodes"].as_u64().unwrap() > 0);
+    assert!(power(&electrical) <= power(&exact) * (1.0 + 1e-6));
+    let robot =
+        Robot::from_file(Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/robots/karst.toml"))
+            .unwrap();
+    let table: f64 = numbers(&exact["forces_n"])
+        .iter()
+        .map(|&f| robot.thruster.power_w(f))
+        .sum();
+    assert!((power(&exact) - table).abs() <= 1e-9 * table);
 }

@@ -41,7 +41,19 @@ fn oracle_bounds_the_case_it_solved_and_prices_the_run() {
     assert_eq!(report["samples"], 30);
     let cases = report["cases"].as_array().expect("cases");
     let names: Vec<&str> = cases.iter().map(|c| c["name"].as_str().unwrap()).collect();
-    assert_eq!(names, ["fixed-70", "fixed-90", "dynamic", "local"]);
+    assert_eq!(
+        names,
+        [
+            "fixed-70",
+            "fixed-90",
+            "dynamic",
+            "local",
+            "fixed-70-exact",
+            "dynamic-exact",
+            "fixed-70-electrical",
+            "dynamic-electrical"
+        ]
+    );
     let same: Vec<&serde_json::Value> = cases.iter().filter(|c| c["same_demand"] == true).collect();
     assert_eq!(same.len(), 1, "{report}");
     assert_eq!(same[0]["name"], "dynamic");

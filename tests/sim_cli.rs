@@ -28,6 +28,14 @@ fn edited_scenario(dir: &Path, edit: impl Fn(String) -> String) -> PathBuf {
     path
 }
 
+/// `rauv sim pool` for `duration_s` into `out`, with more arguments after.
+fn pool_into(duration_s: &str, out: &Path, extra: &[&str]) -> Output {
+    let mut args = vec!["sim", "pool", "--duration-s", duration_s, "--out"];
+    args.push(out.to_str().expect("utf-8"));
+    args.extend_from_slice(extra);
+    rauv(&args)
+}
+
 fn fails_clearly(output: &Output, needles: &[&str]) {
     let err = stderr(output);
     assert!(!output.status.success(), "must fail; stderr: {err}");
@@ -54,6 +62,7 @@ fn writes_the_table_summary_csv_and_figures() {
             "x_m",
             "pwm_7_us",
             "alpha_2_deg",
+            "power_w",
             "energy_criterion_n2_s",
         ] {
             assert!(header.contains(&column), "{column} in the CSV header");
@@ -67,34 +76,63 @@ fn writes_the_table_summary_csv_and_figures() {
         "trajectory-3d",
         "trajectory-top",
         "energy",
+        "power",
         "angles",
         "pwm-dynamic",
+        "thrust-dynamic",
+        "wrench-dynamic",
     ] {
         let svg = std::fs::read_to_string(dir.0.join(format!("{figure}.svg"))).expect("svg");
         assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
+        // Every title carries the scenario's description.
+        assert!(svg.contains("Path following on the ellipse"), "{figure}");
     }
+    let thrust = std::fs::read_to_string(dir.0.join("thrust-dynamic.svg")).expect("svg");
+    assert!(thrust.contains("thruster 7") && thrust.contains("thrust (N)"));
+    let wrench = std::fs::read_to_string(dir.0.join("wrench-dynamic.svg")).expect("svg");
+    assert!(wrench.contains(">desired<") && wrench.contains(">achieved<"));
     let summary: Value = serde_json::from_str(
         &std::fs::read_to_string(dir.0.join("summary.json")).expect("summary"),
     )
     .expect("JSON");
     let top: Vec<&String> = summary.as_object().expect("object").keys().collect();
-    assert_eq!(top, ["cases", "scenario"]);
+    assert_eq!(top, ["cases", "failed", "run", "scenario"]);
+    let mut run: Vec<&String> = summary["run"].as_object().expect("run").keys().collect();
+    run.sort();
+    assert_eq!(
+        run,
+        [
+            "allocator",
+            "created_utc",
+            "dt_s",
+            "duration_s",
+            "overrides",
+            "rauv_version",
+            "robot",
+            "robot_file",
+            "scenario_file",
+            "scenario_sha256"
+        ]
+    );
+    assert_eq!(summary["run"]["duration_s"], 5.0);
+    assert_eq!(summary["failed"], serde_json::json!([]));
     assert_eq!(summary["scenario"], "ellipse");
     let cases = summary["cases"].as_array().expect("cases");
-    assert_eq!(cases.len(), 4);
+    assert_eq!(cases.len(), 8);
     let mut keys: Vec<&String> = cases[0].as_object().expect("case").keys().collect();
     keys.sort();
     assert_eq!(
         keys,
         [
             "electrical_energy_wh",
-            "energy_criterion",
+            "energy_criterion_n2_s",
             "error_max_m",
             "error_rms_m",
             "final_alpha_deg",
             "joint_travel_deg",
             "name",
-            "residual_rms",
+            "residual_force_rms_n",
+            "residual_torque_rms_n_m",
             "saturated_fraction",
             "steps"
         ]
@@ -106,6 +144,70 @@ fn writes_the_table_summary_csv_and_figures() {
     assert_eq!(
         cases[0]["final_alpha_deg"].as_array().map(Vec::len),
         Some(2)
+    );
+}
+
+/// Regression: a re-run into the same folder kept the old run's CSV and SVG files.
+#[test]
+fn a_rerun_replaces_the_folder_whole() {
+    let dir = TempDir::new("sim-cli-rerun");
+    let out = dir.0.join("run").to_string_lossy().into_owned();
+    let full = rauv(&["sim", "pool", "--duration-s", "1", "--out", &out]);
+    assert!(full.status.success(), "stderr: {}", stderr(&full));
+    assert!(dir.0.join("run/scheduled.csv").exists());
+    let one = rauv(&[
+        "sim",
+        "pool",
+        "--case",
+        "dynamic",
+        "--duration-s",
+        "1",
+        "--out",
+        &out,
+    ]);
+    assert!(one.status.success(), "stderr: {}", stderr(&one));
+    let mut files: Vec<String> = std::fs::read_dir(dir.0.join("run"))
+        .expect("lists")
+        .map(|e| e.expect("entry").file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".csv") || n.starts_with("pwm-"))
+        .collect();
+    files.sort();
+    assert_eq!(files, ["dynamic.csv", "pwm-dynamic.svg"]);
+}
+
+/// Regression: two runs into one folder at once interleaved their files, both exiting 0.
+#[test]
+fn a_folder_in_use_by_another_run_is_refused() {
+    let dir = TempDir::new("sim-cli-in-use");
+    let target = dir.0.join("run");
+    let held = rauv_sim::OutputDir::claim(&target).expect("claims");
+    fails_clearly(
+        &pool_into("1", &target, &[]),
+        &["another rauv run is writing to this folder"],
+    );
+    drop(held);
+}
+
+/// A folder rauv did not write is never replaced, and a place that cannot hold a folder is
+/// found before anything is simulated.
+#[test]
+fn an_output_folder_that_is_not_ours_or_not_writable_is_refused() {
+    let dir = TempDir::new("sim-cli-not-ours");
+    let mine = dir.0.join("thesis");
+    std::fs::create_dir(&mine).expect("mkdir");
+    std::fs::write(mine.join("chapter1.tex"), "mine").expect("writes");
+    fails_clearly(
+        &pool_into("1", &mine, &[]),
+        &["thesis", "not an output folder of rauv"],
+    );
+    assert!(mine.join("chapter1.tex").exists());
+    let file = dir.0.join("plain-file");
+    std::fs::write(&file, "x").expect("writes");
+    let below_a_file = file.join("out");
+    // A million samples per case: only a check made before simulating returns at once.
+    fails_clearly(
+        &pool_into("100000", &below_a_file, &[]),
+        &["plain-file", "a file, not a folder"],
     );
 }
 
@@ -152,7 +254,16 @@ fn unknown_key_in_a_nested_table_names_it() {
 #[test]
 fn bad_values_name_the_key() {
     let dir = TempDir::new("sim-cli-bad-values");
-    let cases: [(&str, &str, &str); 8] = [
+    let cases: [(&str, &str, &str); 11] = [
+        // Regression: a gain block the mission does not use was silently accepted.
+        (
+            "damping_feedforward_n_s2_m2 = [1.0, 1.0, 1.0]",
+            "damping_feedforward_n_s2_m2 = [1.0, 1.0, 1.0]\nposition = [\
+             { kp = 1.0, ki = 0.0, kd = 0.0, output_limit = 1.0 },\
+             { kp = 1.0, ki = 0.0, kd = 0.0, output_limit = 1.0 },\
+             { kp = 1.0, ki = 0.0, kd = 0.0, output_limit = 1.0 }]",
+            "control.position`: this mission does not use these gains",
+        ),
         // More samples than a run may hold in memory.
         ("duration_s = 210.0", "duration_s = 1e12", "duration_s"),
         ("dt_s = 0.1", "dt_s = -0.1", "dt_s"),
@@ -168,6 +279,16 @@ fn bad_values_name_the_key() {
             "cases[0].alpha_deg",
         ),
         ("mode = \"fixed\"", "mode = \"fastest\"", "fastest"),
+        (
+            "objective = \"electrical\"",
+            "objective = \"watts\"",
+            "watts",
+        ),
+        (
+            "[allocator]",
+            "[allocator]\ndead_zone_max_nodes = 0",
+            "dead_zone_max_nodes",
+        ),
         ("speed_m_s = 2.0", "speed_m_s = nan", "path_following.los"),
         (
             "[allocator]",
@@ -212,4 +333,47 @@ fn unknown_scenario_name_lists_the_shipped_ones() {
 fn missing_scenario_file_is_an_error() {
     let output = rauv(&["sim", "no-such-scenario.toml"]);
     fails_clearly(&output, &["no-such-scenario.toml", "No such file"]);
+}
+
+/// Regression: the SVG tick labeller panicked ("Formatting argument out of range") on a
+/// pool run started at 1e15 m.
+#[test]
+fn huge_coordinates_plot_without_a_panic() {
+    let dir = TempDir::new("sim-cli-huge");
+    let out = dir.0.join("run");
+    for x in ["1e15", "1e308"] {
+        let set = format!("initial.position_ned_m=[{x}, 0.0, 0.5]");
+        let output = pool_into("1", &out, &["--set", &set]);
+        assert!(output.status.success(), "{x}: {}", stderr(&output));
+        let svg = std::fs::read_to_string(out.join("trajectory-top.svg")).expect("svg");
+        assert!(svg.trim_end().ends_with("</svg>"));
+    }
+}
+
+/// An installed binary has no source tree: run from an empty folder, `rauv sim pool` uses
+/// the embedded scenario, written into the cache folder.
+#[test]
+fn shipped_scenarios_run_without_the_source_tree() {
+    let dir = TempDir::new("sim-cli-installed");
+    let (cwd, cache) = (dir.0.join("cwd"), dir.0.join("cache"));
+    std::fs::create_dir_all(&cwd).expect("mkdir");
+    let run = |args: &[&str]| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_rauv"))
+            .args(args)
+            .current_dir(&cwd)
+            .env("XDG_CACHE_HOME", &cache)
+            .env_remove("RAUV_SCENARIOS")
+            .output()
+            .expect("runs rauv")
+    };
+    let output = run(&["sim", "pool", "--duration-s", "1"]);
+    assert!(output.status.success(), "{}", stderr(&output));
+    let summary: Value = serde_json::from_str(
+        &std::fs::read_to_string(cwd.join("out/pool/summary.json")).expect("summary"),
+    )
+    .expect("JSON");
+    let file = summary["run"]["scenario_file"].as_str().expect("path");
+    assert!(file.starts_with(cache.to_str().unwrap()), "{file}");
+    let matrix = run(&["matrix", "--alpha-deg", "60,80"]);
+    assert!(matrix.status.success(), "{}", stderr(&matrix));
 }

@@ -83,10 +83,10 @@ fn fixed_90_is_no_worse_in_energy() {
     let (_, results) = results();
     let (fixed, dynamic) = (case(&results, "fixed-90"), case(&results, "dynamic"));
     assert!(
-        fixed.summary.energy_criterion <= dynamic.summary.energy_criterion,
+        fixed.summary.energy_criterion_n2_s <= dynamic.summary.energy_criterion_n2_s,
         "fixed-90 {} vs dynamic {}",
-        fixed.summary.energy_criterion,
-        dynamic.summary.energy_criterion
+        fixed.summary.energy_criterion_n2_s,
+        dynamic.summary.energy_criterion_n2_s
     );
 }
 
@@ -106,7 +106,16 @@ fn a_jointless_robot_flies_the_same_mission() {
     let scenario = Scenario::from_toml_str(&text, &path).expect("loads");
     let r = rauv_sim::run_case(&scenario, &scenario.cases[0], &AtomicUsize::new(0)).expect("runs");
     assert_eq!(r.summary.final_alpha_deg, Vec::<f64>::new());
-    assert!(r.log.column("pwm_8_us").is_some(), "eight thrusters logged");
+    // Eight thrusters logged, by the robot file's names.
+    let labels = rauv_sim::thruster_labels(&scenario.robot);
+    assert_eq!(labels.len(), 8);
+    for label in &labels {
+        assert!(
+            r.log.column(&format!("pwm_{label}_us")).is_some(),
+            "{label}"
+        );
+    }
+    assert!(r.log.column("pwm_front_starboard_us").is_some());
     let depth_error = after(&r, "z_m")
         .map(|z| (z - 1.0).abs())
         .fold(0.0, f64::max);

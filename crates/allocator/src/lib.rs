@@ -11,6 +11,9 @@
 //! - [`lsq`]: a warm-started active-set solver for box-constrained linear least squares
 //!   (QR on the free columns, no heap allocation per solve).
 //! - [`corrector`]: eq. (15) as such a problem.
+//! - [`thrust_cost`]: the thruster-level cost: the exact dead zone (branch and bound over
+//!   eq. 15 with each thrust off or outside the dead zone, [`DeadZoneSearch`]) and the
+//!   power model of the electrical objective ([`Objective`]).
 //! - [`reference`](mod@reference): the same problem through Clarabel, for tests and benchmarks.
 //! - [`predictor`]: the SQP step on the angles (exact Hessian, slack, convexification).
 //! - the configuration supervisor of [`Mode::Dynamic`] (private): a map of the joint box
@@ -22,6 +25,7 @@
 pub mod corrector;
 pub mod lsq;
 pub mod reference;
+pub mod thrust_cost;
 
 // The allocator (predictor + corrector + modes) and its settings and errors.
 mod allocator;
@@ -32,4 +36,4 @@ mod supervisor;
 
 pub use allocator::{Allocation, Allocator, Status};
 pub use error::{AllocError, ConfigError};
-pub use settings::{Mode, Settings, SupervisorSettings};
+pub use settings::{DeadZoneSearch, Mode, Objective, Settings, SupervisorSettings};

@@ -75,9 +75,9 @@ impl ThrusterModelFile {
             }
         })?;
         let path = base_dir.join(&self.table);
-        let text = std::fs::read_to_string(&path).map_err(|e| GeometryError::Io {
+        let text = crate::read_text_file(&path).map_err(|message| GeometryError::Io {
             path: path.clone(),
-            message: e.to_string(),
+            message,
         })?;
         let rows = parse_table(&text).map_err(|message| GeometryError::Table {
             path: path.clone(),
@@ -137,9 +137,17 @@ pub fn parse_table(text: &str) -> Result<Vec<TableRow>, String> {
                 .filter(|v| v.is_finite())
                 .ok_or(format!("line {}: `{cell}` is not a number", number + 1))
         };
+        let force_kgf = value(force)?;
+        let thrust_n = force_kgf * STANDARD_GRAVITY_M_S2;
+        if !thrust_n.is_finite() {
+            return Err(format!(
+                "line {}: force_kgf `{force_kgf}` overflows in newtons",
+                number + 1
+            ));
+        }
         rows.push(TableRow {
             pwm_us: value(pwm)?,
-            thrust_n: value(force)? * STANDARD_GRAVITY_M_S2,
+            thrust_n,
             power_w: value(power)?,
         });
     }
@@ -241,6 +249,11 @@ impl ThrusterModel {
         [self.rows[0].pwm_us, self.rows[self.rows.len() - 1].pwm_us]
     }
 
+    /// The bench table's rows, sorted by PWM (SI units).
+    pub fn rows(&self) -> &[TableRow] {
+        &self.rows
+    }
+
     /// Smallest producible thrust magnitude on each side (N): [reverse (negative), forward].
     pub fn smallest_thrust_n(&self) -> [f64; 2] {
         [
@@ -295,6 +308,12 @@ impl ThrusterModel {
         } else {
             self.neutral_us
         }
+    }
+
+    /// Summed electrical power (W) of several thrusters at the thrusts `thrusts_n` (N), each
+    /// by [`ThrusterModel::power_w`].
+    pub fn power_sum_w(&self, thrusts_n: &[f64]) -> f64 {
+        thrusts_n.iter().map(|&t| self.power_w(t)).sum()
     }
 
     /// Electrical power (W) drawn at a thrust (N), interpolated in the table on the thrust's

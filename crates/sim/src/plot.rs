@@ -32,6 +32,8 @@ pub struct Series {
     pub color: String,
     /// Dashed stroke (references, paths).
     pub dashed: bool,
+    /// Mark the first point (a filled circle) and the last (a filled square).
+    pub start_end: bool,
 }
 
 impl Series {
@@ -42,7 +44,14 @@ impl Series {
             points,
             color: PALETTE[index % PALETTE.len()].to_string(),
             dashed: false,
+            start_end: false,
         }
+    }
+
+    /// The same series with its start and end marked (trajectories).
+    pub fn start_end(mut self) -> Self {
+        self.start_end = true;
+        self
     }
 
     /// The same series, dashed.
@@ -75,6 +84,19 @@ pub struct Chart {
     pub y_range: Option<(f64, f64)>,
     /// Show y increasing downward (depth).
     pub y_down: bool,
+    /// Marked intervals of x (shaded, labelled at the top): disturbance windows, legs.
+    pub x_spans: Vec<XSpan>,
+}
+
+/// A marked interval `[from, to]` of a chart's x axis; `from == to` draws a line (a leg start).
+#[derive(Clone, Debug)]
+pub struct XSpan {
+    /// Start (x units).
+    pub from: f64,
+    /// End (x units).
+    pub to: f64,
+    /// Label at the top of the span (may be empty).
+    pub label: String,
 }
 
 /// Nice tick positions covering `[lo, hi]` (1-2-5 steps), and the rounded range they span.
@@ -101,12 +123,19 @@ pub fn nice_ticks(lo: f64, hi: f64, target: usize) -> (Vec<f64>, f64, f64) {
     (ticks, first * step, last * step)
 }
 
+/// Most decimals a tick label gets: an f64 holds 17 significant digits.
+const MAX_TICK_DECIMALS: i32 = 17;
+
 /// Tick label without spurious digits.
 fn tick_label(value: f64, step: f64) -> String {
+    if !(step.is_finite() && step > 0.0) {
+        // Ticks that collapsed to one value (a range below the values' resolution).
+        return format!("{value}");
+    }
     // As many decimals as the step itself has (2.5 -> 1, 0.25 -> 2, 200 -> 0, 1e-10 -> 10):
     // at least those of its leading digit, then more until the step is a whole number.
-    let first = (-step.log10().floor()).max(0.0) as i32;
-    let decimals = (first..first + 12)
+    let first = (-step.log10().floor()).clamp(0.0, MAX_TICK_DECIMALS as f64) as i32;
+    let decimals = (first..=MAX_TICK_DECIMALS)
         .find(|&d| {
             let scaled = step * 10f64.powi(d);
             (scaled - scaled.round()).abs() < 1e-9 * scaled
@@ -132,6 +161,55 @@ fn range(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
         })
 }
 
+/// Thins a run of page points whose x never decreases (a time series) to at most four per
+/// pixel column: the first, lowest, highest and last, in order. What is drawn is the same
+/// to the pixel, and a million-sample series becomes a few thousand points instead of
+/// tens of megabytes of SVG. Other runs (trajectories, which retrace their path over a long
+/// mission) keep every k-th point, with k the smallest that leaves at most
+/// [`MAX_TRAJECTORY_POINTS`].
+fn thin_by_pixel_column(run: &mut Vec<(f64, f64)>) {
+    if run.windows(2).any(|w| w[1].0 < w[0].0) {
+        let stride = run.len().div_ceil(MAX_TRAJECTORY_POINTS).max(1);
+        let last = run.last().copied();
+        *run = run.iter().step_by(stride).copied().collect();
+        if stride > 1 {
+            run.extend(last);
+        }
+        return;
+    }
+    let mut kept: Vec<(f64, f64)> = Vec::with_capacity(run.len().min(4096));
+    let mut start = 0;
+    while start < run.len() {
+        let column = run[start].0.floor();
+        // At least one point per bucket, even for a NaN page coordinate (a range that
+        // overflowed), which equals no column.
+        let end = start
+            + run[start..]
+                .partition_point(|p| p.0.floor() == column)
+                .max(1);
+        let bucket = &run[start..end];
+        let lowest = (0..bucket.len()).min_by(|&a, &b| bucket[a].1.total_cmp(&bucket[b].1));
+        let highest = (0..bucket.len()).max_by(|&a, &b| bucket[a].1.total_cmp(&bucket[b].1));
+        let mut picks = [
+            0,
+            lowest.unwrap_or(0),
+            highest.unwrap_or(0),
+            bucket.len() - 1,
+        ];
+        picks.sort_unstable();
+        for (k, &i) in picks.iter().enumerate() {
+            if k == 0 || picks[k - 1] != i {
+                kept.push(bucket[i]);
+            }
+        }
+        start = end;
+    }
+    *run = kept;
+}
+
+/// Most points a trajectory's polyline keeps (about 12 bytes each in the SVG).
+const MAX_TRAJECTORY_POINTS: usize = 20_000;
+
 /// Appends a polyline, breaking it at non-finite points.
 fn polyline(
     svg: &mut String,
@@ -146,6 +224,7 @@ fn polyline(
     };
     let mut run: Vec<(f64, f64)> = Vec::new();
     let flush = |run: &mut Vec<(f64, f64)>, svg: &mut String| {
+        thin_by_pixel_column(run);
         if run.len() >= 2 {
             // Points closer than MIN_STEP_PX to the last one kept add nothing visible.
             let mut text = String::new();
@@ -182,6 +261,21 @@ fn end_marker(svg: &mut String, (x, y): (f64, f64), color: &str) {
         "<circle cx=\"{x:.1}\" cy=\"{y:.1}\" r=\"4\" fill=\"none\" stroke=\"{color}\" stroke-width=\"1.6\"/>"
     );
 }
+
+/// A filled circle at a line's start and a filled square at its end.
+fn start_end_markers(svg: &mut String, start: (f64, f64), end: (f64, f64), color: &str) {
+    let _ = writeln!(
+        svg,
+        "<circle cx=\"{:.1}\" cy=\"{:.1}\" r=\"4\" fill=\"{color}\"/>\n<rect x=\"{:.1}\" y=\"{:.1}\" width=\"8\" height=\"8\" fill=\"{color}\"/>",
+        start.0,
+        start.1,
+        end.0 - 4.0,
+        end.1 - 4.0
+    );
+}
+
+/// Colour of marked x intervals (disturbance windows, legs).
+const SPAN_COLOR: &str = "#999999";
 
 /// Smallest distance between kept polyline vertices (px).
 const MIN_STEP_PX: f64 = 0.5;
@@ -281,6 +375,29 @@ impl Chart {
         // Data, clipped to the plot area.
         let clip = format!("clip{}", svg.len());
         let _ = writeln!(svg, "<clipPath id=\"{clip}\"><rect x=\"{px0:.1}\" y=\"{py0:.1}\" width=\"{pw:.1}\" height=\"{ph:.1}\"/></clipPath><g clip-path=\"url(#{clip})\">");
+        for span in self
+            .x_spans
+            .iter()
+            .filter(|s| s.from.is_finite() && s.to.is_finite())
+        {
+            let (a, b) = (sx(span.from), sx(span.to.max(span.from)));
+            if b - a < 1.0 {
+                let _ = writeln!(svg, "<line x1=\"{a:.1}\" y1=\"{py0:.1}\" x2=\"{a:.1}\" y2=\"{:.1}\" stroke=\"{SPAN_COLOR}\" stroke-dasharray=\"2 3\"/>", py0 + ph);
+            } else {
+                let _ = writeln!(svg, "<rect x=\"{a:.1}\" y=\"{py0:.1}\" width=\"{:.1}\" height=\"{ph:.1}\" fill=\"{SPAN_COLOR}\" fill-opacity=\"0.18\"/>", b - a);
+            }
+            if !span.label.is_empty() {
+                text(
+                    svg,
+                    a + 3.0,
+                    py0 + 12.0,
+                    TICK_FONT_PX - 2.0,
+                    "start",
+                    " fill=\"#555\"",
+                    &span.label,
+                );
+            }
+        }
         for s in &self.series {
             let pts = s
                 .points
@@ -295,6 +412,14 @@ impl Chart {
                     .find(|(x, y)| x.is_finite() && y.is_finite());
                 if let Some(&(x, y)) = last {
                     end_marker(svg, (sx(x), sy(y)), &s.color);
+                }
+            }
+            if s.start_end {
+                let finite = |p: &&(f64, f64)| p.0.is_finite() && p.1.is_finite();
+                let first = s.points.iter().find(finite);
+                let last = s.points.iter().rev().find(finite);
+                if let (Some(&(x0, y0)), Some(&(x1, y1))) = (first, last) {
+                    start_end_markers(svg, (sx(x0), sy(y0)), (sx(x1), sy(y1)), &s.color);
                 }
             }
         }
@@ -413,9 +538,9 @@ fn document(width: f64, height: f64, title: &str, body: &str) -> String {
     let mut svg = format!(
         "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{width:.0}\" height=\"{height:.0}\" viewBox=\"0 0 {width:.0} {height:.0}\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n"
     );
-    let top = if title.is_empty() {
-        0.0
-    } else {
+    // A second line of the title (after `\n`) is a subtitle: what the scenario is.
+    let mut lines = title.lines();
+    if let Some(main) = lines.next() {
         text(
             &mut svg,
             width / 2.0,
@@ -423,10 +548,21 @@ fn document(width: f64, height: f64, title: &str, body: &str) -> String {
             TITLE_FONT_PX + 2.0,
             "middle",
             " font-weight=\"bold\"",
-            title,
+            main,
         );
-        FIGURE_TITLE_PX
-    };
+    }
+    if let Some(sub) = lines.next() {
+        text(
+            &mut svg,
+            width / 2.0,
+            42.0,
+            TICK_FONT_PX,
+            "middle",
+            " fill=\"#555\"",
+            sub,
+        );
+    }
+    let top = title_height(title);
     let _ = writeln!(
         svg,
         "<g transform=\"translate(0 {top})\">\n{body}</g>\n</svg>"
@@ -436,6 +572,17 @@ fn document(width: f64, height: f64, title: &str, body: &str) -> String {
 
 /// Height taken by a figure title (px).
 const FIGURE_TITLE_PX: f64 = 32.0;
+/// Height added by a subtitle line (px).
+const SUBTITLE_PX: f64 = 18.0;
+
+/// Height taken by a figure title of one or two lines (px); 0 without one.
+fn title_height(title: &str) -> f64 {
+    match title.lines().count() {
+        0 => 0.0,
+        1 => FIGURE_TITLE_PX,
+        _ => FIGURE_TITLE_PX + SUBTITLE_PX,
+    }
+}
 
 /// Renders charts on a grid of `columns` columns, each cell `cell` = (width, height) px.
 pub fn grid(title: &str, charts: &[Chart], columns: usize, cell: (f64, f64)) -> String {
@@ -452,14 +599,9 @@ pub fn grid(title: &str, charts: &[Chart], columns: usize, cell: (f64, f64)) -> 
             cell.1,
         );
     }
-    let top = if title.is_empty() {
-        0.0
-    } else {
-        FIGURE_TITLE_PX
-    };
     document(
         columns as f64 * cell.0,
-        rows as f64 * cell.1 + top,
+        rows as f64 * cell.1 + title_height(title),
         title,
         &body,
     )
@@ -602,14 +744,16 @@ pub fn view_3d(
             .iter()
             .map(|&p| p.iter().all(|v| v.is_finite()).then(|| page(p)));
         polyline(&mut body, pts, &sr.color, sr.dashed);
-        if sr.dashed {
-            if let Some(&p) = sr
-                .points
-                .iter()
-                .rev()
-                .find(|p| p.iter().all(|v| v.is_finite()))
-            {
-                end_marker(&mut body, page(p), &sr.color);
+        let finite = |p: &&[f64; 3]| p.iter().all(|v| v.is_finite());
+        let (first, last) = (
+            sr.points.iter().find(finite),
+            sr.points.iter().rev().find(finite),
+        );
+        if let (Some(&first), Some(&last)) = (first, last) {
+            if sr.dashed {
+                end_marker(&mut body, page(last), &sr.color);
+            } else {
+                start_end_markers(&mut body, page(first), page(last), &sr.color);
             }
         }
     }
@@ -620,21 +764,12 @@ pub fn view_3d(
             points: vec![],
             color: s.color.clone(),
             dashed: s.dashed,
+            start_end: false,
         })
         .collect();
     let (lw, _) = legend_size(&flat);
     legend(&mut body, &flat, size.0 - 10.0 - lw, 10.0);
-    document(
-        size.0,
-        size.1
-            + if title.is_empty() {
-                0.0
-            } else {
-                FIGURE_TITLE_PX
-            },
-        title,
-        &body,
-    )
+    document(size.0, size.1 + title_height(title), title, &body)
 }
 
 /// Colour stops of the sequential scale of heat maps, low to high: the five anchor colours
@@ -1148,14 +1283,9 @@ pub fn panels(title: &str, panels: &[Panel], columns: usize, cell: (f64, f64)) -
             }
         }
     }
-    let top = if title.is_empty() {
-        0.0
-    } else {
-        FIGURE_TITLE_PX
-    };
     document(
         columns as f64 * cell.0,
-        rows as f64 * cell.1 + top,
+        rows as f64 * cell.1 + title_height(title),
         title,
         &body,
     )
@@ -1174,6 +1304,64 @@ mod tests {
         assert!(ticks.iter().all(|t| (t / step).fract().abs() < 1e-12));
         let (ticks, _, _) = nice_ticks(1500.0, 1500.0, 6);
         assert!(ticks.len() >= 2, "a flat series still gets an axis");
+    }
+
+    #[test]
+    fn time_series_keep_four_points_per_pixel_column_with_their_extremes() {
+        // A million samples over 400 px, oscillating: at most 4 points per column survive,
+        // and each column's extremes are kept exactly.
+        let n: usize = 1_000_000;
+        let mut run: Vec<(f64, f64)> = (0..n)
+            .map(|k| (400.0 * k as f64 / n as f64, ((k * 7919) % 1000) as f64))
+            .collect();
+        let original = run.clone();
+        thin_by_pixel_column(&mut run);
+        assert!(run.len() <= 4 * 400, "{} points", run.len());
+        for column in 0..400 {
+            let in_column = |p: &&(f64, f64)| p.0.floor() == column as f64;
+            let extreme = |points: &[(f64, f64)]| {
+                let ys: Vec<f64> = points.iter().filter(in_column).map(|p| p.1).collect();
+                (
+                    ys.iter().copied().fold(f64::INFINITY, f64::min),
+                    ys.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+                )
+            };
+            assert_eq!(extreme(&run), extreme(&original), "column {column}");
+        }
+        assert_eq!(run.first(), original.first());
+        assert_eq!(run.last(), original.last());
+        // A short trajectory (x going back) is left alone; a long one keeps every k-th point
+        // and its end.
+        let mut path = vec![(0.0, 0.0), (2.0, 1.0), (1.0, 2.0)];
+        thin_by_pixel_column(&mut path);
+        assert_eq!(path.len(), 3);
+        let mut orbits: Vec<(f64, f64)> = (0..n)
+            .map(|k| ((k as f64).cos(), (k as f64).sin()))
+            .collect();
+        let end = *orbits.last().unwrap();
+        thin_by_pixel_column(&mut orbits);
+        assert!(
+            orbits.len() <= MAX_TRAJECTORY_POINTS + 1,
+            "{}",
+            orbits.len()
+        );
+        assert_eq!((orbits[0], orbits[orbits.len() - 1]), ((1.0, 0.0), end));
+    }
+
+    #[test]
+    fn tick_labels_at_any_magnitude_do_not_panic() {
+        // Regression: a pool run started at 1e15 m panicked ("Formatting argument out of
+        // range") when ticks collapsed to one value and the step was 0.
+        for (value, step) in [
+            (1e15, 0.0),
+            (1e15, 0.125),
+            (1e300, 1e-300),
+            (1.0, f64::MIN_POSITIVE / 4.0),
+            (0.0, f64::NAN),
+        ] {
+            assert!(!tick_label(value, step).is_empty());
+        }
+        assert_eq!(tick_label(1e15, 0.0), "1000000000000000");
     }
 
     #[test]

@@ -19,8 +19,8 @@ use rauv_plant::{disturbance_at, JointActuator, Plant, State};
 use crate::error::SimError;
 use crate::log::{Log, RowWriter};
 use crate::mission::{AxisSaturation, Controller};
-use crate::scenario::{Case, CaseMode, Scenario, Trigger};
-use crate::summary::CaseSummary;
+use crate::scenario::{Case, CaseMode, Mission, Scenario, Trigger};
+use crate::summary::{CaseSummary, LegsCompleted, SampleStats, Totals};
 
 /// The outcome of one case.
 #[derive(Clone, Debug)]
@@ -33,8 +33,6 @@ pub struct CaseResult {
     pub log: Log,
     /// The summary numbers.
     pub summary: CaseSummary,
-    /// Legs completed (legs missions; 0 otherwise).
-    pub legs_completed: usize,
     /// Wall-clock time of the run (s).
     pub wall_time_s: f64,
 }
@@ -53,8 +51,38 @@ pub const RESIDUAL_COLUMNS: [&str; 6] = [
     "tz_res_n_m",
 ];
 
-/// Names of the log's columns, for a robot with `thrusters` thrusters and `joints` joints.
-pub fn log_columns(thrusters: usize, joints: usize) -> Vec<String> {
+/// The thruster names of `robot` as they appear in log columns (`thrust_NAME_n`): letters,
+/// digits and `_` (anything else becomes `_`), made unique by the thruster's number where
+/// two names would read the same.
+pub fn thruster_labels(robot: &rauv_geometry::Robot) -> Vec<String> {
+    let clean: Vec<String> = robot
+        .mounts
+        .iter()
+        .map(|m| {
+            m.name
+                .chars()
+                .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
+                .collect()
+        })
+        .collect();
+    clean
+        .iter()
+        .enumerate()
+        .map(|(i, c)| {
+            if clean.iter().filter(|o| *o == c).count() > 1 || c.is_empty() {
+                format!("{c}{}", i + 1)
+            } else {
+                c.clone()
+            }
+        })
+        .collect()
+}
+
+/// Names of the log's columns for `robot` (thrust and PWM columns named after its
+/// thrusters, see [`thruster_labels`]).
+pub fn log_columns(robot: &rauv_geometry::Robot) -> Vec<String> {
+    let thrusters = thruster_labels(robot);
+    let joints = robot.joint_count();
     let mut names: Vec<String> = [
         "t_s",
         "x_m",
@@ -86,12 +114,8 @@ pub fn log_columns(thrusters: usize, joints: usize) -> Vec<String> {
     .chain(&RESIDUAL_COLUMNS)
     .map(|s| s.to_string())
     .collect();
-    for i in 1..=thrusters {
-        names.push(format!("thrust_{i}_n"));
-    }
-    for i in 1..=thrusters {
-        names.push(format!("pwm_{i}_us"));
-    }
+    names.extend(thrusters.iter().map(|t| format!("thrust_{t}_n")));
+    names.extend(thrusters.iter().map(|t| format!("pwm_{t}_us")));
     for j in 1..=joints {
         names.push(format!("alpha_cmd_{j}_deg"));
     }
@@ -102,6 +126,7 @@ pub fn log_columns(thrusters: usize, joints: usize) -> Vec<String> {
         [
             "saturated",
             "leg",
+            "power_w",
             "energy_criterion_n2_s",
             "electrical_energy_wh",
         ]
@@ -144,7 +169,7 @@ pub fn run_case(
     let robot = &scenario.robot;
     let dt = file.dt_s;
     let steps = scenario.steps();
-    let (m, n_joints) = (robot.thruster_count(), robot.joint_count());
+    let m = robot.thruster_count();
     let fail = |time_s: f64, message: String| SimError::Run {
         case: case.name.clone(),
         time_s,
@@ -152,6 +177,8 @@ pub fn run_case(
     };
     let mut settings = scenario.allocator.clone();
     settings.mode = allocator_mode(case.mode);
+    settings.objective = case.objective.unwrap_or(settings.objective);
+    settings.dead_zone_search = case.dead_zone_search.unwrap_or(settings.dead_zone_search);
     let mut allocator =
         Allocator::new(robot.clone(), settings).map_err(|e| fail(0.0, e.to_string()))?;
     allocator
@@ -165,7 +192,7 @@ pub fn run_case(
     let mut controller = Controller::new(&scenario.mission, &file.control, &initial, dt)
         .map_err(|e| fail(0.0, e.to_string()))?;
 
-    let names = log_columns(m, n_joints);
+    let names = log_columns(robot);
     let mut row = vec![0.0; names.len()];
     let mut log = Log::with_capacity(names, steps);
     let mut thrust = vec![0.0; m];
@@ -212,15 +239,16 @@ pub fn run_case(
         }
         let force_sq: f64 = alloc.forces_n.iter().map(|f| f * f).sum();
         energy += force_sq * dt;
-        let power: f64 = thrust.iter().map(|&t| robot.thruster.power_w(t)).sum();
+        let power = robot.thruster.power_sum_w(&thrust);
         wh += power * dt / 3600.0;
         let any_saturated = alloc.saturated.iter().any(|s| *s);
-        summary.add(
+        summary.add(SampleStats {
             time_s,
-            command.error_m,
-            alloc.residual_norm(),
-            any_saturated,
-        );
+            error_m: command.error_m,
+            residual_force_n: alloc.residual.fixed_rows::<3>(0).norm(),
+            residual_torque_n_m: alloc.residual.fixed_rows::<3>(3).norm(),
+            saturated: any_saturated,
+        });
         summary.add_angles(&alloc.alpha_rad);
 
         let p = state.position_ned_m;
@@ -249,6 +277,7 @@ pub fn run_case(
         writer.put(&[
             f64::from(u8::from(any_saturated)),
             command.leg as f64,
+            power,
             energy,
             wh,
         ]);
@@ -270,13 +299,31 @@ pub fn run_case(
         }
         progress.store(k + 1, Ordering::Relaxed);
     }
-    let final_alpha_deg = joints.angles().iter().map(|a| a.to_degrees()).collect();
+    let summary = summary.finish(Totals {
+        name: case.name.clone(),
+        energy_criterion_n2_s: energy,
+        electrical_energy_wh: wh,
+        final_alpha_deg: joints.angles().iter().map(|a| a.to_degrees()).collect(),
+        legs: match &scenario.mission {
+            Mission::Legs(legs) => Some(LegsCompleted {
+                completed: legs_done,
+                total: legs.legs.len(),
+            }),
+            _ => None,
+        },
+        steps,
+    });
+    if let Some((key, value)) = summary.non_finite() {
+        return Err(fail(
+            steps as f64 * dt,
+            format!("the run's `{key}` is {value}: the simulation diverged"),
+        ));
+    }
     Ok(CaseResult {
         name: case.name.clone(),
         mode: case.mode,
-        summary: summary.finish(&case.name, energy, wh, final_alpha_deg, steps),
+        summary,
         log,
-        legs_completed: legs_done,
         wall_time_s: started.elapsed().as_secs_f64(),
     })
 }
@@ -292,32 +339,47 @@ pub fn run_cases(
     progress: &[AtomicUsize],
 ) -> Vec<Result<CaseResult, SimError>> {
     assert_eq!(progress.len(), scenario.cases.len(), "one counter per case");
+    let indices: Vec<usize> = (0..scenario.cases.len()).collect();
+    parallel_map(&indices, threads, |&c| {
+        run_case(scenario, &scenario.cases[c], &progress[c])
+    })
+}
+
+/// `f` of every task, at most `threads` tasks at a time (one per thread, taken in order as
+/// threads free up); results in task order.
+///
+/// # Panics
+/// If a thread panics.
+pub fn parallel_map<T: Sync, R: Send>(
+    tasks: &[T],
+    threads: usize,
+    f: impl Fn(&T) -> R + Sync,
+) -> Vec<R> {
     let next = AtomicUsize::new(0);
-    let mut results: Vec<Option<Result<CaseResult, SimError>>> =
-        (0..scenario.cases.len()).map(|_| None).collect();
+    let mut results: Vec<Option<R>> = (0..tasks.len()).map(|_| None).collect();
     std::thread::scope(|scope| {
-        let workers: Vec<_> = (0..threads.clamp(1, scenario.cases.len().max(1)))
+        let workers: Vec<_> = (0..threads.clamp(1, tasks.len().max(1)))
             .map(|_| {
                 scope.spawn(|| {
                     let mut done = Vec::new();
                     loop {
-                        let c = next.fetch_add(1, Ordering::Relaxed);
-                        let Some(case) = scenario.cases.get(c) else {
+                        let k = next.fetch_add(1, Ordering::Relaxed);
+                        let Some(task) = tasks.get(k) else {
                             return done;
                         };
-                        done.push((c, run_case(scenario, case, &progress[c])));
+                        done.push((k, f(task)));
                     }
                 })
             })
             .collect();
         for worker in workers {
-            for (c, result) in worker.join().expect("a simulation thread panicked") {
-                results[c] = Some(result);
+            for (k, result) in worker.join().expect("a simulation thread panicked") {
+                results[k] = Some(result);
             }
         }
     });
     results
         .into_iter()
-        .map(|r| r.expect("every case ran"))
+        .map(|r| r.expect("every task ran"))
         .collect()
 }

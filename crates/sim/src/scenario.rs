@@ -7,13 +7,14 @@
 use std::path::{Path, PathBuf};
 
 use nalgebra::Vector3;
-use rauv_allocator::Settings as AllocatorSettings;
+use rauv_allocator::{DeadZoneSearch, Objective, Settings as AllocatorSettings};
 use rauv_control::{AttitudeGains, Ellipse, LosSettings, PidGains, Waypoints};
 use rauv_geometry::Robot;
 use rauv_plant::{PlantParams, WrenchPulse};
 use serde::{Deserialize, Serialize};
 
 use crate::error::SimError;
+use crate::overrides::Override;
 
 /// The file as written: every section of a scenario.
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -261,6 +262,12 @@ pub struct CaseSpec {
     /// Target angles over time (`scheduled` only).
     #[serde(default)]
     pub schedule: Vec<ScheduleEntry>,
+    /// This case's allocator objective, instead of `[allocator] objective`.
+    #[serde(default)]
+    pub objective: Option<Objective>,
+    /// This case's dead-zone search, instead of `[allocator] dead_zone_search`.
+    #[serde(default)]
+    pub dead_zone_search: Option<DeadZoneSearch>,
 }
 
 /// From a time or from the start of a leg on, the joints go to `alpha_deg`.
@@ -295,6 +302,10 @@ pub struct Case {
     pub alpha_rad: Vec<f64>,
     /// Schedule (`scheduled` only): trigger and target angles (rad), in file order.
     pub schedule: Vec<(Trigger, Vec<f64>)>,
+    /// The case's allocator objective, if it sets its own.
+    pub objective: Option<Objective>,
+    /// The case's dead-zone search, if it sets its own.
+    pub dead_zone_search: Option<DeadZoneSearch>,
 }
 
 /// The mission the scenario defines (exactly one per file).
@@ -315,6 +326,8 @@ pub struct Scenario {
     pub name: String,
     /// The file it came from.
     pub path: PathBuf,
+    /// Where its text came from: the file's hash, the overrides, the robot file.
+    pub source: Source,
     /// The file's contents.
     pub file: ScenarioFile,
     /// The robot it names.
@@ -327,15 +340,58 @@ pub struct Scenario {
     pub cases: Vec<Case>,
 }
 
+/// Where a scenario's text came from, for the run's metadata.
+#[derive(Clone, Debug, Default)]
+pub struct Source {
+    /// SHA-256 of the file's bytes (hex).
+    pub sha256: String,
+    /// The overrides applied, as written (`KEY=VALUE`).
+    pub overrides: Vec<String>,
+    /// The robot file, as resolved from the scenario's directory.
+    pub robot_file: PathBuf,
+}
+
 impl Scenario {
     /// Reads, parses and checks a scenario file and the robot file it names.
     pub fn load(path: impl AsRef<Path>) -> Result<Self, SimError> {
+        Self::load_with_overrides(path, &[])
+    }
+
+    /// As [`Scenario::load`], with `overrides` applied to the file's keys first (each is
+    /// checked as the same key in the file would be).
+    pub fn load_with_overrides(
+        path: impl AsRef<Path>,
+        overrides: &[Override],
+    ) -> Result<Self, SimError> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|e| SimError::Io {
+        let text = rauv_geometry::read_text_file(path).map_err(|message| SimError::Io {
             path: path.to_path_buf(),
-            message: e.to_string(),
+            message,
         })?;
-        Self::from_toml_str(&text, path)
+        let edited = crate::overrides::apply(&text, overrides).map_err(|(key, reason)| {
+            if key.is_empty() {
+                SimError::Parse {
+                    path: path.to_path_buf(),
+                    message: reason,
+                }
+            } else {
+                SimError::Invalid {
+                    path: path.to_path_buf(),
+                    key,
+                    reason,
+                }
+            }
+        })?;
+        let mut scenario = Self::from_toml_str(&edited, path).map_err(|e| match e {
+            SimError::Parse { path, message } if !overrides.is_empty() => SimError::Parse {
+                path,
+                message: crate::overrides::name_the_key(&edited, &message),
+            },
+            other => other,
+        })?;
+        scenario.source.sha256 = crate::metadata::sha256_hex(text.as_bytes());
+        scenario.source.overrides = overrides.iter().map(ToString::to_string).collect();
+        Ok(scenario)
     }
 
     /// Parses and checks scenario text; `path` names it in errors and resolves the robot
@@ -352,7 +408,8 @@ impl Scenario {
             reason,
         };
         let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
-        let robot = Robot::from_file(dir.join(&file.robot)).map_err(|error| SimError::Robot {
+        let robot_file = dir.join(&file.robot);
+        let robot = Robot::from_file(&robot_file).map_err(|error| SimError::Robot {
             path: path.to_path_buf(),
             error,
         })?;
@@ -444,6 +501,11 @@ impl Scenario {
         Ok(Self {
             name,
             path: path.to_path_buf(),
+            source: Source {
+                sha256: crate::metadata::sha256_hex(text.as_bytes()),
+                overrides: Vec::new(),
+                robot_file,
+            },
             file,
             robot,
             allocator,
@@ -480,7 +542,7 @@ impl Scenario {
             .and_then(|()| check_steps(duration_s, self.file.dt_s))
             .map_err(|reason| SimError::Invalid {
                 path: self.path.clone(),
-                key: "--duration-s".into(),
+                key: "duration_s".into(),
                 reason,
             })?;
         self.file.duration_s = duration_s;
@@ -608,22 +670,34 @@ fn mission(file: &ScenarioFile) -> Result<Mission, KeyError> {
 
 /// The mission's controllers need their gains.
 fn control_fits(control: &ControlGains, mission: &Mission) -> Result<(), KeyError> {
-    let (needed, key) = match mission {
-        Mission::PathFollowing(..) => (control.velocity.as_ref(), "control.velocity"),
-        _ => (control.position.as_ref(), "control.position"),
+    let path_following = matches!(mission, Mission::PathFollowing(..));
+    let (needed, unused) = if path_following {
+        (
+            ("control.velocity", &control.velocity),
+            ("control.position", &control.position),
+        )
+    } else {
+        (
+            ("control.position", &control.position),
+            ("control.velocity", &control.velocity),
+        )
     };
-    if needed.is_none() {
-        return Err(key_err(key, "this mission needs these gains"));
+    let Some(gains) = needed.1 else {
+        return Err(key_err(needed.0, "this mission needs these gains"));
+    };
+    // A block the mission does not use is a mistake (a gain tuned that never acts).
+    if unused.1.is_some() {
+        return Err(key_err(
+            unused.0,
+            format!(
+                "this mission does not use these gains (it uses `{}`)",
+                needed.0
+            ),
+        ));
     }
-    // Gains the mission does not use are checked too: a bad value is a mistake either way.
-    for (gains, key) in [
-        (&control.velocity, "control.velocity"),
-        (&control.position, "control.position"),
-    ] {
-        for (k, g) in gains.iter().flatten().enumerate() {
-            g.validate()
-                .map_err(|e| key_err(&format!("{key}[{k}]"), e.to_string()))?;
-        }
+    for (k, g) in gains.iter().enumerate() {
+        g.validate()
+            .map_err(|e| key_err(&format!("{}[{k}]", needed.0), e.to_string()))?;
     }
     if !control
         .damping_feedforward_n_s2_m2
@@ -635,7 +709,6 @@ fn control_fits(control: &ControlGains, mission: &Mission) -> Result<(), KeyErro
             "must be finite and >= 0",
         ));
     }
-    let path_following = matches!(mission, Mission::PathFollowing(..));
     match (&control.attitude, &control.euler_attitude) {
         (Some(gains), None) => gains
             .validate()
@@ -730,5 +803,7 @@ fn check_case(spec: &CaseSpec, robot: &Robot, mission: &Mission) -> Result<Case,
         mode: spec.mode,
         alpha_rad,
         schedule,
+        objective: spec.objective,
+        dead_zone_search: spec.dead_zone_search,
     })
 }
