@@ -133,14 +133,10 @@ fn check_feasible(robot: &Robot, schedule: &Schedule) -> usize {
     at_rate_limit
 }
 
-/// On four samples the oracle matches the dynamic programme over a 0.5 deg grid within
-/// the grid's error: it is no worse than the grid's best (the grid is a feasible subset),
-/// and the grid's best is no worse than the oracle's schedule rounded to the grid (which
-/// keeps the rate limits), so `oracle <= DP <= cost(rounded oracle)`.
-#[test]
-fn equals_the_dynamic_programme_within_the_grid_error() {
+/// The dynamic programme's sandwich on `demands`: `oracle <= DP <= cost(rounded oracle)`,
+/// the gap below 1 %; returns how many steps of the oracle's schedule ride the rate limit.
+fn check_against_the_dynamic_programme(demands: &[[f64; 6]]) -> usize {
     let robot = robot("karst.toml");
-    let demands = switching_demands();
     let points = 1 + (45.0 / GRID_DEG).round() as usize;
     let dt = Settings::default().dt_s;
     let reach = (robot.joints[0].rate_max_rad_s * dt).to_degrees() / GRID_DEG;
@@ -148,7 +144,7 @@ fn equals_the_dynamic_programme_within_the_grid_error() {
         (reach - reach.round()).abs() < 1e-9,
         "the rate step is whole grid steps"
     );
-    let costs = grid_costs(&robot, &demands, points);
+    let costs = grid_costs(&robot, demands, points);
     let dp = dt * dynamic_programme(&costs, points, reach.round() as usize);
 
     // Searched to a tight tolerance, so that the comparison is sharp.
@@ -157,11 +153,11 @@ fn equals_the_dynamic_programme_within_the_grid_error() {
         ..OracleSettings::default()
     };
     let oracle = Oracle::new(robot.clone(), &Settings::default(), settings).expect("oracle");
-    let solution = oracle.solve(&demands, &[]).expect("solves");
+    let solution = oracle.solve(demands, &[]).expect("solves");
     let best = &solution.best;
     let at_rate_limit = check_feasible(&robot, best);
     let rounded_cost = oracle
-        .evaluate(&demands, &rounded(&robot, best))
+        .evaluate(demands, &rounded(&robot, best))
         .expect("prices")
         .objective_n2_s;
     assert!(
@@ -179,8 +175,40 @@ fn equals_the_dynamic_programme_within_the_grid_error() {
         "{rounded_cost} vs {}",
         best.objective_n2_s
     );
+    at_rate_limit
+}
+
+/// On four samples the oracle matches the dynamic programme over a 0.5 deg grid within
+/// the grid's error: it is no worse than the grid's best (the grid is a feasible subset),
+/// and the grid's best is no worse than the oracle's schedule rounded to the grid (which
+/// keeps the rate limits), so `oracle <= DP <= cost(rounded oracle)`.
+#[test]
+fn equals_the_dynamic_programme_within_the_grid_error() {
     // The demands make the joints move as fast as they can.
-    assert!(at_rate_limit > 0);
+    assert!(check_against_the_dynamic_programme(&switching_demands()) > 0);
+}
+
+/// The same on 40 samples (4 s) of a demand that turns from surge and yaw through heave and
+/// pitch to sway and roll and back, where the oracle's starts must find the DP's basin
+/// over a longer horizon (1.5 s: 330 000 grid QPs).
+#[test]
+fn equals_the_dynamic_programme_on_a_longer_horizon() {
+    let demands: Vec<[f64; 6]> = (0..40)
+        .map(|k| {
+            let phase = std::f64::consts::TAU * k as f64 / 40.0;
+            let (s, c) = phase.sin_cos();
+            [
+                20.0 * c.max(0.0) + 3.0,
+                12.0 * (-c).max(0.0),
+                18.0 * s.max(0.0),
+                0.8 * (-c).max(0.0),
+                1.0 * s.max(0.0),
+                1.0 * c.max(0.0),
+            ]
+        })
+        .collect();
+    // 34 of its 78 joint steps ride the rate limit.
+    assert!(check_against_the_dynamic_programme(&demands) > 10);
 }
 
 /// The pointwise optimum (each sample on its own, no rate limit: a one-sample oracle,
