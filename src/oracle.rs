@@ -46,8 +46,8 @@ pub struct OracleArgs {
     /// Where to write the schedule (CSV). Default: OUT_DIR/oracle-CASE.csv.
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Constant-configuration starts: this many angles per joint, from its lower to its
-    /// upper limit. Default 3.
+    /// Constant-configuration starts: this many angles per joint, at the centres of as many
+    /// equal cells of its range. Default 3.
     #[arg(long)]
     pub start_grid_points: Option<usize>,
     /// Threads for the starts. Default: the machine's cores.
