@@ -125,7 +125,16 @@ impl Drop for OutputDir {
     }
 }
 
-/// A folder may be replaced when it does not exist, is empty, or holds rauv's marker.
+/// Whether a folder entry is a file a run writes (an output of a rauv without the marker
+/// file, from before it existed, is recognised by its files).
+fn is_run_output(entry: &std::fs::DirEntry) -> bool {
+    let name = entry.file_name().to_string_lossy().into_owned();
+    let kind_ok = entry.file_type().is_ok_and(|t| t.is_file());
+    kind_ok && (name == "summary.json" || name.ends_with(".csv") || name.ends_with(".svg"))
+}
+
+/// A folder may be replaced when it does not exist, is empty, holds rauv's marker, or
+/// holds nothing but the files a run writes.
 fn check_replaceable(target: &Path) -> Result<(), SimError> {
     match std::fs::read_dir(target) {
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(()),
@@ -134,13 +143,16 @@ fn check_replaceable(target: &Path) -> Result<(), SimError> {
             reason: "it is a file".into(),
         }),
         Err(e) => Err(io_error(target, e)),
-        Ok(mut entries) => {
-            if entries.next().is_none() || target.join(MARKER_FILE).is_file() {
+        Ok(entries) => {
+            let only_outputs = entries.flatten().all(|e| is_run_output(&e));
+            if only_outputs || target.join(MARKER_FILE).is_file() {
                 Ok(())
             } else {
                 Err(SimError::OutputNotOurs {
                     path: target.to_path_buf(),
-                    reason: format!("it is not empty and has no {MARKER_FILE} file"),
+                    reason: format!(
+                        "it holds files a run does not write, and no {MARKER_FILE} file"
+                    ),
                 })
             }
         }
@@ -210,10 +222,17 @@ mod tests {
         drop(held);
         OutputDir::claim(&target).unwrap();
         std::fs::create_dir(&target).unwrap();
+        // An older run's folder (no marker) is recognised by its files alone.
+        std::fs::write(target.join("summary.json"), "{}").unwrap();
+        std::fs::write(target.join("dynamic.csv"), "t_s\n").unwrap();
+        drop(OutputDir::claim(&target).unwrap());
         std::fs::write(target.join("thesis.tex"), "mine").unwrap();
         let err = OutputDir::claim(&target).unwrap_err();
         assert!(err.to_string().contains("no .rauv-output file"), "{err}");
-        assert_eq!(files(&target), ["thesis.tex"]);
+        assert_eq!(
+            files(&target),
+            ["dynamic.csv", "summary.json", "thesis.tex"]
+        );
         let file = root.join("plain-file");
         std::fs::write(&file, "x").unwrap();
         assert!(OutputDir::claim(&file)
