@@ -268,10 +268,10 @@ fn case_ratio(
         .enumerate()
         .map(|(k, r)| sample_objective(settings, &forces[k * n..(k + 1) * n], r))
         .sum::<f64>()
-        * scenario.file.dt_s;
+        * scenario.timing.dt_s;
     // The simulator's `energy_criterion_n2_s` at the last sample, summed from the thrusts
     // so that a shortened CSV is priced over the rows it has.
-    let energy = forces.iter().map(|f| f * f).sum::<f64>() * scenario.file.dt_s;
+    let energy = forces.iter().map(|f| f * f).sum::<f64>() * scenario.timing.dt_s;
     let name = path
         .file_stem()
         .map_or_else(String::new, |s| s.to_string_lossy().into_owned());
@@ -281,7 +281,7 @@ fn case_ratio(
         energy_ratio: energy / best.energy_criterion_n2_s,
         objective_n2_s: objective,
         objective_ratio: objective / best.objective_n2_s,
-        same_demand: case.demands(scenario.file.dt_s, kind)? == demands,
+        same_demand: case.demands(scenario.timing.dt_s, kind)? == demands,
     })
 }
 
@@ -304,7 +304,7 @@ fn schedule_log(
     names.extend(["energy_criterion_n2_s", "objective_n2_s"].map(String::from));
     let mut log = Log::with_capacity(names, demands.len());
     let (mut energy, mut objective) = (0.0, 0.0);
-    let dt = scenario.file.dt_s;
+    let dt = scenario.timing.dt_s;
     let mut row = Vec::new();
     for (k, w) in demands.iter().enumerate() {
         let (forces, residual) = (schedule.forces(k), schedule.residual(k));
@@ -339,7 +339,7 @@ pub fn oracle(args: OracleArgs) -> Result<()> {
     let scenario_path = scenario_file(args.scenario.as_deref(), &dir)?;
     let scenario = Scenario::load(&scenario_path)?;
     let case = CaseLog::read(&args.csv)?;
-    let dt = scenario.file.dt_s;
+    let dt = scenario.timing.dt_s;
     let demands = case.demands(dt, args.demand)?;
     let robot = &scenario.robot;
     let online: Vec<f64> = case
@@ -362,7 +362,7 @@ pub fn oracle(args: OracleArgs) -> Result<()> {
     let oracle = Oracle::new(
         robot.clone(),
         &scenario.allocator,
-        scenario.file.dt_s,
+        scenario.timing.dt_s,
         settings,
     )?;
     let case_name = args

@@ -72,7 +72,7 @@ pub fn figures(scenario: &Scenario, results: &[CaseResult]) -> Vec<Figure> {
         return out;
     };
     let name = &scenario.name;
-    let description = &scenario.file.description;
+    let description = &scenario.description;
     // "scenario: what" on the first line, the scenario's description on the second.
     let title = |what: &str| {
         if description.is_empty() {
@@ -374,10 +374,9 @@ pub fn figures(scenario: &Scenario, results: &[CaseResult]) -> Vec<Figure> {
 /// The disturbance windows of the scenario (shaded) and the leg starts of the first case
 /// (lines), for the time charts.
 fn time_spans(scenario: &Scenario, first: &CaseResult) -> Vec<XSpan> {
-    let file = &scenario.file;
     let mut spans: Vec<XSpan> = [
-        ("disturbance", &file.disturbances),
-        ("injected", &file.controller_disturbances),
+        ("disturbance", &scenario.disturbances),
+        ("injected", &scenario.controller_disturbances),
     ]
     .iter()
     .flat_map(|(label, pulses)| {

@@ -40,7 +40,7 @@ pub use error::SimError;
 pub use log::Log;
 pub use output::OutputDir;
 pub use overrides::Override;
-pub use run::{allocator_mode, initial_state, run_case, run_cases, thruster_labels, CaseResult};
+pub use run::{allocator_mode, run_case, run_cases, thruster_labels, CaseResult};
 pub use scenario::{Case, CaseMode, Mission, Scenario};
 pub use summary::{CaseSummary, FailedCase, Summary};
 pub use trace::{Sample, Trace, DEMAND_COLUMNS, RESIDUAL_COLUMNS};

@@ -41,8 +41,8 @@ impl RunMetadata {
             overrides: scenario.source.overrides.clone(),
             robot_file: scenario.source.robot_file.display().to_string(),
             robot: scenario.robot.name.clone(),
-            dt_s: scenario.file.dt_s,
-            duration_s: scenario.file.duration_s,
+            dt_s: scenario.timing.dt_s,
+            duration_s: scenario.timing.duration_s,
             allocator: scenario.allocator.clone(),
             rauv_version: env!("CARGO_PKG_VERSION").to_string(),
             created_utc: humantime::format_rfc3339_seconds(std::time::SystemTime::now())

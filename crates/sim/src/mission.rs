@@ -122,9 +122,9 @@ impl Controller {
         let euler_only =
             matches!(mission, Mission::PathFollowing(..)) && gains.euler_attitude.is_some();
         let (law, reference) = match mission {
-            Mission::PathFollowing(pf, path) => (
+            Mission::PathFollowing(pf) => (
                 Law::Path {
-                    path: path.clone(),
+                    path: pf.path.clone(),
                     los: LosGuidance::new(pf.los.clone(), pf.initial_parameter)
                         .map_err(ControllerError::from)?,
                     velocity: pids(&gains.velocity, "control.velocity")?,

@@ -12,9 +12,9 @@
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
-use nalgebra::{UnitQuaternion, Vector3, Vector6};
+use nalgebra::Vector6;
 use rauv_allocator::{Allocator, Mode, RunContext};
-use rauv_plant::{disturbance_at, JointActuator, Plant, State};
+use rauv_plant::{disturbance_at, JointActuator, Plant};
 
 use crate::error::SimError;
 use crate::mission::{AxisSaturation, Controller};
@@ -64,18 +64,6 @@ pub fn thruster_labels(robot: &rauv_geometry::Robot) -> Vec<String> {
         .collect()
 }
 
-/// The initial plant state of a scenario.
-pub fn initial_state(scenario: &Scenario) -> State {
-    let init = &scenario.file.initial;
-    let [roll, pitch, yaw] = init.euler_deg.map(f64::to_radians);
-    State {
-        position_ned_m: Vector3::from(init.position_ned_m),
-        attitude: UnitQuaternion::from_euler_angles(roll, pitch, yaw),
-        velocity_body_m_s: Vector3::from(init.velocity_body_m_s),
-        omega_body_rad_s: Vector3::from(init.omega_body_rad_s),
-    }
-}
-
 /// The allocator mode that runs a case.
 pub fn allocator_mode(mode: CaseMode) -> Mode {
     match mode {
@@ -94,9 +82,8 @@ pub fn run_case(
     progress: &AtomicUsize,
 ) -> Result<CaseResult, SimError> {
     let started = Instant::now();
-    let file = &scenario.file;
     let robot = &scenario.robot;
-    let dt = file.dt_s;
+    let dt = scenario.timing.dt_s;
     let steps = scenario.steps();
     let m = robot.thruster_count();
     let fail = |time_s: f64, message: String| SimError::Run {
@@ -115,20 +102,20 @@ pub fn run_case(
         .map_err(|e| fail(0.0, e.to_string()))?;
     let mut joints = JointActuator::from_joints(&robot.joints, &case.alpha_rad)
         .map_err(|e| fail(0.0, e.to_string()))?;
-    let initial = initial_state(scenario);
+    let initial = scenario.initial;
     let mut plant =
-        Plant::new(file.plant.clone(), initial).map_err(|e| fail(0.0, e.to_string()))?;
-    let mut controller = Controller::new(&scenario.mission, &file.control, &initial, dt)
+        Plant::new(scenario.plant.clone(), initial).map_err(|e| fail(0.0, e.to_string()))?;
+    let mut controller = Controller::new(&scenario.mission, &scenario.control, &initial, dt)
         .map_err(|e| fail(0.0, e.to_string()))?;
 
     let mut trace = Trace::with_capacity(thruster_labels(robot), robot.joint_count(), steps);
     let mut thrust = vec![0.0; m];
     let mut saturated: AxisSaturation = [false; 6];
     let mut schedule_target: Option<usize> = None;
-    let aw = &file.anti_windup;
-    let substep = dt / file.plant_substeps as f64;
+    let aw = &scenario.anti_windup;
+    let substep = dt / scenario.timing.plant_substeps as f64;
     let (mut energy, mut wh, mut legs_done) = (0.0, 0.0, 0);
-    let mut summary = CaseSummary::builder(file.metrics.settle_s, allocator.alpha_rad());
+    let mut summary = CaseSummary::builder(scenario.metrics.settle_s, allocator.alpha_rad());
 
     for k in 0..steps {
         let time_s = k as f64 * dt;
@@ -153,7 +140,8 @@ pub fn run_case(
                 schedule_target = active;
             }
         }
-        let wrench_desired = command.wrench + disturbance_at(&file.controller_disturbances, time_s);
+        let wrench_desired =
+            command.wrench + disturbance_at(&scenario.controller_disturbances, time_s);
         let alloc = allocator
             .step(&wrench_desired)
             .map_err(|e| fail(time_s, e.to_string()))?;
@@ -204,7 +192,7 @@ pub fn run_case(
             joints.angles(),
         );
 
-        for sub in 0..file.plant_substeps {
+        for sub in 0..scenario.timing.plant_substeps {
             joints
                 .follow(&alloc.alpha_rad, substep)
                 .map_err(|e| fail(time_s, e.to_string()))?;
@@ -213,7 +201,7 @@ pub fn run_case(
                 wrench += robot.column(i, joints.angles()).column * t;
             }
             let t_sub = time_s + sub as f64 * substep;
-            let wrench = wrench + disturbance_at(&file.disturbances, t_sub);
+            let wrench = wrench + disturbance_at(&scenario.disturbances, t_sub);
             plant
                 .step(&wrench, substep)
                 .map_err(|e| fail(t_sub, e.to_string()))?;

@@ -6,20 +6,21 @@
 
 use std::path::{Path, PathBuf};
 
-use nalgebra::Vector3;
+use nalgebra::{UnitQuaternion, Vector3};
 use rauv_allocator::{DeadZoneSearch, Objective, Settings as AllocatorSettings};
 use rauv_control::{AttitudeGains, Ellipse, LosSettings, PidGains, Waypoints};
 use rauv_geometry::Robot;
-use rauv_plant::{PlantParams, WrenchPulse};
+use rauv_plant::{PlantParams, State, WrenchPulse};
 use serde::{Deserialize, Serialize};
 
 use crate::error::SimError;
 use crate::overrides::Override;
 
-/// The file as written: every section of a scenario.
+/// The file as written: every section of a scenario, parsed and then checked into a
+/// [`Scenario`] (not kept beside it).
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct ScenarioFile {
+struct ScenarioFile {
     /// One line saying what the scenario shows.
     #[serde(default)]
     pub description: String,
@@ -155,6 +156,18 @@ pub struct PathFollowing {
 pub struct WaypointPath {
     /// The points, NED (m): at least two, consecutive points distinct.
     pub points_ned_m: Vec<[f64; 3]>,
+}
+
+/// A checked path-following mission: one path, where the guidance starts on it, and the LOS
+/// settings.
+#[derive(Clone, Debug)]
+pub struct PathMission {
+    /// The path.
+    pub path: PathKind,
+    /// Path parameter the guidance starts from.
+    pub initial_parameter: f64,
+    /// LOS guidance settings.
+    pub los: LosSettings,
 }
 
 /// The checked path of a path-following mission.
@@ -311,8 +324,8 @@ pub struct Case {
 /// The mission the scenario defines (exactly one per file).
 #[derive(Clone, Debug)]
 pub enum Mission {
-    /// `[path_following]`, with its checked path.
-    PathFollowing(PathFollowing, PathKind),
+    /// `[path_following]`, checked.
+    PathFollowing(PathMission),
     /// `[station_keeping]`.
     StationKeeping(StationKeeping),
     /// `[legs]`.
@@ -328,8 +341,24 @@ pub struct Scenario {
     pub path: PathBuf,
     /// Where its text came from: the file's hash, the overrides, the robot file.
     pub source: Source,
-    /// The file's contents.
-    pub file: ScenarioFile,
+    /// One line saying what the scenario shows (figure subtitles).
+    pub description: String,
+    /// Sample times and duration.
+    pub timing: Timing,
+    /// Rigid-body parameters and ocean current.
+    pub plant: PlantParams,
+    /// The plant's state at the start of every case.
+    pub initial: State,
+    /// Controller gains (those the mission uses).
+    pub control: ControlGains,
+    /// Anti-windup thresholds.
+    pub anti_windup: AntiWindup,
+    /// Physical disturbances (added to the plant's input).
+    pub disturbances: Vec<WrenchPulse>,
+    /// Disturbances added to the desired wrench before allocation.
+    pub controller_disturbances: Vec<WrenchPulse>,
+    /// How the summary's error statistics are taken.
+    pub metrics: Metrics,
     /// The robot it names.
     pub robot: Robot,
     /// Allocator settings (mode set per case at run time).
@@ -338,6 +367,25 @@ pub struct Scenario {
     pub mission: Mission,
     /// The checked cases.
     pub cases: Vec<Case>,
+}
+
+/// A scenario's sample times and duration, checked: at least one and at most
+/// [`MAX_STEPS`] samples, at least one plant step per sample.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Timing {
+    /// Simulated time (s).
+    pub duration_s: f64,
+    /// Control and allocation sample (s).
+    pub dt_s: f64,
+    /// RK4 steps of the plant per control sample.
+    pub plant_substeps: usize,
+}
+
+impl Timing {
+    /// Number of control samples of a run.
+    pub fn steps(&self) -> usize {
+        (self.duration_s / self.dt_s).round() as usize
+    }
 }
 
 /// Where a scenario's text came from, for the run's metadata.
@@ -494,7 +542,19 @@ impl Scenario {
                 overrides: Vec::new(),
                 robot_file,
             },
-            file,
+            description: file.description,
+            timing: Timing {
+                duration_s: file.duration_s,
+                dt_s: file.dt_s,
+                plant_substeps: file.plant_substeps,
+            },
+            plant: file.plant,
+            initial: initial_state(&file.initial),
+            control: file.control,
+            anti_windup: file.anti_windup,
+            disturbances: file.disturbances,
+            controller_disturbances: file.controller_disturbances,
+            metrics: file.metrics,
             robot,
             allocator,
             mission,
@@ -504,7 +564,7 @@ impl Scenario {
 
     /// Number of control samples of a run.
     pub fn steps(&self) -> usize {
-        (self.file.duration_s / self.file.dt_s).round() as usize
+        self.timing.steps()
     }
 
     /// Keeps only the case named `name`.
@@ -527,14 +587,25 @@ impl Scenario {
     /// Replaces the duration (s), e.g. for a short check run.
     pub fn set_duration_s(&mut self, duration_s: f64) -> Result<(), SimError> {
         positive(duration_s)
-            .and_then(|()| check_steps(duration_s, self.file.dt_s))
+            .and_then(|()| check_steps(duration_s, self.timing.dt_s))
             .map_err(|reason| SimError::Invalid {
                 path: self.path.clone(),
                 key: "duration_s".into(),
                 reason,
             })?;
-        self.file.duration_s = duration_s;
+        self.timing.duration_s = duration_s;
         Ok(())
+    }
+}
+
+/// The plant state of the file's `[initial]` section.
+fn initial_state(init: &Initial) -> State {
+    let [roll, pitch, yaw] = init.euler_deg.map(f64::to_radians);
+    State {
+        position_ned_m: Vector3::from(init.position_ned_m),
+        attitude: UnitQuaternion::from_euler_angles(roll, pitch, yaw),
+        velocity_body_m_s: Vector3::from(init.velocity_body_m_s),
+        omega_body_rad_s: Vector3::from(init.omega_body_rad_s),
     }
 }
 
@@ -617,7 +688,11 @@ fn mission(file: &ScenarioFile) -> Result<Mission, KeyError> {
                     ))
                 }
             };
-        return Ok(Mission::PathFollowing(pf.clone(), path));
+        return Ok(Mission::PathFollowing(PathMission {
+            path,
+            initial_parameter: pf.initial_parameter,
+            los: pf.los.clone(),
+        }));
     }
     if let Some(sk) = &file.station_keeping {
         for (key, v) in [

@@ -52,7 +52,7 @@ const STEADY_BOUND_M: f64 = 0.01;
 #[test]
 fn every_case_follows_the_path_after_the_approach() {
     let scenario = ellipse();
-    let settle_s = scenario.file.metrics.settle_s;
+    let settle_s = scenario.metrics.settle_s;
     for r in run(&scenario) {
         let samples = r.trace.samples();
         let worst_after = |from_s: f64| {
@@ -102,7 +102,7 @@ fn over_the_run_dynamic_costs_least_then_fixed_70_then_fixed_90() {
 #[test]
 fn on_the_path_dynamic_spends_least_then_fixed_70_then_fixed_90() {
     let scenario = ellipse();
-    let settle_s = scenario.file.metrics.settle_s;
+    let settle_s = scenario.metrics.settle_s;
     let results = run(&scenario);
     let rate = |name| energy_after(case(&results, name), settle_s);
     let (dynamic, f70, f90) = (rate("dynamic"), rate("fixed-70"), rate("fixed-90"));

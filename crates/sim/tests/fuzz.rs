@@ -188,7 +188,7 @@ fn check(seed: u64, dir: &Path) -> Result<Seen, String> {
             Err(e) => return one_line(&e).map(|()| Seen::Refused),
         };
         // Long runs are not what is tested here: 30 samples show every code path.
-        let dt = s.file.dt_s;
+        let dt = s.timing.dt_s;
         if s.steps() > 30 {
             s.set_duration_s(30.0 * dt)
                 .map_err(|e| format!("{what}: {e}"))?;
