@@ -72,12 +72,12 @@ pub fn map(args: MapArgs) -> Result<()> {
     let grid = Grid::new(&robot, step_deg, MAX_GRID_POINTS).context("--step-deg")?;
     config_map::check_region_factor(factor).context("--region-factor")?;
     let out = args.out.unwrap_or_else(|| Path::new("out").join("map"));
-    config_map::check_out_dir(&out).context("--out")?;
+    let claim = rauv_sim::OutputDir::claim(&out).context("--out")?;
     let threads = std::thread::available_parallelism().map_or(1, usize::from);
     let started = Instant::now();
     let map = config_map::compute(&robot, grid, factor, threads)?;
     let elapsed_s = started.elapsed().as_secs_f64();
-    config_map::write_outputs(&out, &map)
+    rauv_report::write_map(claim, &map)
         .with_context(|| format!("writing the map to {}", out.display()))?;
     let summary = map.summary();
     let text = if args.json {

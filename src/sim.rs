@@ -6,7 +6,8 @@ use std::sync::atomic::{AtomicU8, AtomicUsize, Ordering};
 use std::time::Duration;
 
 use anyhow::{Context, Result};
-use rauv_sim::{comparison_table, run_cases, split_failures, write_outputs, OutputDir, Scenario};
+use rauv_report::{comparison_table, write_outputs};
+use rauv_sim::{run_cases, split_failures, OutputDir, Scenario};
 
 /// How often the progress line is redrawn.
 const PROGRESS_PERIOD: Duration = Duration::from_millis(200);

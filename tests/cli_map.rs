@@ -52,9 +52,11 @@ fn coarse_karst_map_files_and_golden_values() {
     assert!(summary["elapsed_s"].as_f64().unwrap() >= 0.0);
 
     let dir = Path::new(&out);
+    // The files a reader opens (not the hidden marker of a rauv output folder).
     let mut files: Vec<String> = std::fs::read_dir(dir)
         .unwrap()
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|name| !name.starts_with('.'))
         .collect();
     files.sort();
     assert_eq!(
@@ -211,7 +213,16 @@ fn one_joint_and_jointless_robots() {
     ]);
     assert_eq!(summary["grid_points"], 1);
     assert_eq!(summary["joints"], serde_json::json!([]));
-    let files: Vec<_> = std::fs::read_dir(&out).unwrap().collect();
+    let files: Vec<_> = std::fs::read_dir(&out)
+        .unwrap()
+        .filter(|e| {
+            !e.as_ref()
+                .unwrap()
+                .file_name()
+                .to_string_lossy()
+                .starts_with('.')
+        })
+        .collect();
     assert_eq!(files.len(), 1, "JSON only");
     let map = read_json(&Path::new(&out).join("map.json"));
     assert_eq!(map["points"][0]["alpha_deg"], serde_json::json!([]));
@@ -247,7 +258,10 @@ fn bad_flags_are_one_line_errors() {
     // An --out that holds other data is refused before any work, and kept.
     std::fs::write(tmp.0.join("keep.txt"), "data").unwrap();
     let e = fails(&["map", "--step-deg", "45", "--out", tmp.0.to_str().unwrap()]);
-    assert!(e.contains("--out") && e.contains("keep.txt"), "{e}");
+    assert!(
+        e.contains("--out") && e.contains("not an output folder of rauv"),
+        "{e}"
+    );
     assert!(tmp.0.join("keep.txt").is_file());
 }
 

@@ -39,10 +39,7 @@ use rauv_geometry::Robot;
 use crate::error::SimError;
 
 mod output;
-pub use output::{
-    check_out_dir, figures, write_outputs, Axes, Best, BestValues, ClassSummary, Classes,
-    JointSummary, MapSummary,
-};
+pub use output::{Axes, Best, BestValues, ClassSummary, Classes, JointSummary, MapSummary};
 
 /// Default grid step for robots with at most two joints (deg): 46 values per joint on
 /// karst's 45-90 deg range, finer than a joint moves in one 0.1 s sample (3 deg).
@@ -478,7 +475,7 @@ pub struct Regions {
 }
 
 /// Index of the smallest of some optional values (the first of equal ones).
-pub(crate) fn smallest(values: &[Option<f64>]) -> Option<usize> {
+pub fn smallest(values: &[Option<f64>]) -> Option<usize> {
     let mut best: Option<(f64, usize)> = None;
     for (i, v) in values.iter().enumerate() {
         if let Some(v) = *v {

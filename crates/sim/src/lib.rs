@@ -3,9 +3,9 @@
 //! A [`Scenario`] names a robot, a plant, controller gains, a mission (LOS path following,
 //! station keeping, or legs) and a list of cases that fly the same mission with different
 //! allocation (fixed angles, the paper's dynamic scheme, pseudo-inverse, a schedule of
-//! angles). [`run_cases`] runs them in parallel; [`write_outputs`] writes what a reader of
-//! the paper wants to compare: `summary.json`, one CSV per case and SVG figures like the
-//! paper's Figures 6-11.
+//! angles). [`run_cases`] runs them in parallel; [`write_data`] writes the numbers a reader
+//! compares: `summary.json` and one CSV per case (the figures and the comparison table are
+//! drawn by `rauv-report`).
 //!
 //! ```no_run
 //! use std::sync::atomic::AtomicUsize;
@@ -15,25 +15,22 @@
 //!     .into_iter()
 //!     .collect::<Result<_, _>>()
 //!     .unwrap();
-//! println!("{}", rauv_sim::comparison_table(&results));
+//! println!("{:.1}", results[0].summary.energy_criterion_n2_s);
 //! ```
 
 pub mod config_map;
 mod error;
-pub mod figures;
 pub mod log;
 pub mod metadata;
 pub mod mission;
 pub mod output;
 pub mod overrides;
-pub mod plot;
 mod run;
 pub mod scenario;
 pub mod summary;
 pub mod sweep;
 pub mod trace;
 
-use std::fmt::Write as _;
 use std::path::Path;
 
 pub use error::SimError;
@@ -44,82 +41,6 @@ pub use run::{allocator_mode, run_case, run_cases, thruster_labels, CaseResult};
 pub use scenario::{Case, CaseMode, Mission, Scenario};
 pub use summary::{CaseSummary, FailedCase, Summary};
 pub use trace::{Sample, Trace, DEMAND_COLUMNS, RESIDUAL_COLUMNS};
-
-/// The comparison table printed by `rauv sim`: one line per case.
-pub fn comparison_table(results: &[CaseResult]) -> String {
-    let mut out = String::new();
-    let width = results
-        .iter()
-        .map(|r| r.name.len())
-        .max()
-        .unwrap_or(4)
-        .max(4);
-    let _ = writeln!(
-        out,
-        "{:<width$}  {:>12}  {:>9}  {:>9}  {:>9}  {:>13}  {:>8}  {:>7}  {:>9}  {:>9}  {:>7}",
-        "case",
-        "sum|F|^2dt",
-        "energy",
-        "err rms",
-        "err max",
-        "final alpha",
-        "travel",
-        "sat",
-        "res F rms",
-        "res T rms",
-        "wall",
-    );
-    let _ = writeln!(
-        out,
-        "{:<width$}  {:>12}  {:>9}  {:>9}  {:>9}  {:>13}  {:>8}  {:>7}  {:>9}  {:>9}  {:>7}",
-        "", "(N^2 s)", "(Wh)", "(m)", "(m)", "(deg)", "(deg)", "(%)", "(N)", "(N m)", "(s)",
-    );
-    for r in results {
-        let s = &r.summary;
-        let alpha = if s.final_alpha_deg.is_empty() {
-            "-".to_string()
-        } else {
-            s.final_alpha_deg
-                .iter()
-                .map(|a| format!("{a:.1}"))
-                .collect::<Vec<_>>()
-                .join("/")
-        };
-        // No tracking statistic when the run ended before `metrics.settle_s`.
-        let error = |e: Option<f64>| e.map_or("-".to_string(), |e| format!("{e:.3}"));
-        let _ = writeln!(
-            out,
-            "{:<width$}  {:>12.1}  {:>9.3}  {:>9}  {:>9}  {:>13}  {:>8.1}  {:>7.1}  {:>9.3}  {:>9.3}  {:>7.2}",
-            r.name,
-            s.energy_criterion_n2_s,
-            s.electrical_energy_wh,
-            error(s.error_rms_m),
-            error(s.error_max_m),
-            alpha,
-            s.joint_travel_deg,
-            100.0 * s.saturated_fraction,
-            s.residual_force_rms_n,
-            s.residual_torque_rms_n_m,
-            r.wall_time_s,
-        );
-    }
-    let legs: Vec<String> = results
-        .iter()
-        .filter_map(|r| {
-            let l = r.summary.legs?;
-            let warning = if l.completed < l.total {
-                " (unfinished)"
-            } else {
-                ""
-            };
-            Some(format!("{} {}/{}{warning}", r.name, l.completed, l.total))
-        })
-        .collect();
-    if !legs.is_empty() {
-        let _ = writeln!(out, "legs completed: {}", legs.join(", "));
-    }
-    out
-}
 
 /// The finished cases and the failed ones, each in case order.
 pub fn split_failures(
@@ -147,10 +68,10 @@ fn io_error(path: &Path, e: std::io::Error) -> SimError {
     }
 }
 
-/// Writes `summary.json` (the finished cases, the `failed` ones and the run's metadata),
-/// `<case>.csv` per finished case and the SVG figures into `dir`, an existing folder (the
-/// staging folder of an [`OutputDir`]). Returns the paths written.
-pub fn write_outputs(
+/// Writes `summary.json` (the finished cases, the `failed` ones and the run's metadata) and
+/// `<case>.csv` per finished case into `dir`, an existing folder (the staging folder of an
+/// [`OutputDir`]). Returns the paths written.
+pub fn write_data(
     dir: &Path,
     scenario: &Scenario,
     results: &[CaseResult],
@@ -173,12 +94,6 @@ pub fn write_outputs(
     for r in results {
         let path = dir.join(format!("{}.csv", r.name));
         r.trace.write_csv(&path)?;
-        written.push(path);
-    }
-    let figures = figures::figures(scenario, results);
-    for figure in figures {
-        let path = dir.join(&figure.file_name);
-        std::fs::write(&path, figure.svg).map_err(|e| io_error(&path, e))?;
         written.push(path);
     }
     Ok(written)

@@ -130,7 +130,8 @@ impl Drop for OutputDir {
 fn is_run_output(entry: &std::fs::DirEntry) -> bool {
     let name = entry.file_name().to_string_lossy().into_owned();
     let kind_ok = entry.file_type().is_ok_and(|t| t.is_file());
-    kind_ok && (name == "summary.json" || name.ends_with(".csv") || name.ends_with(".svg"))
+    let data = ["summary.json", "map.json"].contains(&name.as_str());
+    kind_ok && (data || name.ends_with(".csv") || name.ends_with(".svg"))
 }
 
 /// A folder may be replaced when it does not exist, is empty, holds rauv's marker, or

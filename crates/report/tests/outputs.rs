@@ -2,7 +2,8 @@
 
 use std::sync::atomic::AtomicUsize;
 
-use rauv_sim::{run_cases, split_failures, write_outputs, OutputDir, Scenario, Summary};
+use rauv_report::write_outputs;
+use rauv_sim::{run_cases, split_failures, OutputDir, Scenario, Summary};
 
 fn shipped(name: &str) -> std::path::PathBuf {
     std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -64,7 +65,7 @@ fn figures_mark_legs_and_name_thrusters() {
         "{names:?}"
     );
     assert!(names.contains(&"pwm_stern_port_us".to_string()));
-    let figures = rauv_sim::figures::figures(&scenario, &finished);
+    let figures = rauv_report::figures::figures(&scenario, &finished);
     let svg = |name: &str| {
         &figures
             .iter()

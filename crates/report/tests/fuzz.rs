@@ -2,14 +2,15 @@
 //! removed or unknown, a value of the wrong type, an extreme number), loading and running it
 //! gives a clean one-line error or finite results and well-formed figures, never a panic.
 //!
-//! `cargo test -p rauv-sim --test fuzz` runs 300 mutated files; the ignored test runs 5 000
-//! (`cargo test -p rauv-sim --test fuzz -- --ignored`).
+//! `cargo test -p rauv-report --test fuzz` runs 300 mutated files; the ignored test runs 5 000
+//! (`cargo test -p rauv-report --test fuzz -- --ignored`).
 
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicUsize;
 
-use rauv_sim::{run_cases, split_failures, write_outputs, Scenario};
+use rauv_report::write_outputs;
+use rauv_sim::{run_cases, split_failures, Scenario};
 
 /// SplitMix64: a small deterministic generator, so a failing case is reproducible by seed.
 struct Rng(u64);

@@ -3,9 +3,7 @@
 use nalgebra::Vector3;
 
 use crate::plot::{grid, view_3d, Chart, Series, Series3, XSpan};
-use crate::run::CaseResult;
-use crate::scenario::Scenario;
-use crate::trace::{Sample, Trace};
+use rauv_sim::{CaseResult, Mission, Sample, Scenario, Trace};
 
 /// Size of one chart cell (px).
 const CELL: (f64, f64) = (460.0, 300.0);
@@ -387,7 +385,7 @@ fn time_spans(scenario: &Scenario, first: &CaseResult) -> Vec<XSpan> {
         })
     })
     .collect();
-    if let crate::Mission::Legs(legs) = &scenario.mission {
+    if let Mission::Legs(legs) = &scenario.mission {
         for pair in first.trace.samples().windows(2) {
             if pair[1].leg != pair[0].leg {
                 let name = legs.legs.get(pair[1].leg).map_or("", |l| l.name.as_str());
