@@ -289,16 +289,20 @@ fn bad_values_name_the_key() {
             "[allocator]\ndead_zone_max_nodes = 0",
             "dead_zone_max_nodes",
         ),
-        ("speed_m_s = 2.0", "speed_m_s = nan", "path_following.los"),
+        (
+            "speed_m_s = 2.0",
+            "speed_m_s = nan",
+            "mission.path_following.los",
+        ),
         (
             "[allocator]",
             "[allocator]\nmode = \"pinv\"",
             "unknown field `mode`",
         ),
         (
-            "[allocator]",
-            "[control.attitude]\nkp_n_m = [8.0, 8.0, 8.0]\nkd_n_m_s = [4.0, 4.0, 4.0]\n\n[allocator]",
-            "control.euler_attitude",
+            "[control.attitude]",
+            "[control.attitude]\nquaternion = { kp_n_m = [8.0, 8.0, 8.0], kd_n_m_s = [4.0, 4.0, 4.0] }",
+            "keep exactly one",
         ),
     ];
     for (from, to, key) in cases {

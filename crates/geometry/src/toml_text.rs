@@ -80,7 +80,14 @@ fn check_lengths(key: &str, written: &toml::Value, read: &toml::Value) -> Result
 /// A TOML parse error of `text` on one line, `line L, column C: message`: toml's own
 /// `Display` is a multi-line snippet, which breaks one-line error reports.
 pub fn toml_error_line(text: &str, e: &toml::de::Error) -> String {
-    let message = e.message().trim().replace('\n', "; ");
+    let mut message = e.message().trim().replace('\n', "; ");
+    // serde's words for a table that must name exactly one kind (`[mission.legs]`,
+    // `path.ellipse`, `from = { leg = .. }`) but holds several keys.
+    if message.starts_with("wanted exactly 1 element") {
+        message = "this table names one kind and holds more than one key: keep exactly one \
+                   (docs/scenarios.md lists the kinds)"
+            .into();
+    }
     match e.span() {
         Some(span) => {
             let before = text.get(..span.start).unwrap_or(text);
@@ -89,6 +96,31 @@ pub fn toml_error_line(text: &str, e: &toml::de::Error) -> String {
             format!("line {line}, column {column}: {message}")
         }
         None => message,
+    }
+}
+
+#[cfg(test)]
+mod one_kind_tests {
+    use super::*;
+    use serde::Deserialize;
+
+    #[derive(Debug, Deserialize, Serialize)]
+    #[serde(rename_all = "snake_case")]
+    enum Kind {
+        A(f64),
+        B(f64),
+    }
+
+    #[derive(Debug, Deserialize, Serialize)]
+    struct Holder {
+        kind: Kind,
+    }
+
+    #[test]
+    fn a_table_of_one_kind_with_two_keys_is_named_plainly() {
+        let e = parse_toml::<Holder>("[kind]\na = 1.0\nb = 2.0\n").unwrap_err();
+        assert!(e.contains("keep exactly one"), "{e}");
+        assert!(e.starts_with("line "), "{e}");
     }
 }
 

@@ -19,7 +19,7 @@ use rauv_control::{
 };
 use rauv_plant::State;
 
-use crate::scenario::{ControlGains, Legs, Mission, PathKind};
+use crate::scenario::{AttitudeLaw, ControlGains, Legs, Mission, PathKind};
 
 /// What a controller asks for at one sample, and how far the robot is from its reference.
 #[derive(Clone, Copy, Debug)]
@@ -119,8 +119,10 @@ impl Controller {
         dt_s: f64,
     ) -> Result<Self, ControllerError> {
         let hold = AttitudeReference::hold(initial.attitude);
-        let euler_only =
-            matches!(mission, Mission::PathFollowing(..)) && gains.euler_attitude.is_some();
+        let euler = match &gains.attitude {
+            AttitudeLaw::EulerPid(g) => Some(g),
+            AttitudeLaw::Quaternion(_) => None,
+        };
         let (law, reference) = match mission {
             Mission::PathFollowing(pf) => (
                 Law::Path {
@@ -128,8 +130,8 @@ impl Controller {
                     los: LosGuidance::new(pf.los.clone(), pf.initial_parameter)
                         .map_err(ControllerError::from)?,
                     velocity: pids(&gains.velocity, "control.velocity")?,
-                    euler: match gains.euler_attitude {
-                        Some(_) => Some(pids(&gains.euler_attitude, "control.euler_attitude")?),
+                    euler: match euler {
+                        Some(g) => Some(pids(&Some(g.clone()), "control.attitude.euler_pid")?),
                         None => None,
                     },
                 },
@@ -156,14 +158,9 @@ impl Controller {
         };
         Ok(Self {
             law,
-            attitude: match (&gains.attitude, euler_only) {
-                (_, true) => None,
-                (Some(g), false) => Some(AttitudeController::new(g.clone(), reference)?),
-                (None, false) => {
-                    return Err(ControllerError::MissingGains {
-                        key: "control.attitude",
-                    })
-                }
+            attitude: match &gains.attitude {
+                AttitudeLaw::Quaternion(g) => Some(AttitudeController::new(g.clone(), reference)?),
+                AttitudeLaw::EulerPid(_) => None,
             },
             feedforward: Vector3::from(gains.damping_feedforward_n_s2_m2),
             dt_s,
@@ -422,13 +419,12 @@ mod tests {
         ControlGains {
             velocity: None,
             position: Some([pid.clone(), pid.clone(), pid]),
-            attitude: Some(rauv_control::AttitudeGains {
+            attitude: AttitudeLaw::Quaternion(rauv_control::AttitudeGains {
                 kp_n_m: [8.0; 3],
                 kd_n_m_s: [4.0; 3],
                 damping_feedforward_n_m_s2: [1.0; 3],
             }),
             damping_feedforward_n_s2_m2: [0.0; 3],
-            euler_attitude: None,
         }
     }
 

@@ -123,8 +123,9 @@ pub fn name_the_key(edited: &str, message: &str) -> String {
     let Some(text) = lines.get(line.saturating_sub(1)) else {
         return message.to_string();
     };
-    // The table the line is in: the last `[header]` or `[[header]]` above it.
-    let table = lines[..line.saturating_sub(1)]
+    // The table the line is in: the line itself when it is a `[header]` or `[[header]]`,
+    // else the last header above it.
+    let table = lines[..line]
         .iter()
         .rev()
         .find(|l| l.starts_with('['))

@@ -49,12 +49,8 @@ struct ScenarioFile {
     /// Anti-windup thresholds.
     #[serde(default)]
     pub anti_windup: AntiWindup,
-    /// Path following with line-of-sight guidance (the ellipse mission).
-    pub path_following: Option<PathFollowing>,
-    /// Hold a position while turning at given body rates (the observation mission).
-    pub station_keeping: Option<StationKeeping>,
-    /// A sequence of legs, each ending at a pose (the pool mission).
-    pub legs: Option<Legs>,
+    /// The mission: one table `[mission.KIND]`.
+    pub mission: MissionSpec,
     /// Body wrench pulses added to the plant's input over given time intervals (a physical
     /// disturbance: the controller sees only its effect on the motion).
     #[serde(default)]
@@ -100,18 +96,24 @@ pub struct ControlGains {
     pub velocity: Option<[PidGains; 3]>,
     /// NED-position PIDs on (north, east, down), error in m (station keeping, legs).
     pub position: Option<[PidGains; 3]>,
-    /// Quaternion attitude and rate controller: station keeping and legs need it; path
-    /// following needs it or `euler_attitude`.
-    pub attitude: Option<AttitudeGains>,
-    /// Path following only: PIDs on the ZYX Euler-angle errors (roll, pitch, yaw) (rad),
-    /// output the body torques about x, y, z (N m), derivative on the body rates (p, q, r).
-    /// When given they replace the quaternion controller (the paper's section 4.2 uses "a
-    /// PID controller").
-    pub euler_attitude: Option<[PidGains; 3]>,
+    /// The attitude law; every mission needs one.
+    pub attitude: AttitudeLaw,
     /// Feedforward of the quadratic damping at the reference velocity, `d v_ref |v_ref|`,
     /// per body axis (N s^2/m^2), >= 0, so the PIDs only correct errors. Default 0 (none).
     #[serde(default)]
     pub damping_feedforward_n_s2_m2: [f64; 3],
+}
+
+/// The attitude law, exactly one kind: the one key of `[control.attitude]`.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AttitudeLaw {
+    /// `[control.attitude.quaternion]`: the quaternion attitude and rate controller.
+    Quaternion(AttitudeGains),
+    /// `control.attitude.euler_pid = [roll, pitch, yaw]` (path following only): PIDs on the
+    /// ZYX Euler-angle errors (rad), output the body torques about x, y, z (N m),
+    /// derivative on the body rates (the paper's section 4.2 uses "a PID controller").
+    EulerPid([PidGains; 3]),
 }
 
 /// When an axis counts as saturated for the PIDs' anti-windup: the allocator's residual
@@ -134,14 +136,34 @@ impl Default for AntiWindup {
     }
 }
 
+/// The mission as written: exactly one kind, the one key of the `[mission]` table.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MissionSpec {
+    /// `[mission.path_following]`: line-of-sight path following (the ellipse mission).
+    PathFollowing(PathFollowing),
+    /// `[mission.station_keeping]`: hold a position while turning at given body rates.
+    StationKeeping(StationKeeping),
+    /// `[mission.legs]`: a sequence of legs, each ending at a pose (the pool mission).
+    Legs(Legs),
+}
+
+/// A path as written: exactly one kind, the one key of the `path` table.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PathSpec {
+    /// `[mission.path_following.path.ellipse]`: the paper's spatial ellipse, eqs. (17)-(19).
+    Ellipse(Ellipse),
+    /// `[mission.path_following.path.waypoints]`: straight legs through points.
+    Waypoints(WaypointPath),
+}
+
 /// Path following: the path, the speed along it and the LOS guidance law.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PathFollowing {
-    /// The paper's spatial ellipse, eqs. (17)-(19) (give this or `waypoints`).
-    pub ellipse: Option<Ellipse>,
-    /// Straight legs through points (give this or `ellipse`).
-    pub waypoints: Option<WaypointPath>,
+    /// The path.
+    pub path: PathSpec,
     /// Path parameter the guidance starts from. Default 0.
     #[serde(default)]
     pub initial_parameter: f64,
@@ -287,12 +309,21 @@ pub struct CaseSpec {
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ScheduleEntry {
-    /// Start time (s).
-    pub from_s: Option<f64>,
-    /// Start of the leg with this name.
-    pub from_leg: Option<String>,
+    /// When the entry starts.
+    pub from: ScheduleStart,
     /// Target angles (deg).
     pub alpha_deg: Vec<f64>,
+}
+
+/// When a schedule entry starts, as written: `from = { time_s = 4.0 }` or
+/// `from = { leg = "B-C" }`.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ScheduleStart {
+    /// At this time (s).
+    TimeS(f64),
+    /// At the start of the leg with this name.
+    Leg(String),
 }
 
 /// When a schedule entry starts.
@@ -513,7 +544,7 @@ impl Scenario {
         allocator
             .validate(file.dt_s)
             .map_err(|e| invalid("allocator", e.to_string()))?;
-        let mission = mission(&file).map_err(|(key, reason)| invalid(&key, reason))?;
+        let mission = mission(&file.mission).map_err(|(key, reason)| invalid(&key, reason))?;
         control_fits(&file.control, &mission).map_err(|(key, reason)| invalid(&key, reason))?;
         if file.cases.is_empty() {
             return Err(invalid("cases", "at least one case is needed".into()));
@@ -644,86 +675,82 @@ fn key_err(key: &str, reason: impl Into<String>) -> KeyError {
 }
 
 /// Picks the one mission section and checks it.
-fn mission(file: &ScenarioFile) -> Result<Mission, KeyError> {
-    let given = [
-        file.path_following.is_some(),
-        file.station_keeping.is_some(),
-        file.legs.is_some(),
-    ];
-    if given.iter().filter(|g| **g).count() != 1 {
+fn mission(spec: &MissionSpec) -> Result<Mission, KeyError> {
+    match spec {
+        MissionSpec::PathFollowing(pf) => path_mission(pf),
+        MissionSpec::StationKeeping(sk) => {
+            for (key, v) in [
+                ("mission.station_keeping.position_ned_m", &sk.position_ned_m),
+                (
+                    "mission.station_keeping.omega_body_rad_s",
+                    &sk.omega_body_rad_s,
+                ),
+            ] {
+                if !v.iter().all(|x| x.is_finite()) {
+                    return Err(key_err(key, "must be finite"));
+                }
+            }
+            Ok(Mission::StationKeeping(sk.clone()))
+        }
+        MissionSpec::Legs(legs) => legs_mission(legs),
+    }
+}
+
+fn path_mission(pf: &PathFollowing) -> Result<Mission, KeyError> {
+    const KEY: &str = "mission.path_following";
+    if !pf.initial_parameter.is_finite() {
         return Err(key_err(
-            "path_following | station_keeping | legs",
-            "exactly one mission section is needed",
+            &format!("{KEY}.initial_parameter"),
+            "must be finite",
         ));
     }
-    if let Some(pf) = &file.path_following {
-        if !pf.initial_parameter.is_finite() {
-            return Err(key_err(
-                "path_following.initial_parameter",
-                "must be finite",
-            ));
+    pf.los
+        .validate()
+        .map_err(|e| key_err(&format!("{KEY}.los"), e.to_string()))?;
+    let path = match &pf.path {
+        PathSpec::Ellipse(ellipse) => {
+            ellipse
+                .validate()
+                .map_err(|e| key_err(&format!("{KEY}.path.ellipse"), e.to_string()))?;
+            PathKind::Ellipse(ellipse.clone())
         }
-        pf.los
-            .validate()
-            .map_err(|e| key_err("path_following.los", e.to_string()))?;
-        let path =
-            match (&pf.ellipse, &pf.waypoints) {
-                (Some(ellipse), None) => {
-                    ellipse
-                        .validate()
-                        .map_err(|e| key_err("path_following.ellipse", e.to_string()))?;
-                    PathKind::Ellipse(ellipse.clone())
-                }
-                (None, Some(w)) => {
-                    let points: Vec<Vector3<f64>> =
-                        w.points_ned_m.iter().map(|p| Vector3::from(*p)).collect();
-                    PathKind::Waypoints(Waypoints::new(&points).map_err(|e| {
-                        key_err("path_following.waypoints.points_ned_m", e.to_string())
-                    })?)
-                }
-                _ => {
-                    return Err(key_err(
-                        "path_following",
-                        "give exactly one of `ellipse` and `waypoints`",
-                    ))
-                }
-            };
-        return Ok(Mission::PathFollowing(PathMission {
-            path,
-            initial_parameter: pf.initial_parameter,
-            los: pf.los.clone(),
-        }));
-    }
-    if let Some(sk) = &file.station_keeping {
-        for (key, v) in [
-            ("station_keeping.position_ned_m", &sk.position_ned_m),
-            ("station_keeping.omega_body_rad_s", &sk.omega_body_rad_s),
-        ] {
-            if !v.iter().all(|x| x.is_finite()) {
-                return Err(key_err(key, "must be finite"));
-            }
+        PathSpec::Waypoints(w) => {
+            let points: Vec<Vector3<f64>> =
+                w.points_ned_m.iter().map(|p| Vector3::from(*p)).collect();
+            PathKind::Waypoints(Waypoints::new(&points).map_err(|e| {
+                key_err(&format!("{KEY}.path.waypoints.points_ned_m"), e.to_string())
+            })?)
         }
-        return Ok(Mission::StationKeeping(sk.clone()));
-    }
-    let legs = file.legs.as_ref().expect("one mission section is given");
+    };
+    Ok(Mission::PathFollowing(PathMission {
+        path,
+        initial_parameter: pf.initial_parameter,
+        los: pf.los.clone(),
+    }))
+}
+
+fn legs_mission(legs: &Legs) -> Result<Mission, KeyError> {
     for (key, v) in [
-        ("legs.speed_m_s", legs.speed_m_s),
-        ("legs.yaw_rate_deg_s", legs.yaw_rate_deg_s),
-        ("legs.acceptance_m", legs.acceptance_m),
-        ("legs.acceptance_deg", legs.acceptance_deg),
+        ("mission.legs.speed_m_s", legs.speed_m_s),
+        ("mission.legs.yaw_rate_deg_s", legs.yaw_rate_deg_s),
+        ("mission.legs.acceptance_m", legs.acceptance_m),
+        ("mission.legs.acceptance_deg", legs.acceptance_deg),
     ] {
         positive(v).map_err(|r| key_err(key, r))?;
     }
     if legs.legs.is_empty() {
-        return Err(key_err("legs.legs", "at least one leg is needed"));
+        return Err(key_err("mission.legs.legs", "at least one leg is needed"));
     }
     for (k, leg) in legs.legs.iter().enumerate() {
         if !(leg.to_ned_m.iter().all(|x| x.is_finite()) && leg.yaw_deg.is_finite()) {
-            return Err(key_err(&format!("legs.legs[{k}]"), "must be finite"));
+            return Err(key_err(
+                &format!("mission.legs.legs[{k}]"),
+                "must be finite",
+            ));
         }
         if legs.legs[..k].iter().any(|l| l.name == leg.name) {
             return Err(key_err(
-                &format!("legs.legs[{k}].name"),
+                &format!("mission.legs.legs[{k}].name"),
                 format!("`{}` is used twice", leg.name),
             ));
         }
@@ -772,34 +799,22 @@ fn control_fits(control: &ControlGains, mission: &Mission) -> Result<(), KeyErro
             "must be finite and >= 0",
         ));
     }
-    match (&control.attitude, &control.euler_attitude) {
-        (Some(gains), None) => gains
+    match &control.attitude {
+        AttitudeLaw::Quaternion(gains) => gains
             .validate()
-            .map_err(|e| key_err("control.attitude", e.to_string()))?,
-        (None, Some(_)) if path_following => {}
-        (None, None) | (None, Some(_)) => {
-            return Err(key_err(
-                "control.attitude",
-                "this mission needs these gains",
-            ))
-        }
-        (Some(_), Some(_)) => {
-            return Err(key_err(
-                "control.euler_attitude",
-                "give `attitude` or `euler_attitude`, not both",
-            ))
-        }
-    }
-    if let Some(euler) = &control.euler_attitude {
-        if !matches!(mission, Mission::PathFollowing(..)) {
-            return Err(key_err(
-                "control.euler_attitude",
-                "only path following uses Euler-angle PIDs",
-            ));
-        }
-        for (k, g) in euler.iter().enumerate() {
-            g.validate()
-                .map_err(|e| key_err(&format!("control.euler_attitude[{k}]"), e.to_string()))?;
+            .map_err(|e| key_err("control.attitude.quaternion", e.to_string()))?,
+        AttitudeLaw::EulerPid(euler) => {
+            if !path_following {
+                return Err(key_err(
+                    "control.attitude.euler_pid",
+                    "only path following uses Euler-angle PIDs",
+                ));
+            }
+            for (k, g) in euler.iter().enumerate() {
+                g.validate().map_err(|e| {
+                    key_err(&format!("control.attitude.euler_pid[{k}]"), e.to_string())
+                })?;
+            }
         }
     }
     Ok(())
@@ -837,14 +852,16 @@ fn check_case(spec: &CaseSpec, robot: &Robot, mission: &Mission) -> Result<Case,
     let mut schedule = Vec::with_capacity(spec.schedule.len());
     for (k, entry) in spec.schedule.iter().enumerate() {
         let key = format!("schedule[{k}]");
-        let trigger = match (&entry.from_s, &entry.from_leg) {
-            (Some(t), None) if t.is_finite() && *t >= 0.0 => Trigger::Time(*t),
-            (Some(_), None) => return Err(key_err(&format!("{key}.from_s"), "must be >= 0")),
-            (None, Some(leg)) => {
+        let trigger = match &entry.from {
+            ScheduleStart::TimeS(t) if t.is_finite() && *t >= 0.0 => Trigger::Time(*t),
+            ScheduleStart::TimeS(_) => {
+                return Err(key_err(&format!("{key}.from.time_s"), "must be >= 0"))
+            }
+            ScheduleStart::Leg(leg) => {
                 let Mission::Legs(legs) = mission else {
                     return Err(key_err(
-                        &format!("{key}.from_leg"),
-                        "only a `[legs]` mission has legs",
+                        &format!("{key}.from.leg"),
+                        "only a `[mission.legs]` mission has legs",
                     ));
                 };
                 let index = legs
@@ -852,11 +869,10 @@ fn check_case(spec: &CaseSpec, robot: &Robot, mission: &Mission) -> Result<Case,
                     .iter()
                     .position(|l| &l.name == leg)
                     .ok_or_else(|| {
-                        key_err(&format!("{key}.from_leg"), format!("no leg named `{leg}`"))
+                        key_err(&format!("{key}.from.leg"), format!("no leg named `{leg}`"))
                     })?;
                 Trigger::Leg(index)
             }
-            _ => return Err(key_err(&key, "give exactly one of `from_s` and `from_leg`")),
         };
         let target = angles(robot, &format!("{key}.alpha_deg"), &entry.alpha_deg)?;
         schedule.push((trigger, target));

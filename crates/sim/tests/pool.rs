@@ -71,8 +71,8 @@ name = "timed"
 mode = "scheduled"
 alpha_deg = [45.0, 45.0]
 schedule = [
-    { from_s = 1.0, alpha_deg = [90.0, 60.0] },
-    { from_s = 4.0, alpha_deg = [60.0, 90.0] },
+    { from = { time_s = 1.0 }, alpha_deg = [90.0, 60.0] },
+    { from = { time_s = 4.0 }, alpha_deg = [60.0, 90.0] },
 ]
 "#
     );
@@ -103,13 +103,13 @@ schedule = [
 fn heave_is_uncontrollable_at_45_45() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/pool.toml");
     let text = std::fs::read_to_string(&path).expect("reads");
-    let legs = text.find("[[legs.legs]]").expect("legs");
+    let legs = text.find("[[mission.legs.legs]]").expect("legs");
     let control = text.find("[control]").expect("control");
     let cases = text.find("[[cases]]").expect("cases");
     let text = format!(
         "{}{}{}{}",
         &text[..legs],
-        "[[legs.legs]]\nname = \"dive\"\nto_ned_m = [0.0, 0.0, 2.5]\nyaw_deg = 0.0\n\n",
+        "[[mission.legs.legs]]\nname = \"dive\"\nto_ned_m = [0.0, 0.0, 2.5]\nyaw_deg = 0.0\n\n",
         &text[control..cases],
         "[[cases]]\nname = \"fixed-45\"\nmode = \"fixed\"\nalpha_deg = [45.0, 45.0]\n\n\
          [[cases]]\nname = \"fixed-85\"\nmode = \"fixed\"\nalpha_deg = [85.0, 85.0]\n",

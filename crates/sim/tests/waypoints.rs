@@ -11,21 +11,23 @@ fn los_follows_straight_legs_and_reaches_the_last_point() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/ellipse.toml");
     let text = std::fs::read_to_string(&path).expect("reads");
     // A 40 m x 20 m box at 3 m depth, flown at 1 m/s from a start 5 m off the first leg.
-    let mission = r#"[path_following]
-waypoints = { points_ned_m = [[0.0, 0.0, 3.0], [40.0, 0.0, 3.0], [40.0, 20.0, 3.0], [0.0, 20.0, 3.0]] }
+    let mission = r#"[mission.path_following]
+path = { waypoints = { points_ned_m = [[0.0, 0.0, 3.0], [40.0, 0.0, 3.0], [40.0, 20.0, 3.0], [0.0, 20.0, 3.0]] } }
 
 "#;
     // The quaternion PD attitude controller: the ellipse's integral action on the Euler
     // errors would wind up at the 90 deg corners (it is there for the ellipse's steady turn).
-    let euler = text.find("euler_attitude = [").expect("euler gains");
+    let euler = text
+        .find("[control.attitude]\neuler_pid = [")
+        .expect("euler gains");
     let euler_end = euler + text[euler..].find("]\n\n").expect("end") + 3;
     let text = format!(
-        "{}[control.attitude]\nkp_n_m = [8.0, 8.0, 8.0]\nkd_n_m_s = [4.0, 4.0, 4.0]\n\n{}",
+        "{}[control.attitude.quaternion]\nkp_n_m = [8.0, 8.0, 8.0]\nkd_n_m_s = [4.0, 4.0, 4.0]\n\n{}",
         &text[..euler],
         &text[euler_end..]
     );
-    let start = text.find("[path_following]").expect("mission");
-    let end = text.find("[path_following.los]").expect("los");
+    let start = text.find("[mission.path_following]").expect("mission");
+    let end = text.find("[mission.path_following.los]").expect("los");
     let text = format!("{}{}{}", &text[..start], mission, &text[end..])
         .replace("speed_m_s = 2.0", "speed_m_s = 1.0")
         .replace(
