@@ -47,3 +47,13 @@ fn sizes_beyond_the_caps_are_refused() {
     let err = fails(&["allocate", "--wrench", "1,0,0,0,0,0", "--steps", "1000001"]);
     assert!(err.contains("--steps") && err.contains("1000000"), "{err}");
 }
+
+/// Regression: `--robot /dev/urandom` read until memory ran out; input files are capped.
+#[test]
+fn an_endless_input_file_is_refused() {
+    let err = fails(&["matrix", "--robot", "/dev/urandom", "--alpha-deg", "60,80"]);
+    assert!(
+        err.contains("/dev/urandom") && err.contains("larger than"),
+        "{err}"
+    );
+}

@@ -381,3 +381,24 @@ fn shipped_scenarios_run_without_the_source_tree() {
     let matrix = run(&["matrix", "--alpha-deg", "60,80"]);
     assert!(matrix.status.success(), "{}", stderr(&matrix));
 }
+
+/// Regression: a legs mission that never finished a leg exited 0 and said nothing about
+/// legs; the table and summary.json now say how many of how many each case completed.
+#[test]
+fn unfinished_legs_are_reported() {
+    let dir = TempDir::new("sim-cli-legs");
+    let out = dir.0.join("run");
+    let output = pool_into("1", &out, &["--case", "dynamic"]);
+    assert!(output.status.success(), "{}", stderr(&output));
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(
+        stdout.contains("legs completed: dynamic 0/4 (unfinished)"),
+        "{stdout}"
+    );
+    let summary: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(
+        summary["cases"][0]["legs"],
+        serde_json::json!({"completed": 0, "total": 4})
+    );
+}
