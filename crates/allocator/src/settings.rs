@@ -310,6 +310,12 @@ impl Default for RunContext {
     }
 }
 
+/// Largest wrench weight per unit thrust weight, W_B / W_F. Measured: the shipped missions'
+/// results are unchanged from W_B = 1e5 to 1e10, and at 3e10 every mode breaks (60 s of the
+/// ellipse: fixed-70 380 N^2 s instead of 213.5, dynamic 373 706 instead of 211.0), the
+/// effort term falling below the rounding of the residual term.
+const MAX_WEIGHT_RATIO: f64 = 1e10;
+
 impl Settings {
     /// Checks every value for a run at a sample time of `dt_s` seconds (which must be
     /// positive, and bounds the demand window in samples): positive and finite where a
@@ -346,6 +352,14 @@ impl Settings {
         positive("thrust_weight", self.thrust_weight)?;
         for &w in &self.wrench_weights {
             positive("wrench_weights", w)?;
+            if w / self.thrust_weight > MAX_WEIGHT_RATIO {
+                return Err(ConfigError::InvalidSetting {
+                    name: "wrench_weights",
+                    value: w,
+                    reason: "must be at most 1e10 times thrust_weight: beyond it the thrust \
+                             term of eq. (15) is lost in rounding beside the residual's",
+                });
+            }
         }
         positive("converged_step_tolerance", self.converged_step_tolerance)?;
         positive("pinv_damping", self.pinv_damping)?;
@@ -447,10 +461,12 @@ mod tests {
 
     #[test]
     fn bad_values_are_rejected() {
-        let cases: [fn(&mut Settings); 14] = [
+        let cases: [fn(&mut Settings); 15] = [
             |s| s.dead_zone_max_nodes = 0,
             // Regression: 1e-15 passed and made ordinary demands overflow.
             |s| s.hessian_min_eigenvalue = 1e-15,
+            // Regression: 3e10 passed and wrecked every mode's allocation.
+            |s| s.wrench_weights = [3e10; 6],
             |s| s.slack_weight = f64::NAN,
             |s| s.wrench_weights[3] = -1.0,
             |s| s.corrector_max_iterations = 0,
