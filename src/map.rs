@@ -72,7 +72,8 @@ pub fn map(args: MapArgs) -> Result<()> {
     let grid = Grid::new(&robot, step_deg, MAX_GRID_POINTS).context("--step-deg")?;
     config_map::check_region_factor(factor).context("--region-factor")?;
     let out = args.out.unwrap_or_else(|| Path::new("out").join("map"));
-    let claim = rauv_sim::OutputDir::claim(&out).context("--out")?;
+    let claim =
+        rauv_sim::OutputDir::claim(&out, rauv_sim::output::OutputKind::Map).context("--out")?;
     let threads = std::thread::available_parallelism().map_or(1, usize::from);
     let started = Instant::now();
     let map = config_map::compute(&robot, grid, factor, threads)?;

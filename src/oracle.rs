@@ -43,7 +43,8 @@ pub struct OracleArgs {
     /// The wrench sequence to serve.
     #[arg(long, value_enum, default_value_t = Demand::Desired)]
     pub demand: Demand,
-    /// Where to write the schedule (CSV). Default: OUT_DIR/oracle-CASE.csv.
+    /// Where to write the schedule (CSV), not inside a run's folder. Default:
+    /// OUT_DIR-oracle-CASE.csv beside OUT_DIR.
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Constant-configuration starts: this many angles per joint, at the centres of as many
@@ -333,6 +334,49 @@ fn travel_deg(schedule: &Schedule) -> f64 {
         .to_degrees()
 }
 
+/// Where the schedule goes, checked before the minutes of solving: never the input CSV, and
+/// never inside a `rauv sim` output folder, which the next run into it replaces whole. The
+/// default is beside the run's folder: `OUT_DIR-oracle-CASE.csv`.
+fn schedule_path(
+    csv: &Path,
+    given: Option<&Path>,
+    run_dir: &Path,
+    case_name: &str,
+) -> Result<PathBuf> {
+    let out = match given {
+        Some(path) => path.to_path_buf(),
+        None => {
+            let run = run_dir
+                .canonicalize()
+                .with_context(|| format!("{}", run_dir.display()))?;
+            let name = run
+                .file_name()
+                .map_or_else(|| "run".into(), |n| n.to_string_lossy().into_owned());
+            run.with_file_name(format!("{name}-oracle-{case_name}.csv"))
+        }
+    };
+    let same = |a: &Path, b: &Path| match (a.canonicalize(), b.canonicalize()) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => false,
+    };
+    if same(&out, csv) {
+        bail!("--out {}: that is the case CSV being read", out.display());
+    }
+    let folder = out.parent().filter(|p| !p.as_os_str().is_empty());
+    let in_run = folder
+        .unwrap_or(Path::new("."))
+        .join(rauv_sim::output::MARKER_FILE)
+        .is_file();
+    if in_run {
+        bail!(
+            "--out {}: inside an output folder of rauv, which the next run into it replaces \
+             whole; write the schedule elsewhere",
+            out.display()
+        );
+    }
+    Ok(out)
+}
+
 /// Runs `rauv oracle`.
 pub fn oracle(args: OracleArgs) -> Result<()> {
     let dir = args.csv.parent().map(Path::to_path_buf).unwrap_or_default();
@@ -369,6 +413,7 @@ pub fn oracle(args: OracleArgs) -> Result<()> {
         .csv
         .file_stem()
         .map_or_else(|| "case".into(), |s| s.to_string_lossy().into_owned());
+    let out = schedule_path(&args.csv, args.out.as_deref(), &dir, &case_name)?;
     let started = Instant::now();
     let solution = oracle.solve(
         &demands,
@@ -384,9 +429,6 @@ pub fn oracle(args: OracleArgs) -> Result<()> {
         starts,
     } = solution;
 
-    let out = args
-        .out
-        .unwrap_or_else(|| dir.join(format!("oracle-{case_name}.csv")));
     schedule_log(case.column("t_s")?, &demands, &best, &scenario)
         .write_csv(&out)
         .context("writing the schedule")?;

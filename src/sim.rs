@@ -38,7 +38,8 @@ pub struct SimArgs {
 /// scenario of that name (see [`crate::shipped`] for where it is looked up).
 pub(crate) fn scenario_path(given: &str) -> Result<PathBuf> {
     let as_given = PathBuf::from(given);
-    if as_given.is_file() || given.ends_with(".toml") {
+    // A path (it has a folder in it, or a .toml ending) is taken as one, never as a name.
+    if as_given.is_file() || given.ends_with(".toml") || given.contains('/') {
         return Ok(as_given);
     }
     let shipped_names = || crate::shipped::scenario_names().join(", ");
@@ -89,7 +90,7 @@ pub fn sim(args: SimArgs) -> Result<()> {
         .out
         .unwrap_or_else(|| Path::new("out").join(&scenario.name));
     // Before simulating: a folder that cannot be written or is in use is found now.
-    let claim = OutputDir::claim(&out)?;
+    let claim = OutputDir::claim(&out, rauv_sim::output::OutputKind::Sim)?;
     let threads = std::thread::available_parallelism().map_or(1, usize::from);
     let progress: Vec<AtomicUsize> = scenario.cases.iter().map(|_| AtomicUsize::new(0)).collect();
     let stage = Stage::new();
@@ -155,16 +156,15 @@ fn show_progress(scenario: &Scenario, progress: &[AtomicUsize], stage: &Stage) {
         let line = if stage.get() == Stage::WRITING {
             "writing CSV, summary.json and figures".to_string()
         } else {
-            let cases: Vec<String> = scenario
-                .cases
-                .iter()
-                .zip(progress)
-                .map(|(case, done)| {
-                    let percent = 100 * done.load(Ordering::Relaxed) / steps;
-                    format!("{} {percent:>3}%", case.name)
-                })
-                .collect();
-            format!("simulating {}", cases.join("  "))
+            // One short line whatever the number of cases: it must fit a terminal's width,
+            // or every redraw wraps.
+            let percent = |done: &AtomicUsize| 100 * done.load(Ordering::Relaxed) / steps;
+            let slowest = progress.iter().map(percent).min().unwrap_or(0);
+            let finished = progress.iter().filter(|d| percent(d) >= 100).count();
+            format!(
+                "simulating {} cases: {finished} done, the slowest at {slowest}%",
+                scenario.cases.len()
+            )
         };
         let _ = write!(stderr, "\r\x1b[2K{}: {line}", scenario.name);
         let _ = stderr.flush();

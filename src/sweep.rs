@@ -37,6 +37,7 @@ pub struct SweepArgs {
 
 /// Runs `rauv sweep`.
 pub fn sweep(args: SweepArgs) -> Result<()> {
+    rauv_sim::sweep::check_distinct(&args.set).map_err(anyhow::Error::msg)?;
     let points = if args.one_at_a_time {
         one_at_a_time(&args.set)
     } else {
@@ -63,7 +64,7 @@ pub fn sweep(args: SweepArgs) -> Result<()> {
     let out = args
         .out
         .unwrap_or_else(|| Path::new("out").join(format!("sweep-{name}")));
-    let claim = OutputDir::claim(&out)?;
+    let claim = OutputDir::claim(&out, rauv_sim::output::OutputKind::Sweep)?;
     let threads = std::thread::available_parallelism().map_or(1, usize::from);
     let rows = run_sweep(&scenarios, threads);
     let csv_path = claim.staging().join("sweep.csv");

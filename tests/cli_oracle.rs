@@ -186,3 +186,23 @@ fn bad_case_files_name_the_column_and_value() {
         );
     }
 }
+
+/// Regressions from a user trial: `--out` equal to the case CSV overwrote it, and the
+/// default schedule went inside the run's folder, which the next run deletes.
+#[test]
+fn the_schedule_never_overwrites_the_case_or_lands_in_a_run_folder() {
+    let dir = TempDir::new("cli-oracle-out");
+    let run = short_run(&dir);
+    let csv = format!("{run}/dynamic.csv");
+    let before = std::fs::read_to_string(&csv).unwrap();
+    let e = fails(&["oracle", &csv, "--scenario", "ellipse", "--out", &csv]);
+    assert!(e.contains("the case CSV being read"), "{e}");
+    let inside = format!("{run}/schedule.csv");
+    let e = fails(&["oracle", &csv, "--scenario", "ellipse", "--out", &inside]);
+    assert!(e.contains("inside an output folder of rauv"), "{e}");
+    assert_eq!(std::fs::read_to_string(&csv).unwrap(), before);
+    let report = json(&["oracle", &csv, "--scenario", "ellipse", "--json"]);
+    let written = report["schedule_csv"].as_str().expect("path");
+    assert!(written.ends_with("-oracle-dynamic.csv"), "{written}");
+    assert!(!written.contains(&format!("{run}/")), "{written}");
+}

@@ -159,3 +159,18 @@ fn one_at_a_time_varies_each_key_alone_on_top_of_the_base() {
     // The base override holds at every point: 0.5 s at 0.1 s is 5 samples.
     assert!(lines[1..].iter().all(|l| l.ends_with(",5,")), "{csv}");
 }
+
+/// Regression: a key swept twice ran every point at the later values but labelled the rows
+/// with the earlier ones.
+#[test]
+fn a_key_swept_twice_is_refused() {
+    let err = fails(&[
+        "sweep",
+        "pool",
+        "--set",
+        "dt_s=0.1,0.3",
+        "--set",
+        "dt_s=0.2",
+    ]);
+    assert!(err.contains("`dt_s` is swept twice"), "{err}");
+}

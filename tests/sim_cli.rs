@@ -180,7 +180,8 @@ fn a_rerun_replaces_the_folder_whole() {
 fn a_folder_in_use_by_another_run_is_refused() {
     let dir = TempDir::new("sim-cli-in-use");
     let target = dir.0.join("run");
-    let held = rauv_sim::OutputDir::claim(&target).expect("claims");
+    let held =
+        rauv_sim::OutputDir::claim(&target, rauv_sim::output::OutputKind::Sim).expect("claims");
     fails_clearly(
         &pool_into("1", &target, &[]),
         &["another rauv run is writing to this folder"],

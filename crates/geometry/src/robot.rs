@@ -386,6 +386,14 @@ impl RobotFile {
                 reference_rad: j.reference_deg.to_radians(),
             })
             .collect();
+        // Before the thrusters name their joints: with a joint name used twice, a thruster
+        // would otherwise report the other name as unknown.
+        if let Some(name) = first_duplicate(joints.iter().map(|j| j.name.as_str())) {
+            return Err(GeometryError::DuplicateName {
+                kind: "joint",
+                name: name.into(),
+            });
+        }
         let mut mounts = Vec::with_capacity(self.thrusters.len());
         for t in self.thrusters {
             let position = Vector3::from(t.position_m);

@@ -769,3 +769,26 @@ fn a_subnormal_rate_limit_is_refused() {
     assert!(matches!(s, GeometryError::InvalidJoint { .. }), "{s}");
     assert_names_file(&f, &path, &["joint `j`", "subnormal"]);
 }
+
+/// Regression: a joint name used twice was reported as an unknown joint of a thruster.
+#[test]
+fn a_joint_name_used_twice_is_named() {
+    let text = std::fs::read_to_string(scenario("robots/karst.toml"))
+        .unwrap()
+        .replacen("name = \"alpha_B\"", "name = \"alpha_F\"", 1)
+        .replace(
+            "\"../thrusters/t200-16v.csv\"",
+            &format!(
+                "{:?}",
+                scenario("thrusters/t200-16v.csv").display().to_string()
+            ),
+        );
+    let e = Robot::from_toml_str(&text, Path::new(".")).unwrap_err();
+    assert_eq!(
+        e,
+        GeometryError::DuplicateName {
+            kind: "joint",
+            name: "alpha_F".into()
+        }
+    );
+}

@@ -121,7 +121,7 @@ pub fn figures(scenario: &Scenario, results: &[CaseResult]) -> Vec<Figure> {
     out.push(Figure {
         file_name: "trajectory-3d.svg".into(),
         svg: view_3d(
-            &title("trajectory (NED; start o, end \u{25aa})"),
+            &title("trajectory (NED; \u{25cf} start, \u{25a0} end, \u{25cb} end of the reference)"),
             &lines3,
             ["x north (m)", "y east (m)", "z down (m)"],
             true,
@@ -139,7 +139,7 @@ pub fn figures(scenario: &Scenario, results: &[CaseResult]) -> Vec<Figure> {
     out.push(Figure {
         file_name: "trajectory-top.svg".into(),
         svg: grid(
-            &title("top view (start o, end \u{25aa})"),
+            &title("top view (\u{25cf} start, \u{25a0} end, \u{25cb} end of the reference)"),
             &[Chart {
                 x_label: "y east (m)".into(),
                 y_label: "x north (m)".into(),

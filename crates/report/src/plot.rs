@@ -534,35 +534,43 @@ fn legend(svg: &mut String, series: &[Series], left: f64, top: f64) {
 }
 
 /// Wraps drawn content into an SVG document.
-fn document(width: f64, height: f64, title: &str, body: &str) -> String {
+/// An SVG document of `width` px holding `body` (`body_height` px) under the title. A second
+/// line of the title (after `\n`) is a subtitle, what the scenario is, wrapped to the width.
+fn document(width: f64, body_height: f64, title: &str, body: &str) -> String {
+    let (main, subtitle) = title_lines(title, width);
+    let top = if title.is_empty() {
+        0.0
+    } else {
+        FIGURE_TITLE_PX + SUBTITLE_PX * subtitle.len() as f64
+    };
+    let height = body_height + top;
     let mut svg = format!(
         "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{width:.0}\" height=\"{height:.0}\" viewBox=\"0 0 {width:.0} {height:.0}\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n"
     );
-    // A second line of the title (after `\n`) is a subtitle: what the scenario is.
-    let mut lines = title.lines();
-    if let Some(main) = lines.next() {
+    if let Some(main) = main {
+        let bold = " font-weight=\"bold\"";
         text(
             &mut svg,
             width / 2.0,
             22.0,
             TITLE_FONT_PX + 2.0,
             "middle",
-            " font-weight=\"bold\"",
+            bold,
             main,
         );
     }
-    if let Some(sub) = lines.next() {
+    for (k, line) in subtitle.iter().enumerate() {
+        let y = 42.0 + SUBTITLE_PX * k as f64;
         text(
             &mut svg,
             width / 2.0,
-            42.0,
+            y,
             TICK_FONT_PX,
             "middle",
             " fill=\"#555\"",
-            sub,
+            line,
         );
     }
-    let top = title_height(title);
     let _ = writeln!(
         svg,
         "<g transform=\"translate(0 {top})\">\n{body}</g>\n</svg>"
@@ -572,16 +580,28 @@ fn document(width: f64, height: f64, title: &str, body: &str) -> String {
 
 /// Height taken by a figure title (px).
 const FIGURE_TITLE_PX: f64 = 32.0;
-/// Height added by a subtitle line (px).
+/// Height added by each subtitle line (px).
 const SUBTITLE_PX: f64 = 18.0;
+/// Side margin a subtitle line keeps (px).
+const SUBTITLE_MARGIN_PX: f64 = 24.0;
 
-/// Height taken by a figure title of one or two lines (px); 0 without one.
-fn title_height(title: &str) -> f64 {
-    match title.lines().count() {
-        0 => 0.0,
-        1 => FIGURE_TITLE_PX,
-        _ => FIGURE_TITLE_PX + SUBTITLE_PX,
+/// The title's first line and its subtitle broken at spaces into lines that fit `width`.
+fn title_lines(title: &str, width: f64) -> (Option<&str>, Vec<String>) {
+    let mut lines = title.lines();
+    let main = lines.next();
+    let mut wrapped: Vec<String> = Vec::new();
+    for word in lines.flat_map(str::split_whitespace) {
+        match wrapped.last_mut() {
+            Some(line)
+                if text_width_px(&format!("{line} {word}")) <= width - 2.0 * SUBTITLE_MARGIN_PX =>
+            {
+                line.push(' ');
+                line.push_str(word);
+            }
+            _ => wrapped.push(word.to_string()),
+        }
     }
+    (main, wrapped)
 }
 
 /// Renders charts on a grid of `columns` columns, each cell `cell` = (width, height) px.
@@ -599,12 +619,7 @@ pub fn grid(title: &str, charts: &[Chart], columns: usize, cell: (f64, f64)) -> 
             cell.1,
         );
     }
-    document(
-        columns as f64 * cell.0,
-        rows as f64 * cell.1 + title_height(title),
-        title,
-        &body,
-    )
+    document(columns as f64 * cell.0, rows as f64 * cell.1, title, &body)
 }
 
 /// A 3-D line in space: points (x, y, z).
@@ -769,7 +784,7 @@ pub fn view_3d(
         .collect();
     let (lw, _) = legend_size(&flat);
     legend(&mut body, &flat, size.0 - 10.0 - lw, 10.0);
-    document(size.0, size.1 + title_height(title), title, &body)
+    document(size.0, size.1, title, &body)
 }
 
 /// Colour stops of the sequential scale of heat maps, low to high: the five anchor colours
@@ -1283,17 +1298,26 @@ pub fn panels(title: &str, panels: &[Panel], columns: usize, cell: (f64, f64)) -
             }
         }
     }
-    document(
-        columns as f64 * cell.0,
-        rows as f64 * cell.1 + title_height(title),
-        title,
-        &body,
-    )
+    document(columns as f64 * cell.0, rows as f64 * cell.1, title, &body)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Regression: a long scenario description was cut off at both edges of a narrow figure.
+    #[test]
+    fn a_long_subtitle_wraps_to_the_width() {
+        let long = "word ".repeat(60);
+        let title = format!("main\n{long}");
+        let (main, lines) = title_lines(&title, 400.0);
+        assert_eq!(main, Some("main"));
+        assert!(lines.len() > 1);
+        assert!(lines
+            .iter()
+            .all(|l| text_width_px(l) <= 400.0 - 2.0 * SUBTITLE_MARGIN_PX));
+        assert_eq!(lines.join(" "), long.trim());
+    }
 
     #[test]
     fn nice_ticks_cover_the_range_in_round_steps() {

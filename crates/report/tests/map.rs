@@ -50,14 +50,22 @@ fn writes_and_replaces_a_previous_map_whole() {
     let map = jointless_map();
     let tmp = TempDir::new("write");
     let out = tmp.0.join("map");
-    write_map(OutputDir::claim(&out).expect("claims"), &map).expect("writes");
+    write_map(
+        OutputDir::claim(&out, rauv_sim::output::OutputKind::Map).expect("claims"),
+        &map,
+    )
+    .expect("writes");
     assert_eq!(
         tmp.names("map"),
         [".rauv-output", "map.json"],
         "no joints: no figures"
     );
     std::fs::write(out.join("old.svg"), "<svg/>").expect("writes");
-    write_map(OutputDir::claim(&out).expect("claims"), &map).expect("replaces a map");
+    write_map(
+        OutputDir::claim(&out, rauv_sim::output::OutputKind::Map).expect("claims"),
+        &map,
+    )
+    .expect("replaces a map");
     assert!(
         !out.join("old.svg").exists(),
         "the whole folder is replaced"
@@ -83,7 +91,9 @@ fn a_folder_of_other_data_is_refused_before_anything_is_written() {
     let out = tmp.0.join("mine");
     std::fs::create_dir(&out).expect("mkdir");
     std::fs::write(out.join("notes.txt"), "keep me").expect("writes");
-    let e = OutputDir::claim(&out).unwrap_err().to_string();
+    let e = OutputDir::claim(&out, rauv_sim::output::OutputKind::Map)
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("not an output folder of rauv"), "{e}");
     assert_eq!(
         tmp.names("mine"),

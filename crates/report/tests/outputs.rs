@@ -26,7 +26,8 @@ fn finished_cases_are_written_beside_the_failed_one() {
     assert!(failed[0].error.contains(&scenario.cases[1].name));
 
     let root = std::env::temp_dir().join(format!("rauv-sim-outputs-{}", std::process::id()));
-    let claim = OutputDir::claim(&root.join("run")).expect("claims");
+    let claim =
+        OutputDir::claim(&root.join("run"), rauv_sim::output::OutputKind::Sim).expect("claims");
     write_outputs(claim.staging(), &scenario, &finished, &failed).expect("writes");
     let dir = claim.commit().expect("commits");
     let summary: Summary =

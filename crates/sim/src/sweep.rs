@@ -24,7 +24,13 @@ impl std::str::FromStr for Axis {
         let (key, values) = text
             .split_once('=')
             .ok_or_else(|| format!("`{text}`: expected KEY=V1,V2,..."))?;
-        let values = split_top_level(values)
+        let values = split_top_level(values);
+        if values.iter().any(String::is_empty) {
+            return Err(format!(
+                "`{text}`: an empty value (two commas, or one at an end)"
+            ));
+        }
+        let values = values
             .into_iter()
             .map(|v| format!("{key}={v}").parse::<Override>())
             .collect::<Result<Vec<_>, _>>()?;
@@ -57,8 +63,21 @@ fn split_top_level(text: &str) -> Vec<String> {
         current.push(c);
     }
     parts.push(current.trim().to_string());
-    parts.retain(|p| !p.is_empty());
     parts
+}
+
+/// `Err` naming a key swept twice: the later axis would override the earlier at every
+/// point, and the rows would be labelled with values that never ran.
+pub fn check_distinct(axes: &[Axis]) -> Result<(), String> {
+    for (k, axis) in axes.iter().enumerate() {
+        if axes[..k].iter().any(|a| a.key == axis.key) {
+            return Err(format!(
+                "`{}` is swept twice: give all its values at once",
+                axis.key
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// Every combination of one value per axis, the first axis varying slowest.
@@ -238,6 +257,9 @@ mod tests {
             ]
         );
         assert!("k=".parse::<Axis>().is_err());
+        // Regression: an empty value was dropped silently.
+        assert!("k=0,,1".parse::<Axis>().is_err());
+        assert!("k=0,".parse::<Axis>().is_err());
         assert!("novalues".parse::<Axis>().is_err());
     }
 
