@@ -135,9 +135,9 @@ impl LsqSettings {
 }
 
 /// Working-set state of one variable.
-const FREE: i8 = 0;
-const AT_LO: i8 = -1;
-const AT_HI: i8 = 1;
+pub(crate) const FREE: i8 = 0;
+pub(crate) const AT_LO: i8 = -1;
+pub(crate) const AT_HI: i8 = 1;
 
 /// Active-set solver for [`LsqProblem`]s with a preallocated workspace.
 ///
@@ -247,21 +247,7 @@ impl BoxLsq {
             self.forget_active_set();
         }
 
-        // Project the start and keep only the consistent part of the warm working set.
-        for (i, xi) in x.iter_mut().enumerate() {
-            let (lo, hi) = (p.lo[i], p.hi[i]);
-            *xi = clamp(*xi, lo, hi);
-            self.state[i] = if lo == hi {
-                *xi = lo;
-                AT_LO
-            } else {
-                match self.state[i] {
-                    AT_LO if *xi == lo => AT_LO,
-                    AT_HI if *xi == hi => AT_HI,
-                    _ => FREE,
-                }
-            };
-        }
+        project_start(&mut self.state[..cols], x, p.lo, p.hi);
         self.state_cols = cols;
 
         let bnorm = norm(p.b);
@@ -289,26 +275,8 @@ impl BoxLsq {
             iterations += 1;
             self.subproblem_step(rows);
 
-            // Longest step toward the subproblem minimiser that stays in the box.
-            let mut alpha = 1.0;
-            let mut blocking = None;
-            for q in 0..self.n_basic {
-                let (i, s) = (self.perm[q], self.step[q]);
-                let target = x[i] + s;
-                if s < 0.0 && target < p.lo[i] {
-                    let t = (p.lo[i] - x[i]) / s;
-                    if t < alpha {
-                        alpha = t;
-                        blocking = Some((q, AT_LO));
-                    }
-                } else if s > 0.0 && target > p.hi[i] {
-                    let t = (p.hi[i] - x[i]) / s;
-                    if t < alpha {
-                        alpha = t;
-                        blocking = Some((q, AT_HI));
-                    }
-                }
-            }
+            let basic = (0..self.n_basic).map(|q| (q, self.perm[q], self.step[q]));
+            let (alpha, blocking) = longest_step(basic, x, p.lo, p.hi);
             for q in 0..self.n_basic {
                 let i = self.perm[q];
                 x[i] = clamp(x[i] + alpha * self.step[q], p.lo[i], p.hi[i]);
@@ -596,12 +564,61 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
     (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
 
-fn norm(a: &[f64]) -> f64 {
+pub(crate) fn norm(a: &[f64]) -> f64 {
     dot(a, a).sqrt()
 }
 
+/// Projects the start `x` onto the box and keeps only the consistent part of the warm
+/// working set `state` (a member whose value is not at its bound is dropped; a pinned
+/// variable, `lo == hi`, is held at its lower bound).
+pub(crate) fn project_start(state: &mut [i8], x: &mut [f64], lo: &[f64], hi: &[f64]) {
+    for (i, xi) in x.iter_mut().enumerate() {
+        let (lo, hi) = (lo[i], hi[i]);
+        *xi = clamp(*xi, lo, hi);
+        state[i] = if lo == hi {
+            *xi = lo;
+            AT_LO
+        } else {
+            match state[i] {
+                AT_LO if *xi == lo => AT_LO,
+                AT_HI if *xi == hi => AT_HI,
+                _ => FREE,
+            }
+        };
+    }
+}
+
+/// Longest step `alpha <= 1` along `steps` (items `(position, variable, step)`) from `x`
+/// that stays in the box, and the first blocking `(position, bound side)` if any.
+pub(crate) fn longest_step(
+    steps: impl Iterator<Item = (usize, usize, f64)>,
+    x: &[f64],
+    lo: &[f64],
+    hi: &[f64],
+) -> (f64, Option<(usize, i8)>) {
+    let mut alpha = 1.0;
+    let mut blocking = None;
+    for (q, i, s) in steps {
+        let target = x[i] + s;
+        if s < 0.0 && target < lo[i] {
+            let t = (lo[i] - x[i]) / s;
+            if t < alpha {
+                alpha = t;
+                blocking = Some((q, AT_LO));
+            }
+        } else if s > 0.0 && target > hi[i] {
+            let t = (hi[i] - x[i]) / s;
+            if t < alpha {
+                alpha = t;
+                blocking = Some((q, AT_HI));
+            }
+        }
+    }
+    (alpha, blocking)
+}
+
 /// `x` clamped to `[lo, hi]`; NaN stays NaN.
-fn clamp(x: f64, lo: f64, hi: f64) -> f64 {
+pub(crate) fn clamp(x: f64, lo: f64, hi: f64) -> f64 {
     if x < lo {
         lo
     } else if x > hi {
