@@ -10,7 +10,9 @@
 //!
 //! - [`lsq`]: a warm-started active-set solver for box-constrained linear least squares
 //!   (QR on the free columns, no heap allocation per solve).
-//! - [`corrector`]: eq. (15) as such a problem.
+//! - [`lsq_low_rank`]: the same method for eq. (15) through the 6 x 6 wrench space
+//!   (Woodbury), `O(n)` per iteration, for many thrusters.
+//! - [`corrector`]: eq. (15) as such a problem, on the path its size calls for.
 //! - [`thrust_cost`]: the thruster-level cost: the exact dead zone (branch and bound over
 //!   eq. 15 with each thrust off or outside the dead zone, [`DeadZoneSearch`]) and the
 //!   power model of the electrical objective ([`Objective`]).
@@ -24,6 +26,7 @@
 
 pub mod corrector;
 pub mod lsq;
+pub mod lsq_low_rank;
 pub mod reference;
 pub mod thrust_cost;
 

@@ -1,9 +1,9 @@
-//! `BoxLsq::solve` and `Corrector::solve` do not touch the heap (counted by a global
-//! allocator; the only test in this binary, so no other thread allocates meanwhile).
+//! `BoxLsq::solve` and `Corrector::solve` (both paths) do not touch the heap (counted by
+//! a global allocator; one test in this binary, so no other thread allocates meanwhile).
 
-use rauv_allocator::corrector::Corrector;
+use rauv_allocator::corrector::{Corrector, CorrectorPath, LOW_RANK_MIN_THRUSTERS};
 use rauv_allocator::lsq::{BoxLsq, LsqProblem};
-use rauv_geometry::Robot;
+use rauv_geometry::{ModularSpec, Robot};
 
 #[global_allocator]
 static ALLOCATOR: rauv_testkit::CountingAllocator = rauv_testkit::CountingAllocator;
@@ -36,11 +36,25 @@ fn solves_do_not_allocate() {
     ];
     let mut corrector = Corrector::new(n, &vec![1.0; n], &[1e5; 6]);
     let mut forces = vec![0.0; n];
+    // A modular robot on the low-rank path, with the same demands (scaled to its size).
+    let big = ModularSpec::new(2 * LOW_RANK_MIN_THRUSTERS, 4)
+        .build(robot.thruster.clone())
+        .expect("modular robot builds");
+    let nb = big.thruster_count();
+    let (lo_b, hi_b) = (vec![lo[0]; nb], vec![hi[0]; nb]);
+    let big_a = big
+        .configuration_matrix(&[0.3, 0.9, 1.2, 0.1])
+        .as_slice()
+        .to_vec();
+    let mut big_corrector = Corrector::new(nb, &vec![1.0; nb], &[1e5; 6]);
+    assert_eq!(big_corrector.path(), CorrectorPath::LowRank);
+    let mut big_forces = vec![0.0; nb];
+    let scale = (nb / n) as f64;
     let mut lsq = BoxLsq::new(6, n);
     let mut x = vec![0.0; n];
 
     assert!(rauv_testkit::counter_works());
-    let mut saturated = 0;
+    let (mut saturated, mut saturated_big) = (0, 0);
     let (count, ()) = rauv_testkit::allocations_during(|| {
         for a in &matrices {
             for w in &wrenches {
@@ -48,6 +62,11 @@ fn solves_do_not_allocate() {
                 assert!(out.converged);
                 saturated += usize::from(out.iterations > 1);
                 corrector.forget_active_set();
+                let wb = w.map(|v| scale * v);
+                let out = big_corrector.solve(&big_a, &wb, &lo_b, &hi_b, &mut big_forces, 1000);
+                assert!(out.converged);
+                saturated_big += usize::from(out.iterations > 1);
+                assert_eq!(big_corrector.gradient().len(), nb);
                 // The bare solver on the unweighted 6 x n problem.
                 let p = LsqProblem {
                     rows: 6,
@@ -64,4 +83,8 @@ fn solves_do_not_allocate() {
     });
     assert_eq!(count, 0, "solves allocated {count} times");
     assert!(saturated > 0, "some solve must change the active set");
+    assert!(
+        saturated_big > 0,
+        "some low-rank solve must change the active set"
+    );
 }
