@@ -21,18 +21,25 @@ fn wrenches() -> Vec<Vector6<f64>> {
     ]
 }
 
+/// An allocator for `robot` in `mode` after one warm-up step on the first wrench times
+/// `scale`, so that warm-up stays out of the count.
+fn warm_allocator(robot: &rauv_geometry::Robot, mode: Mode, scale: f64) -> Allocator {
+    let run = RunContext {
+        mode,
+        ..RunContext::default()
+    };
+    let mut allocator = Allocator::new(robot.clone(), run, Settings::default()).unwrap();
+    allocator.step(&(wrenches()[0] * scale)).unwrap();
+    allocator
+}
+
 #[test]
 fn steps_allocate_nothing_in_any_mode() {
     assert!(rauv_testkit::counter_works());
     let robot = common::karst();
     for mode in Mode::ALL {
-        let run = RunContext {
-            mode,
-            ..RunContext::default()
-        };
-        let mut allocator = Allocator::new(robot.clone(), run, Settings::default()).unwrap();
+        let mut allocator = warm_allocator(&robot, mode, 1.0);
         let ws = wrenches();
-        allocator.step(&ws[0]).unwrap(); // warm-up
         let bad = Vector6::new(f64::NAN, 0.0, 0.0, 0.0, 0.0, 0.0);
         let (mid, top) = ([1.2, 1.3], [1.5, 1.5]);
 
@@ -69,6 +76,30 @@ fn steps_allocate_nothing_in_any_mode() {
                 "moves, travelling and capped samples: {supervised:?}"
             );
         }
+    }
+}
+
+/// A modular robot large enough for the corrector's low-rank path (in the main, pinned and
+/// supervisor correctors alike): no step allocates in any mode.
+#[test]
+fn low_rank_steps_allocate_nothing_in_any_mode() {
+    use rauv_allocator::corrector::LOW_RANK_MIN_THRUSTERS;
+    let n = 2 * LOW_RANK_MIN_THRUSTERS;
+    let robot = rauv_geometry::ModularSpec::new(n, 4)
+        .build(common::karst().thruster)
+        .expect("modular robot builds");
+    // Karst's demands scaled to the robot's size, so that thrusters still saturate.
+    let scale = n as f64 / 7.0;
+    for mode in Mode::ALL {
+        let mut allocator = warm_allocator(&robot, mode, scale);
+        let ws = wrenches();
+        let (count, ()) = rauv_testkit::allocations_during(|| {
+            for k in 0..60 {
+                let w = ws[(k / 10) % ws.len()] * scale * (1.0 + 0.01 * (k as f64).sin());
+                std::hint::black_box(allocator.step(&w).unwrap().energy);
+            }
+        });
+        assert_eq!(count, 0, "mode {mode} allocated on {n} thrusters");
     }
 }
 
