@@ -23,13 +23,16 @@ pub enum GeometryError {
         message: String,
     },
     /// The thruster bench table is malformed.
-    #[error("{path}: {message}")]
+    #[error("{path}: {reason}")]
     Table {
         /// The table file.
         path: PathBuf,
         /// What is wrong.
-        message: String,
+        reason: ThrusterError,
     },
+    /// A thruster model built in code is invalid.
+    #[error("thruster model: {0}")]
+    Thruster(#[from] ThrusterError),
     /// A thruster names a joint the robot does not have.
     #[error("thruster `{thruster}`: unknown joint `{joint}`")]
     UnknownJoint {
@@ -103,6 +106,95 @@ pub enum GeometryError {
         min_deg: f64,
         /// Upper limit (deg).
         max_deg: f64,
+    },
+}
+
+/// What is wrong with a thruster bench table or the model built from it.
+#[derive(Debug, thiserror::Error, Clone, PartialEq)]
+#[non_exhaustive]
+pub enum ThrusterError {
+    /// The CSV text has no header line.
+    #[error("the table is empty")]
+    Empty,
+    /// The CSV header lacks a column.
+    #[error("the header has no column `{0}`")]
+    MissingColumn(&'static str),
+    /// A CSV line has fewer cells than the header names.
+    #[error("line {line}: too few cells")]
+    TooFewCells {
+        /// The line number (1-based).
+        line: usize,
+    },
+    /// A CSV cell is not a finite number.
+    #[error("line {line}: `{cell}` is not a number")]
+    NotANumber {
+        /// The line number (1-based).
+        line: usize,
+        /// The cell as written.
+        cell: String,
+    },
+    /// A force in kgf is finite but infinite in newtons.
+    #[error("line {line}: force_kgf `{force_kgf}` overflows in newtons")]
+    ForceOverflow {
+        /// The line number (1-based).
+        line: usize,
+        /// The force given (kgf).
+        force_kgf: f64,
+    },
+    /// Fewer than two rows.
+    #[error("the table needs at least two rows")]
+    TooFewRows,
+    /// The PWM column does not strictly increase.
+    #[error("pwm_us must strictly increase down the table (row {row})")]
+    PwmNotIncreasing {
+        /// The first row (0-based) not above its predecessor.
+        row: usize,
+    },
+    /// A row has negative power, or zero power with non-zero thrust.
+    #[error("row {row}: power_w must be positive wherever thrust is non-zero")]
+    Power {
+        /// The row (0-based).
+        row: usize,
+    },
+    /// The dead band is non-finite or inverted.
+    #[error("dead_band_us [{low}, {high}] must be finite with low <= high")]
+    DeadBand {
+        /// Lower edge (us).
+        low: f64,
+        /// Upper edge (us).
+        high: f64,
+    },
+    /// The neutral PWM lies outside the dead band.
+    #[error("neutral_us {neutral_us} is outside dead_band_us [{low}, {high}]")]
+    Neutral {
+        /// The neutral PWM (us).
+        neutral_us: f64,
+        /// Lower edge (us).
+        low: f64,
+        /// Upper edge (us).
+        high: f64,
+    },
+    /// Neither side of the dead band has any thrust.
+    #[error("the table has no thrust outside dead_band_us [{low}, {high}]")]
+    NoThrust {
+        /// Lower edge (us).
+        low: f64,
+        /// Upper edge (us).
+        high: f64,
+    },
+    /// Thrust does not strictly increase with PWM outside the dead band.
+    #[error("thrust must strictly increase with PWM outside the dead band")]
+    NotMonotone,
+    /// A row between the reverse and the forward side has non-zero thrust.
+    #[error(
+        "the rows between the reverse side (below dead_band_us [{low}, {high}]) and \
+         the forward side (above it) must have zero thrust"
+    )]
+    ThrustInDeadBand {
+        /// Lower edge (us).
+        low: f64,
+        /// Upper edge (us).
+        high: f64,
     },
 }
 

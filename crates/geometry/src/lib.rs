@@ -25,7 +25,7 @@ mod robot;
 pub mod thruster;
 mod toml_text;
 
-pub use error::GeometryError;
+pub use error::{GeometryError, ThrusterError};
 pub use modular::ModularSpec;
 pub use robot::{ColumnDerivatives, Joint, Mount, Pose, Robot};
 pub use thruster::{DeadZone, TableRow, ThrusterModel};

@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::GeometryError;
+use crate::error::{GeometryError, ThrusterError};
 
 /// Standard gravity (m/s^2), the kgf -> N factor of the bench table (ISO 80000-3).
 const STANDARD_GRAVITY_M_S2: f64 = 9.80665;
@@ -58,20 +58,22 @@ pub struct ThrusterModel {
     neutral_us: f64,
     /// Dead-zone compensation used by [`ThrusterModel::compensate`].
     pub dead_zone: DeadZone,
-    /// Index of the last reverse row with non-zero thrust.
-    last_reverse: usize,
-    /// Index of the first forward row with non-zero thrust.
-    first_forward: usize,
+    /// Index of the last reverse row with non-zero thrust; `None` for a forward-only thruster.
+    last_reverse: Option<usize>,
+    /// Index of the first forward row with non-zero thrust; `None` for a reverse-only thruster.
+    first_forward: Option<usize>,
+    /// Smallest producible thrust on each side (N): [reverse (<= 0), forward (>= 0)].
+    smallest_n: [f64; 2],
 }
 
 impl ThrusterModelFile {
     /// Reads the table this section names, relative to `base_dir`.
     pub fn load(&self, base_dir: &Path) -> Result<ThrusterModel, GeometryError> {
         // The robot file's own keys first, so that their errors name that file, not the table.
-        check_dead_band(self.dead_band_us, self.neutral_us).map_err(|message| {
+        check_dead_band(self.dead_band_us, self.neutral_us).map_err(|reason| {
             GeometryError::Parse {
                 path: PathBuf::new(),
-                message: format!("thruster_model.{message}"),
+                message: format!("thruster_model.{reason}"),
             }
         })?;
         let path = base_dir.join(&self.table);
@@ -79,71 +81,71 @@ impl ThrusterModelFile {
             path: path.clone(),
             message,
         })?;
-        let rows = parse_table(&text).map_err(|message| GeometryError::Table {
+        let table = |reason| GeometryError::Table {
             path: path.clone(),
-            message,
-        })?;
-        ThrusterModel::new(rows, self.dead_band_us, self.neutral_us, self.dead_zone).map_err(
-            |message| GeometryError::Table {
-                path: path.clone(),
-                message,
-            },
-        )
+            reason,
+        };
+        let rows = parse_table(&text).map_err(table)?;
+        ThrusterModel::new(rows, self.dead_band_us, self.neutral_us, self.dead_zone).map_err(table)
     }
 }
 
 /// Checks the dead band and the neutral PWM: finite, ordered, neutral inside.
-fn check_dead_band([low, high]: [f64; 2], neutral_us: f64) -> Result<(), String> {
+fn check_dead_band([low, high]: [f64; 2], neutral_us: f64) -> Result<(), ThrusterError> {
     // low == high is an ESC without a dead band.
     if !(low.is_finite() && high.is_finite() && low <= high) {
-        return Err(format!(
-            "dead_band_us [{low}, {high}] must be finite with low <= high"
-        ));
+        return Err(ThrusterError::DeadBand { low, high });
     }
     if !(low <= neutral_us && neutral_us <= high) {
-        return Err(format!(
-            "neutral_us {neutral_us} is outside dead_band_us [{low}, {high}]"
-        ));
+        return Err(ThrusterError::Neutral {
+            neutral_us,
+            low,
+            high,
+        });
     }
     Ok(())
 }
 
 /// Parses a CSV table with a header naming `pwm_us`, `force_kgf` and `power_w`.
-pub fn parse_table(text: &str) -> Result<Vec<TableRow>, String> {
+pub fn parse_table(text: &str) -> Result<Vec<TableRow>, ThrusterError> {
     // Spreadsheets often save CSV with a UTF-8 byte-order mark.
     let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let mut lines = text
         .lines()
         .enumerate()
         .filter(|(_, l)| !l.trim().is_empty());
-    let (_, header) = lines.next().ok_or("the table is empty")?;
+    let (_, header) = lines.next().ok_or(ThrusterError::Empty)?;
     let names: Vec<&str> = header.split(',').map(str::trim).collect();
-    let column = |name: &str| {
+    let column = |name: &'static str| {
         names
             .iter()
             .position(|n| *n == name)
-            .ok_or(format!("the header has no column `{name}`"))
+            .ok_or(ThrusterError::MissingColumn(name))
     };
     let (pwm, force, power) = (column("pwm_us")?, column("force_kgf")?, column("power_w")?);
     let mut rows = Vec::new();
     for (number, line) in lines {
+        let line_number = number + 1;
         let cells: Vec<&str> = line.split(',').map(str::trim).collect();
-        let value = |k: usize| -> Result<f64, String> {
-            let cell = cells
-                .get(k)
-                .ok_or(format!("line {}: too few cells", number + 1))?;
+        let value = |k: usize| -> Result<f64, ThrusterError> {
+            let cell = cells.get(k).ok_or(ThrusterError::TooFewCells {
+                line: line_number,
+            })?;
             cell.parse::<f64>()
                 .ok()
                 .filter(|v| v.is_finite())
-                .ok_or(format!("line {}: `{cell}` is not a number", number + 1))
+                .ok_or_else(|| ThrusterError::NotANumber {
+                    line: line_number,
+                    cell: (*cell).to_string(),
+                })
         };
         let force_kgf = value(force)?;
         let thrust_n = force_kgf * STANDARD_GRAVITY_M_S2;
         if !thrust_n.is_finite() {
-            return Err(format!(
-                "line {}: force_kgf `{force_kgf}` overflows in newtons",
-                number + 1
-            ));
+            return Err(ThrusterError::ForceOverflow {
+                line: line_number,
+                force_kgf,
+            });
         }
         rows.push(TableRow {
             pwm_us: value(pwm)?,
@@ -152,6 +154,27 @@ pub fn parse_table(text: &str) -> Result<Vec<TableRow>, String> {
         });
     }
     Ok(rows)
+}
+
+/// The smallest thrust (N) that the side whose tabulated thrust nearest the dead band is
+/// row `k` can produce; `neighbour` is the row next to `k` towards the dead band and `edge_us`
+/// that side's dead-band edge.
+///
+/// A zero-thrust row beyond the edge is a measured stall: the thruster does not turn there,
+/// and a thrust below row `k`'s, which only the interpolation between that stall and row `k`
+/// would give, is not producible reliably (Ropars et al. 2015). Without such a row the table
+/// does not say that the thruster stalls outside the dead band: the thrust is the table's,
+/// interpolated, down to the edge (zero without a dead band, so a table of two rows, -40 N
+/// and +40 N, has no dead zone).
+fn smallest_on_side(rows: &[TableRow], k: usize, neighbour: usize, edge_us: f64) -> f64 {
+    let stall = rows
+        .get(neighbour)
+        .is_some_and(|n| n.thrust_n == 0.0 && (n.pwm_us - edge_us) * (rows[k].pwm_us - edge_us) > 0.0);
+    if stall {
+        rows[k].thrust_n
+    } else {
+        interpolate(rows, edge_us, |r| r.pwm_us, |r| r.thrust_n)
+    }
 }
 
 /// Linear interpolation of `y(x)` through `rows`, sorted so that `x` increases, clamped at
@@ -180,50 +203,59 @@ fn interpolate(
 
 impl ThrusterModel {
     /// Builds the model from table rows sorted by PWM. Errors say what is wrong with the table.
+    ///
+    /// A table may have thrust on one side of the dead band only (a forward-only or a
+    /// reverse-only thruster): the missing side's thrust limit is then zero.
     pub fn new(
         rows: Vec<TableRow>,
         dead_band_us: [f64; 2],
         neutral_us: f64,
         dead_zone: DeadZone,
-    ) -> Result<Self, String> {
+    ) -> Result<Self, ThrusterError> {
         if rows.len() < 2 {
-            return Err("the table needs at least two rows".into());
+            return Err(ThrusterError::TooFewRows);
         }
-        if rows.windows(2).any(|w| w[1].pwm_us <= w[0].pwm_us) {
-            return Err("pwm_us must strictly increase down the table".into());
+        if let Some(k) = rows.windows(2).position(|w| w[1].pwm_us <= w[0].pwm_us) {
+            return Err(ThrusterError::PwmNotIncreasing { row: k + 1 });
         }
-        if rows
+        if let Some(row) = rows
             .iter()
-            .any(|r| r.power_w < 0.0 || (r.thrust_n != 0.0 && r.power_w == 0.0))
+            .position(|r| r.power_w < 0.0 || (r.thrust_n != 0.0 && r.power_w == 0.0))
         {
-            return Err("power_w must be positive wherever thrust is non-zero".into());
+            return Err(ThrusterError::Power { row });
         }
         check_dead_band(dead_band_us, neutral_us)?;
         let [low, high] = dead_band_us;
         let last_reverse = rows
             .iter()
-            .rposition(|r| r.thrust_n < 0.0 && r.pwm_us < low)
-            .ok_or("the table has no reverse thrust below the dead band")?;
+            .rposition(|r| r.thrust_n < 0.0 && r.pwm_us < low);
         let first_forward = rows
             .iter()
-            .position(|r| r.thrust_n > 0.0 && r.pwm_us > high)
-            .ok_or("the table has no forward thrust above the dead band")?;
+            .position(|r| r.thrust_n > 0.0 && r.pwm_us > high);
+        if last_reverse.is_none() && first_forward.is_none() {
+            return Err(ThrusterError::NoThrust { low, high });
+        }
         let strictly_increasing =
             |side: &[TableRow]| side.windows(2).all(|w| w[1].thrust_n > w[0].thrust_n);
-        if !strictly_increasing(&rows[..=last_reverse])
-            || !strictly_increasing(&rows[first_forward..])
+        let reverse_end = last_reverse.map_or(0, |k| k + 1);
+        let forward_start = first_forward.unwrap_or(rows.len());
+        if !strictly_increasing(&rows[..reverse_end]) || !strictly_increasing(&rows[forward_start..])
         {
-            return Err("thrust must strictly increase with PWM outside the dead band".into());
+            return Err(ThrusterError::NotMonotone);
         }
-        if rows[last_reverse + 1..first_forward]
-            .iter()
-            .any(|r| r.thrust_n != 0.0)
+        if reverse_end > forward_start
+            || rows[reverse_end..forward_start]
+                .iter()
+                .any(|r| r.thrust_n != 0.0)
         {
-            return Err(format!(
-                "the rows between the reverse side (below dead_band_us [{low}, {high}]) and \
-                 the forward side (above it) must have zero thrust"
-            ));
+            return Err(ThrusterError::ThrustInDeadBand { low, high });
         }
+        let smallest_n = [
+            last_reverse.map_or(0.0, |k| smallest_on_side(&rows, k, k + 1, low).min(0.0)),
+            first_forward.map_or(0.0, |k| {
+                smallest_on_side(&rows, k, k.wrapping_sub(1), high).max(0.0)
+            }),
+        ];
         Ok(Self {
             rows,
             dead_band_us,
@@ -231,17 +263,19 @@ impl ThrusterModel {
             dead_zone,
             last_reverse,
             first_forward,
+            smallest_n,
         })
     }
 
-    /// Largest forward thrust (N): the table's last row.
+    /// Largest forward thrust (N): the table's last row (zero for a reverse-only thruster).
     pub fn max_thrust_n(&self) -> f64 {
-        self.rows[self.rows.len() - 1].thrust_n
+        self.rows[self.rows.len() - 1].thrust_n.max(0.0)
     }
 
-    /// Largest reverse thrust (N, negative): the table's first row.
+    /// Largest reverse thrust (N, negative): the table's first row (zero for a forward-only
+    /// thruster).
     pub fn min_thrust_n(&self) -> f64 {
-        self.rows[0].thrust_n
+        self.rows[0].thrust_n.min(0.0)
     }
 
     /// Lowest and highest PWM of the table (us): the saturation range.
@@ -254,21 +288,35 @@ impl ThrusterModel {
         &self.rows
     }
 
-    /// Smallest producible thrust magnitude on each side (N): [reverse (negative), forward].
+    /// Smallest producible thrust magnitude on each side (N): [reverse (<= 0), forward (>= 0)].
+    ///
+    /// A non-zero thrust between the two cannot be produced: it is the dead zone that
+    /// [`ThrusterModel::compensate`] rounds. Where the table has a zero-thrust row beyond the
+    /// dead band (a measured stall, as the T200's 1472 and 1528 us rows), the side's smallest
+    /// tabulated non-zero thrust; otherwise the table's thrust at the dead-band edge, so a
+    /// table that crosses zero without a stall (no dead band) has no dead zone. Zero on a side
+    /// without thrust.
     pub fn smallest_thrust_n(&self) -> [f64; 2] {
-        [
-            self.rows[self.last_reverse].thrust_n,
-            self.rows[self.first_forward].thrust_n,
-        ]
+        self.smallest_n
     }
 
-    /// The table rows with non-zero thrust of the same sign as `thrust_n` (sorted by
-    /// increasing thrust).
+    /// The tabulated rows with non-zero thrust of the same sign as `thrust_n` (sorted by
+    /// increasing thrust); empty if the thruster has no thrust of that sign.
     fn side(&self, thrust_n: f64) -> &[TableRow] {
-        if thrust_n > 0.0 {
-            &self.rows[self.first_forward..]
-        } else {
-            &self.rows[..=self.last_reverse]
+        match (thrust_n > 0.0, self.first_forward, self.last_reverse) {
+            (true, Some(k), _) => &self.rows[k..],
+            (false, _, Some(k)) => &self.rows[..=k],
+            _ => &[],
+        }
+    }
+
+    /// [`ThrusterModel::side`] with the row next to it towards the dead band, through which
+    /// the table interpolates thrusts below the side's first tabulated one.
+    fn side_to_dead_band(&self, thrust_n: f64) -> &[TableRow] {
+        match (thrust_n > 0.0, self.first_forward, self.last_reverse) {
+            (true, Some(k), _) => &self.rows[k.saturating_sub(1)..],
+            (false, _, Some(k)) => &self.rows[..(k + 2).min(self.rows.len())],
+            _ => &[],
         }
     }
 
@@ -304,7 +352,7 @@ impl ThrusterModel {
         if t.is_nan() {
             t
         } else if t != 0.0 {
-            interpolate(self.side(t), t, |r| r.thrust_n, |r| r.pwm_us)
+            interpolate(self.side_to_dead_band(t), t, |r| r.thrust_n, |r| r.pwm_us)
         } else {
             self.neutral_us
         }
@@ -321,16 +369,16 @@ impl ThrusterModel {
     /// NaN.
     pub fn power_w(&self, thrust_n: f64) -> f64 {
         let t = thrust_n.clamp(self.min_thrust_n(), self.max_thrust_n());
-        let smallest = self.smallest_thrust_n()[usize::from(t > 0.0)];
-        if t.abs() < smallest.abs() {
-            // Below the table: linear from 0 W at zero thrust.
-            let row = if t > 0.0 {
-                self.first_forward
-            } else {
-                self.last_reverse
-            };
-            return self.rows[row].power_w * t / smallest;
+        let side = self.side(t);
+        // Nearest the dead band: the first forward row, the last reverse one.
+        let nearest = if t > 0.0 { side.first() } else { side.last() };
+        match nearest {
+            None => 0.0 * t,
+            Some(row) if t.abs() < row.thrust_n.abs() => {
+                // Below the table: linear from 0 W at zero thrust.
+                row.power_w * t / row.thrust_n
+            }
+            Some(_) => interpolate(side, t, |r| r.thrust_n, |r| r.power_w),
         }
-        interpolate(self.side(t), t, |r| r.thrust_n, |r| r.power_w)
     }
 }

@@ -6,7 +6,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use proptest::prelude::*;
 use rauv_geometry::thruster::{parse_table, TableRow};
-use rauv_geometry::{DeadZone, GeometryError, Robot, ThrusterModel};
+use rauv_geometry::{DeadZone, GeometryError, Robot, ThrusterError, ThrusterModel};
 
 fn scenario(rel: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -227,7 +227,7 @@ fn rows() -> Vec<TableRow> {
     parse_table(&table_text()).unwrap()
 }
 
-fn build(rows: Vec<TableRow>) -> Result<ThrusterModel, String> {
+fn build(rows: Vec<TableRow>) -> Result<ThrusterModel, ThrusterError> {
     ThrusterModel::new(rows, [1475.0, 1525.0], 1500.0, DeadZone::RoundToMin)
 }
 
@@ -236,7 +236,7 @@ fn unsorted_pwm_is_an_error() {
     let mut r = rows();
     r.swap(10, 11);
     let e = build(r).unwrap_err();
-    assert!(e.contains("pwm_us"), "{e}");
+    assert!(e.to_string().contains("pwm_us"), "{e}");
 }
 
 #[test]
@@ -245,7 +245,7 @@ fn non_monotone_thrust_is_an_error() {
         let mut r = rows();
         r[k].thrust_n = r[k + 1].thrust_n + 1.0;
         let e = build(r).unwrap_err();
-        assert!(e.contains("strictly increase"), "row {k}: {e}");
+        assert!(e.to_string().contains("strictly increase"), "row {k}: {e}");
     }
     let mut r = rows();
     r[0].thrust_n = 1.0;
@@ -258,17 +258,17 @@ fn missing_column_and_bad_cell_are_errors() {
     for name in ["pwm_us", "force_kgf", "power_w"] {
         let broken = text.replacen(name, "renamed", 1);
         let e = parse_table(&broken).unwrap_err();
-        assert!(e.contains(name), "{e}");
+        assert!(e.to_string().contains(name), "{e}");
     }
     let e = parse_table(&text.replacen("388.8", "x", 1)).unwrap_err();
-    assert!(e.contains("line 2") && e.contains("`x`"), "{e}");
+    assert!(e.to_string().contains("line 2") && e.to_string().contains("`x`"), "{e}");
     let e = parse_table(&text.replacen("388.8", "NaN", 1)).unwrap_err();
-    assert!(e.contains("line 2"), "{e}");
+    assert!(e.to_string().contains("line 2"), "{e}");
     assert!(parse_table("").is_err());
     assert!(build(rows()[..1].to_vec()).is_err());
     // Regression: 1e308 kgf was accepted and became an infinite thrust in newtons.
     let e = parse_table(&text.replacen("-4.07", "-1e308", 1)).unwrap_err();
-    assert!(e.contains("line 2") && e.contains("overflows"), "{e}");
+    assert!(e.to_string().contains("line 2") && e.to_string().contains("overflows"), "{e}");
 }
 
 #[test]
@@ -315,7 +315,7 @@ fn regression_nan_input_gives_nan_not_full_thrust() {
 #[test]
 fn neutral_outside_dead_band_is_an_error() {
     let e = ThrusterModel::new(rows(), [1475.0, 1525.0], 1600.0, DeadZone::RoundToMin).unwrap_err();
-    assert!(e.contains("neutral_us"), "{e}");
+    assert!(e.to_string().contains("neutral_us"), "{e}");
 }
 
 /// A table saved with a UTF-8 byte-order mark (as spreadsheets do) reads as without one.
@@ -338,5 +338,110 @@ fn zero_width_dead_band_loads_and_inverted_does_not() {
     assert!(model.pwm_us(5.0) > 1500.0 && model.pwm_us(-5.0) < 1500.0);
     let e =
         ThrusterModel::new(rows(), [1525.0, 1475.0], 1500.0, DeadZone::RoundToZero).unwrap_err();
-    assert!(e.contains("dead_band_us [1525, 1475]"), "{e}");
+    assert!(e.to_string().contains("dead_band_us [1525, 1475]"), "{e}");
+}
+
+fn row(pwm_us: f64, thrust_n: f64, power_w: f64) -> TableRow {
+    TableRow {
+        pwm_us,
+        thrust_n,
+        power_w,
+    }
+}
+
+/// A table of limits only: full reverse at 1100 us, full forward at 1900 us.
+fn limits_only() -> Vec<TableRow> {
+    vec![row(1100.0, -40.0, 400.0), row(1900.0, 40.0, 400.0)]
+}
+
+/// Regression: a table of limits only (-40 N at 1100 us, +40 N at 1900 us) took its smallest
+/// tabulated thrust, 40 N, as the dead zone, so every thrust rounded to zero. Without a
+/// dead band and without a zero-thrust row the table's thrust is linear through zero.
+#[test]
+fn regression_a_table_of_limits_only_has_no_dead_zone() {
+    for dead_zone in [DeadZone::RoundToZero, DeadZone::RoundToMin] {
+        let m = ThrusterModel::new(limits_only(), [1500.0, 1500.0], 1500.0, dead_zone).unwrap();
+        assert_eq!(m.smallest_thrust_n(), [0.0, 0.0]);
+        for t in [-39.0, -10.0, -0.01, 0.01, 10.0, 39.0] {
+            assert_eq!(m.compensate(t), t);
+            // Linear: thrust = -40 + 80 (pwm - 1100) / 800.
+            let pwm = 1100.0 + (t + 40.0) * 10.0;
+            assert!((m.pwm_us(t) - pwm).abs() < 1e-9, "{t} N: {}", m.pwm_us(t));
+            assert!((m.thrust_n(pwm) - t).abs() < 1e-9);
+        }
+    }
+}
+
+/// With a dead band and no tabulated stall the smallest producible thrust is the table's at
+/// the dead-band edge: here +-5 N at 1450 / 1550 us, where `thrust_n` jumps from zero.
+#[test]
+fn without_a_stall_row_the_dead_zone_ends_at_the_dead_band_edge() {
+    let m = ThrusterModel::new(limits_only(), [1450.0, 1550.0], 1500.0, DeadZone::RoundToMin)
+        .unwrap();
+    let [reverse, forward] = m.smallest_thrust_n();
+    assert!((reverse + 5.0).abs() < 1e-12 && (forward - 5.0).abs() < 1e-12);
+    assert!((m.thrust_n(1550.0 + 1e-9) - forward).abs() < 1e-6);
+    assert_eq!(m.compensate(2.0), forward);
+    assert!((m.pwm_us(2.0) - 1550.0).abs() < 1e-9);
+    assert!((m.pwm_us(-20.0) - 1300.0).abs() < 1e-9);
+}
+
+/// The T200 table's zero rows beyond the dead band (1472 and 1528 us) are a measured stall:
+/// its dead zone stays the smallest tabulated thrust, 0.04 kgf each way.
+#[test]
+fn a_tabulated_stall_keeps_the_smallest_tabulated_thrust() {
+    let [reverse, forward] = karst_model().smallest_thrust_n();
+    assert_eq!([reverse, forward], [-0.04 * 9.80665, 0.04 * 9.80665]);
+}
+
+/// A forward-only thruster: no reverse thrust, so its reverse limit is zero and a reverse
+/// demand is commanded at neutral.
+#[test]
+fn a_forward_only_thruster_is_accepted() {
+    let rows = vec![
+        row(1000.0, 0.0, 0.0),
+        row(1100.0, 0.0, 0.0),
+        row(1500.0, 10.0, 50.0),
+        row(2000.0, 40.0, 300.0),
+    ];
+    let m = ThrusterModel::new(rows, [1000.0, 1100.0], 1000.0, DeadZone::RoundToZero).unwrap();
+    assert_eq!((m.min_thrust_n(), m.max_thrust_n()), (0.0, 40.0));
+    assert_eq!(m.smallest_thrust_n(), [0.0, 0.0]);
+    assert_eq!(m.compensate(-5.0), 0.0);
+    assert_eq!(m.pwm_us(-5.0), 1000.0);
+    assert_eq!(m.power_w(-5.0), 0.0);
+    assert!((m.pwm_us(5.0) - 1300.0).abs() < 1e-9);
+    assert!((m.power_w(5.0) - 25.0).abs() < 1e-9);
+    assert!((m.pwm_us(25.0) - 1750.0).abs() < 1e-9);
+}
+
+/// A table without any thrust is refused, with a typed error.
+#[test]
+fn a_table_without_thrust_is_refused() {
+    let rows = vec![row(1100.0, 0.0, 0.0), row(1900.0, 0.0, 0.0)];
+    let e = ThrusterModel::new(rows, [1500.0, 1500.0], 1500.0, DeadZone::RoundToZero);
+    assert_eq!(
+        e,
+        Err(ThrusterError::NoThrust {
+            low: 1500.0,
+            high: 1500.0
+        })
+    );
+}
+
+/// `ThrusterModel::new`'s error is typed: it names the row, and `?` turns it into a
+/// `GeometryError`.
+#[test]
+fn thruster_model_errors_are_typed() {
+    let mut r = rows();
+    r.swap(10, 11);
+    assert_eq!(
+        build(r.clone()).unwrap_err(),
+        ThrusterError::PwmNotIncreasing { row: 11 }
+    );
+    let through = || -> Result<ThrusterModel, GeometryError> { Ok(build(r.clone())?) };
+    assert!(matches!(
+        through(),
+        Err(GeometryError::Thruster(ThrusterError::PwmNotIncreasing { row: 11 }))
+    ));
 }
