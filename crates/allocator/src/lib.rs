@@ -34,6 +34,12 @@ pub mod predictor;
 mod settings;
 mod supervisor;
 
+/// The linear-algebra crate of this API (`Vector6` wrenches), so that a user's version
+/// always matches.
+pub use nalgebra;
+/// The robot geometry this allocator works on (`Robot`, `Joint`, `Mount`, `ThrusterModel`).
+pub use rauv_geometry;
+
 pub use allocator::{Allocation, Allocator, Status};
 pub use error::{AllocError, ConfigError};
 pub use settings::{DeadZoneSearch, Mode, Objective, RunContext, Settings, SupervisorSettings};

@@ -73,6 +73,22 @@ pub enum GeometryError {
         /// What is wrong.
         reason: String,
     },
+    /// A joint's reference angle (at which its thrusters' poses are given) is outside its
+    /// limits.
+    #[error(
+        "joint `{joint}`: reference angle {} deg is outside [{}, {}] deg",
+        readable(*reference_deg), readable(*min_deg), readable(*max_deg)
+    )]
+    ReferenceOutOfRange {
+        /// The joint.
+        joint: String,
+        /// The reference angle (deg).
+        reference_deg: f64,
+        /// Lower limit (deg).
+        min_deg: f64,
+        /// Upper limit (deg).
+        max_deg: f64,
+    },
     /// Two joints or two thrusters share a name, so a reference to it would be ambiguous.
     #[error("{kind} name `{name}` is used twice")]
     DuplicateName {

@@ -25,6 +25,10 @@ mod robot;
 pub mod thruster;
 mod toml_text;
 
+/// The linear-algebra crate of this API (vectors, `Unit`, matrices), so that a user's
+/// version always matches.
+pub use nalgebra;
+
 pub use error::{GeometryError, ThrusterError};
 pub use modular::ModularSpec;
 pub use robot::{ColumnDerivatives, Joint, Mount, Pose, Robot};

@@ -75,6 +75,147 @@ pub struct Pose {
     pub direction: Vector3<f64>,
 }
 
+/// Smallest norm of a direction or hinge axis given to be normalised: a shorter vector has
+/// no meaningful direction.
+const MIN_DIRECTION_NORM: f64 = 1e-9;
+
+/// How far from 1 the norm of a direction or hinge axis given as a `Unit` may be (a `Unit`
+/// built with `new_unchecked` can be anything, even zero or NaN).
+const UNIT_NORM_TOLERANCE: f64 = 1e-9;
+
+impl Joint {
+    /// A checked joint: limits `[min_rad, max_rad]` (rad), a positive rate limit (rad/s) and
+    /// the reference angle (rad, within the limits) at which its thrusters' poses are given.
+    pub fn new(
+        name: impl Into<String>,
+        [min_rad, max_rad]: [f64; 2],
+        rate_max_rad_s: f64,
+        reference_rad: f64,
+    ) -> Result<Self, GeometryError> {
+        let joint = Self {
+            name: name.into(),
+            min_rad,
+            max_rad,
+            rate_max_rad_s,
+            reference_rad,
+        };
+        joint.check()?;
+        Ok(joint)
+    }
+
+    /// What [`Joint::new`] and [`Robot::new`] require of a joint.
+    fn check(&self) -> Result<(), GeometryError> {
+        let finite = [
+            self.min_rad,
+            self.max_rad,
+            self.rate_max_rad_s,
+            self.reference_rad,
+        ]
+        .iter()
+        .all(|v| v.is_finite());
+        // A subnormal rate (1e-320 deg/s) is positive but no joint speed: it would freeze
+        // the joint and overflow every travel time computed from it.
+        let rate_ok = self.rate_max_rad_s.is_normal() && self.rate_max_rad_s > 0.0;
+        if !finite || self.min_rad > self.max_rad || !rate_ok {
+            return Err(GeometryError::InvalidJoint {
+                joint: self.name.clone(),
+                reason: "limits must be finite with min <= max and a positive rate limit \
+                         (a normal number, not subnormal)"
+                    .into(),
+            });
+        }
+        if !(self.min_rad..=self.max_rad).contains(&self.reference_rad) {
+            return Err(GeometryError::ReferenceOutOfRange {
+                joint: self.name.clone(),
+                reference_deg: self.reference_rad.to_degrees(),
+                min_deg: self.min_rad.to_degrees(),
+                max_deg: self.max_rad.to_degrees(),
+            });
+        }
+        Ok(())
+    }
+}
+
+impl Mount {
+    /// A thruster fixed to the body at `position_m` (m) pushing along `direction` (any
+    /// non-zero length; normalised here).
+    pub fn fixed(
+        name: impl Into<String>,
+        position_m: Vector3<f64>,
+        direction: Vector3<f64>,
+    ) -> Result<Self, GeometryError> {
+        let name = name.into();
+        let position_m = finite(&name, "position_m", position_m)?;
+        let direction = unit(&name, "direction", direction)?;
+        Ok(Self {
+            name,
+            joint: None,
+            hinge_point_m: Vector3::zeros(),
+            hinge_axis: Vector3::x_axis(),
+            position_m,
+            direction,
+        })
+    }
+
+    /// A thruster on joint number `joint` (its index in the robot's joint list), turning about
+    /// `hinge_axis` (non-zero; normalised here) through `hinge_point_m` (m); `position_m` (m)
+    /// and `direction` (non-zero; normalised) are its pose at the joint's reference angle.
+    pub fn on_joint(
+        name: impl Into<String>,
+        joint: usize,
+        hinge_point_m: Vector3<f64>,
+        hinge_axis: Vector3<f64>,
+        position_m: Vector3<f64>,
+        direction: Vector3<f64>,
+    ) -> Result<Self, GeometryError> {
+        let fixed = Self::fixed(name, position_m, direction)?;
+        Ok(Self {
+            joint: Some(joint),
+            hinge_point_m: finite(&fixed.name, "hinge_point_m", hinge_point_m)?,
+            hinge_axis: unit(&fixed.name, "hinge_axis", hinge_axis)?,
+            ..fixed
+        })
+    }
+
+    /// What [`Robot::new`] requires of a mount: finite positions and unit directions (the
+    /// hinge too for a thruster on a joint).
+    fn check(&self) -> Result<(), GeometryError> {
+        finite(&self.name, "position_m", self.position_m)?;
+        is_unit(&self.name, "direction", &self.direction)?;
+        if self.joint.is_some() {
+            finite(&self.name, "hinge_point_m", self.hinge_point_m)?;
+            is_unit(&self.name, "hinge_axis", &self.hinge_axis)?;
+        }
+        Ok(())
+    }
+}
+
+/// `v` if all its components are finite; else an error naming the thruster and key.
+fn finite(thruster: &str, key: &str, v: Vector3<f64>) -> Result<Vector3<f64>, GeometryError> {
+    if v.iter().all(|x| x.is_finite()) {
+        Ok(v)
+    } else {
+        Err(bad_vector(thruster, key))
+    }
+}
+
+/// An error if `v` is not of unit length (to [`UNIT_NORM_TOLERANCE`]).
+fn is_unit(thruster: &str, key: &str, v: &Unit<Vector3<f64>>) -> Result<(), GeometryError> {
+    // (Written so that NaN fails too.)
+    if (v.norm() - 1.0).abs() <= UNIT_NORM_TOLERANCE {
+        Ok(())
+    } else {
+        Err(bad_vector(thruster, key))
+    }
+}
+
+fn bad_vector(thruster: &str, key: &str) -> GeometryError {
+    GeometryError::BadVector {
+        thruster: thruster.into(),
+        key: key.into(),
+    }
+}
+
 impl Robot {
     /// Builds and checks a robot from its parts.
     pub fn new(
@@ -84,25 +225,10 @@ impl Robot {
         thruster: ThrusterModel,
     ) -> Result<Self, GeometryError> {
         for joint in &joints {
-            let finite = [
-                joint.min_rad,
-                joint.max_rad,
-                joint.rate_max_rad_s,
-                joint.reference_rad,
-            ]
-            .iter()
-            .all(|v| v.is_finite());
-            // A subnormal rate (1e-320 deg/s) is positive but no joint speed: it would freeze
-            // the joint and overflow every travel time computed from it.
-            let rate_ok = joint.rate_max_rad_s.is_normal() && joint.rate_max_rad_s > 0.0;
-            if !finite || joint.min_rad > joint.max_rad || !rate_ok {
-                return Err(GeometryError::InvalidJoint {
-                    joint: joint.name.clone(),
-                    reason: "limits must be finite with min <= max and a positive rate limit \
-                             (a normal number, not subnormal)"
-                        .into(),
-                });
-            }
+            joint.check()?;
+        }
+        for mount in &mounts {
+            mount.check()?;
         }
         for (kind, duplicate) in [
             (
@@ -349,18 +475,15 @@ fn first_duplicate<'a>(names: impl Iterator<Item = &'a str>) -> Option<&'a str> 
     names.into_iter().find(|name| !seen.insert(*name))
 }
 
-fn unit(thruster: &str, key: &str, v: [f64; 3]) -> Result<Unit<Vector3<f64>>, GeometryError> {
-    let v = Vector3::from(v);
+/// `v` normalised; an error naming the thruster and key if it is non-finite or shorter than
+/// [`MIN_DIRECTION_NORM`].
+fn unit(thruster: &str, key: &str, v: Vector3<f64>) -> Result<Unit<Vector3<f64>>, GeometryError> {
     // Scaled by its largest component first: the norm of a vector with a component above
     // about 1e154 overflows, and normalising it then gave a zero direction (a dead thruster).
     let scale = v.amax();
-    let bad = || GeometryError::BadVector {
-        thruster: thruster.into(),
-        key: key.into(),
-    };
     // (Written so that a zero vector, whose scaled form is NaN, fails too.)
-    if !(v.iter().all(|x| x.is_finite()) && scale * (v / scale).norm() >= 1e-9) {
-        return Err(bad());
+    if !(v.iter().all(|x| x.is_finite()) && scale * (v / scale).norm() >= MIN_DIRECTION_NORM) {
+        return Err(bad_vector(thruster, key));
     }
     // Normalised as given when its norm is representable, so that ordinary files give the
     // same bits as always (the paper's local scheme turns a 1-ulp change of a direction
@@ -388,15 +511,8 @@ impl RobotFile {
             .collect();
         let mut mounts = Vec::with_capacity(self.thrusters.len());
         for t in self.thrusters {
-            let position = Vector3::from(t.position_m);
-            if !position.iter().all(|x| x.is_finite()) {
-                return Err(GeometryError::BadVector {
-                    thruster: t.name,
-                    key: "position_m".into(),
-                });
-            }
-            let direction = unit(&t.name, "direction", t.direction)?;
-            let (joint, hinge_point_m, hinge_axis) = match t.joint {
+            let (position, direction) = (Vector3::from(t.position_m), Vector3::from(t.direction));
+            let mount = match t.joint {
                 None => {
                     let given = [
                         ("hinge_point_m", t.hinge_point_m.is_some()),
@@ -408,7 +524,7 @@ impl RobotFile {
                             key: (*key).into(),
                         });
                     }
-                    (None, Vector3::zeros(), Vector3::x_axis())
+                    Mount::fixed(t.name, position, direction)?
                 }
                 Some(name) => {
                     let Some(j) = joints.iter().position(|j| j.name == name) else {
@@ -423,24 +539,10 @@ impl RobotFile {
                     };
                     let point = t.hinge_point_m.ok_or_else(|| missing("hinge_point_m"))?;
                     let axis = t.hinge_axis.ok_or_else(|| missing("hinge_axis"))?;
-                    let point = Vector3::from(point);
-                    if !point.iter().all(|x| x.is_finite()) {
-                        return Err(GeometryError::BadVector {
-                            thruster: t.name,
-                            key: "hinge_point_m".into(),
-                        });
-                    }
-                    (Some(j), point, unit(&t.name, "hinge_axis", axis)?)
+                    Mount::on_joint(t.name, j, point.into(), axis.into(), position, direction)?
                 }
             };
-            mounts.push(Mount {
-                name: t.name,
-                joint,
-                hinge_point_m,
-                hinge_axis,
-                position_m: position,
-                direction,
-            });
+            mounts.push(mount);
         }
         let thruster = self.thruster_model.load(base_dir)?;
         Robot::new(self.name, joints, mounts, thruster)

@@ -14,6 +14,16 @@ use crate::error::{GeometryError, ThrusterError};
 /// Standard gravity (m/s^2), the kgf -> N factor of the bench table (ISO 80000-3).
 const STANDARD_GRAVITY_M_S2: f64 = 9.80665;
 
+/// The Blue Robotics T200 bench table at 16 V (public performance data, see the crate README),
+/// as in the project's `scenarios/thrusters/t200-16v.csv`.
+const T200_16V_CSV: &str = include_str!("../data/t200-16v.csv");
+
+/// The T200's ESC dead band (us): no thrust inside.
+const T200_DEAD_BAND_US: [f64; 2] = [1475.0, 1525.0];
+
+/// The T200's neutral pulse width (us): zero thrust.
+const T200_NEUTRAL_US: f64 = 1500.0;
+
 /// What to do with a non-zero thrust smaller than the table's smallest non-zero thrust on
 /// its side, which the thruster cannot produce reliably (Ropars et al. 2015).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -202,6 +212,15 @@ fn interpolate(
 }
 
 impl ThrusterModel {
+    /// The Blue Robotics T200 at 16 V, from the bench table embedded in this crate (the
+    /// table the project's robot files name): -39.9 N to +51.5 N, dead band 1475..1525 us
+    /// around a neutral 1500 us.
+    pub fn t200_16v(dead_zone: DeadZone) -> Self {
+        let rows = parse_table(T200_16V_CSV).expect("the embedded T200 table parses");
+        Self::new(rows, T200_DEAD_BAND_US, T200_NEUTRAL_US, dead_zone)
+            .expect("the embedded T200 table is a valid model")
+    }
+
     /// Builds the model from table rows sorted by PWM. Errors say what is wrong with the table.
     ///
     /// A table may have thrust on one side of the dead band only (a forward-only or a

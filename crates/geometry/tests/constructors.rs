@@ -1,0 +1,157 @@
+//! Robots built in code: the checked constructors (`Joint::new`, `Mount::fixed`,
+//! `Mount::on_joint`), the embedded T200 model, and `Robot::new` refusing parts that bypass
+//! them (NaN positions, zero or NaN directions and hinge axes, a reference angle outside the
+//! joint limits) with errors naming the thruster or joint.
+
+use nalgebra::{Unit, Vector3};
+use rauv_geometry::{DeadZone, GeometryError, Joint, Mount, Robot, ThrusterModel};
+
+fn t200() -> ThrusterModel {
+    ThrusterModel::t200_16v(DeadZone::RoundToZero)
+}
+
+fn bad_vector(thruster: &str, key: &str) -> GeometryError {
+    GeometryError::BadVector {
+        thruster: thruster.into(),
+        key: key.into(),
+    }
+}
+
+fn joint() -> Joint {
+    Joint::new("tilt", [-1.0, 1.0], 1.0, 0.0).unwrap()
+}
+
+fn tilted() -> Mount {
+    let (z, x) = (Vector3::z(), Vector3::x());
+    Mount::on_joint("tilted", 0, Vector3::zeros(), z, x, x).unwrap()
+}
+
+/// A robot of one joint and `mount` beside a good tilted thruster.
+fn with(mount: Mount) -> Result<Robot, GeometryError> {
+    Robot::new("r", vec![joint()], vec![tilted(), mount], t200())
+}
+
+/// The embedded table is the project's CSV file, unchanged.
+#[test]
+fn the_embedded_t200_is_the_scenario_table() {
+    let file = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../scenarios/robots/bluerov2-heavy.toml"
+    );
+    let from_file = Robot::from_file(file).unwrap();
+    assert_eq!(from_file.thruster, t200());
+    assert_eq!(t200().max_thrust_n(), 5.25 * 9.80665);
+}
+
+/// The constructors normalise directions and axes and give the same robot as a file.
+#[test]
+fn constructors_normalise_and_match_the_file() {
+    let m = Mount::fixed("f", Vector3::new(1.0, 2.0, 3.0), Vector3::new(0.0, 0.0, -2.0)).unwrap();
+    assert_eq!(m.direction.into_inner(), -Vector3::z());
+    assert_eq!(m.joint, None);
+    let robot = with(m).unwrap();
+    let a = robot.configuration_matrix(&[0.5]);
+    // The fixed thruster pushes up at (1, 2, 3): torque r x u = (-2, 1, 0).
+    let expected = [0.0, 0.0, -1.0, -2.0, 1.0, 0.0];
+    for (k, e) in expected.iter().enumerate() {
+        assert!((a[(k, 1)] - e).abs() < 1e-15, "row {k}");
+    }
+    // The tilted one turned 0.5 rad about z from +x.
+    assert!((a[(0, 0)] - 0.5f64.cos()).abs() < 1e-15 && (a[(1, 0)] - 0.5f64.sin()).abs() < 1e-15);
+}
+
+#[test]
+fn constructors_refuse_bad_vectors_naming_the_key() {
+    let (o, x) = (Vector3::zeros(), Vector3::x());
+    let nan = Vector3::new(f64::NAN, 0.0, 0.0);
+    assert_eq!(Mount::fixed("f", nan, x), Err(bad_vector("f", "position_m")));
+    assert_eq!(Mount::fixed("f", o, o), Err(bad_vector("f", "direction")));
+    assert_eq!(Mount::fixed("f", o, nan), Err(bad_vector("f", "direction")));
+    let on = |point, axis| Mount::on_joint("j", 0, point, axis, o, x);
+    assert_eq!(on(nan, x), Err(bad_vector("j", "hinge_point_m")));
+    assert_eq!(on(o, o), Err(bad_vector("j", "hinge_axis")));
+    assert_eq!(on(o, nan), Err(bad_vector("j", "hinge_axis")));
+}
+
+#[test]
+fn joint_new_refuses_bad_limits_and_a_reference_outside_them() {
+    assert!(matches!(
+        Joint::new("j", [1.0, -1.0], 1.0, 0.0),
+        Err(GeometryError::InvalidJoint { joint, .. }) if joint == "j"
+    ));
+    assert!(matches!(
+        Joint::new("j", [-1.0, 1.0], 0.0, 0.0),
+        Err(GeometryError::InvalidJoint { .. })
+    ));
+    let e = Joint::new("j", [0.0, 1.0], 1.0, 2.0).unwrap_err();
+    assert!(
+        matches!(&e, GeometryError::ReferenceOutOfRange { joint, .. } if joint == "j"),
+        "{e:?}"
+    );
+    assert!(e.to_string().contains("joint `j`: reference angle"), "{e}");
+}
+
+/// Regression: `Robot::new` accepted parts built without the constructors (public fields,
+/// `Unit::new_unchecked`), and the first allocation step then failed with "the allocation
+/// overflowed", which named the wrong cause.
+#[test]
+fn regression_robot_new_refuses_what_the_constructors_refuse() {
+    let good = Mount::fixed("m", Vector3::zeros(), Vector3::x()).unwrap();
+    let nan = Vector3::new(f64::NAN, 0.0, 0.0);
+    let cases = [
+        (
+            Mount {
+                position_m: nan,
+                ..good.clone()
+            },
+            "position_m",
+        ),
+        (
+            Mount {
+                direction: Unit::new_unchecked(Vector3::zeros()),
+                ..good.clone()
+            },
+            "direction",
+        ),
+        (
+            Mount {
+                direction: Unit::new_unchecked(nan),
+                ..good.clone()
+            },
+            "direction",
+        ),
+        (
+            Mount {
+                hinge_axis: Unit::new_unchecked(Vector3::zeros()),
+                ..tilted()
+            },
+            "hinge_axis",
+        ),
+        (
+            Mount {
+                hinge_point_m: nan,
+                ..tilted()
+            },
+            "hinge_point_m",
+        ),
+    ];
+    for (mount, key) in cases {
+        let name = mount.name.clone();
+        assert_eq!(with(mount).unwrap_err(), bad_vector(&name, key), "{key}");
+    }
+    // A fixed thruster's hinge is unused, so it is not checked.
+    let unused_hinge = Mount {
+        hinge_axis: Unit::new_unchecked(Vector3::zeros()),
+        ..good
+    };
+    assert!(with(unused_hinge).is_ok());
+    let outside = Joint {
+        reference_rad: 2.0,
+        ..joint()
+    };
+    let e = Robot::new("r", vec![outside], vec![tilted()], t200()).unwrap_err();
+    assert!(
+        matches!(&e, GeometryError::ReferenceOutOfRange { joint, .. } if joint == "tilt"),
+        "{e:?}"
+    );
+}
