@@ -113,7 +113,8 @@ impl Allocation {
 /// [`Allocator::new`] allocates every buffer (the solvers' workspaces, the matrices, the
 /// output [`Allocation`]); [`Allocator::step`], [`Allocator::reset`] and
 /// [`Allocator::set_target_angles`] allocate nothing (tested with a counting global
-/// allocator). [`Allocator::step_with_clarabel_predictor`] allocates (reference only).
+/// allocator). `Allocator::step_with_clarabel_predictor` (with the `reference` feature)
+/// allocates.
 #[derive(Clone, Debug)]
 pub struct Allocator {
     robot: Robot,
@@ -234,6 +235,7 @@ enum Target {
 #[derive(Clone, Copy, PartialEq, Eq)]
 enum QpSolver {
     Dense,
+    #[cfg(feature = "reference")]
     Clarabel,
 }
 
@@ -353,12 +355,14 @@ impl Allocator {
         self.step_inner(wrench, QpSolver::Dense)
     }
 
+    /// (With the `reference` feature.)
     /// As [`Allocator::step`], with the predictor QP solved by Clarabel in its original
     /// form (see [`Predictor::solve_with_clarabel`]): the reference path for tests and the
     /// `dynamic-clarabel` benchmark. Allocates. In `fixed` and `pinv` modes it is `step`.
     ///
     /// # Errors
     /// As [`Allocator::step`], and [`AllocError::ReferenceSolver`] when Clarabel fails.
+    #[cfg(feature = "reference")]
     pub fn step_with_clarabel_predictor(
         &mut self,
         wrench: &Vector6<f64>,
@@ -588,6 +592,7 @@ impl Allocator {
                     status.predictor_iterations += iterations;
                     status.iteration_limit_hit |= !converged;
                 }
+                #[cfg(feature = "reference")]
                 QpSolver::Clarabel => self
                     .predictor
                     .solve_with_clarabel()

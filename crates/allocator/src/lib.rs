@@ -14,7 +14,8 @@
 //! - [`thrust_cost`]: the thruster-level cost: the exact dead zone (branch and bound over
 //!   eq. 15 with each thrust off or outside the dead zone, [`DeadZoneSearch`]) and the
 //!   power model of the electrical objective ([`Objective`]).
-//! - [`reference`](mod@reference): the same problem through Clarabel, for tests and benchmarks.
+//! - `reference` (with the `reference` cargo feature, off by default): the same problem
+//!   through Clarabel, for tests and benchmarks.
 //! - [`predictor`]: the SQP step on the angles (exact Hessian, slack, convexification).
 //! - the configuration supervisor of [`Mode::Dynamic`] (private): a map of the joint box
 //!   priced by the demand regime chooses the basin the predictor refines in
@@ -24,7 +25,11 @@
 
 pub mod corrector;
 pub mod lsq;
+#[cfg(feature = "reference")]
 pub mod reference;
+#[cfg(not(feature = "reference"))]
+#[path = "reference_off.rs"]
+mod reference;
 pub mod thrust_cost;
 
 // The allocator (predictor + corrector + modes) and its settings and errors.
