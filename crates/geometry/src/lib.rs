@@ -11,12 +11,31 @@
 //! and a generator of synthetic modular robots of any size for scaling studies
 //! ([`ModularSpec`]).
 //!
+//! A robot built in code (a robot file, [`Robot::from_file`], gives the same): a thruster
+//! 1 m to starboard pushing forward, on a joint about the body z axis through the origin,
+//! and a fixed thruster pushing down, both Blue Robotics T200s ([`ThrusterModel::t200_16v`]).
+//!
 //! ```
-//! let robot = rauv_geometry::Robot::from_file(concat!(
-//!     env!("CARGO_MANIFEST_DIR"), "/../../scenarios/robots/karst.toml"
-//! )).unwrap();
-//! let a = robot.configuration_matrix(&[60f64.to_radians(), 80f64.to_radians()]);
-//! assert!((a[(0, 0)] - 0.9659258263).abs() < 1e-9);
+//! use rauv_geometry::nalgebra::Vector3;
+//! use rauv_geometry::{DeadZone, Joint, Mount, Robot, ThrusterModel};
+//!
+//! let yaw = Joint::new("yaw", [-90f64.to_radians(), 90f64.to_radians()], 1.0, 0.0)?;
+//! let (origin, starboard) = (Vector3::zeros(), Vector3::y());
+//! let turning = Mount::on_joint("turning", 0, origin, Vector3::z(), starboard, Vector3::x())?;
+//! let down = Mount::fixed("down", origin, Vector3::z())?;
+//! let t200 = ThrusterModel::t200_16v(DeadZone::RoundToZero);
+//! let robot = Robot::new("demo", vec![yaw], vec![turning, down], t200)?;
+//!
+//! // Turned 90 deg about z, the turning thruster sits 1 m aft, r = (-1, 0, 0), and pushes
+//! // to starboard, u = (0, 1, 0): column (u ; r x u) = (0, 1, 0 ; 0, 0, -1).
+//! let a = robot.configuration_matrix(&[90f64.to_radians()]);
+//! let expected = [[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [0.0; 2], [0.0; 2], [-1.0, 0.0]];
+//! for (row, values) in expected.iter().enumerate() {
+//!     for (col, value) in values.iter().enumerate() {
+//!         assert!((a[(row, col)] - value).abs() < 1e-15);
+//!     }
+//! }
+//! # Ok::<(), rauv_geometry::GeometryError>(())
 //! ```
 
 mod error;
