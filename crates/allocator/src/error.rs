@@ -48,7 +48,7 @@ pub enum AllocError {
     #[error("the allocation overflowed (desired wrench too large to represent); state unchanged")]
     NonFiniteComputation,
     /// The reference (Clarabel) predictor path failed; only from
-    /// [`Allocator::step_with_clarabel_predictor`](crate::Allocator::step_with_clarabel_predictor).
+    /// `Allocator::step_with_clarabel_predictor` (with the `reference` feature).
     #[error("reference QP solver: {message}")]
     ReferenceSolver {
         /// Clarabel's status or setup error.

@@ -22,6 +22,28 @@
 //!   ([`SupervisorSettings`]).
 //! - [`Allocator`]: one sample per [`Allocator::step`] in the [`Mode`] chosen in
 //!   [`Settings`], returning an [`Allocation`]; see `docs/allocator.md`.
+//!
+//! Two fixed thrusters side by side, 0.2 m to port and to starboard, both pushing forward:
+//! 10 N of surge costs least as 5 N each (a hand check: equal thrusts meet the surge and
+//! give no yaw).
+//!
+//! ```
+//! use rauv_allocator::nalgebra::{Vector3, Vector6};
+//! use rauv_allocator::rauv_geometry::{DeadZone, Mount, Robot, ThrusterModel};
+//! use rauv_allocator::{Allocator, RunContext, Settings};
+//!
+//! let side = |name, y| Mount::fixed(name, Vector3::new(0.0, y, 0.0), Vector3::x());
+//! let mounts = vec![side("port", -0.2)?, side("starboard", 0.2)?];
+//! let t200 = ThrusterModel::t200_16v(DeadZone::RoundToZero);
+//! let robot = Robot::new("catamaran", vec![], mounts, t200)?;
+//! let mut allocator = Allocator::new(robot, RunContext::default(), Settings::default())?;
+//! let surge = Vector6::new(10.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+//! let out = allocator.step(&surge)?;
+//! for thrust in &out.forces_n {
+//!     assert!((thrust - 5.0).abs() < 1e-3, "{thrust}");
+//! }
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 
 pub mod corrector;
 pub mod lsq;
