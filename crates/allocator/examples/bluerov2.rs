@@ -46,7 +46,11 @@ fn bluerov2() -> Result<Robot, GeometryError> {
     }
     for (name, sx, sy) in corners {
         let position = Vector3::new(sx * vx, sy * vy, 0.0);
-        mounts.push(Mount::fixed(format!("vertical-{name}"), position, -Vector3::z())?);
+        mounts.push(Mount::fixed(
+            format!("vertical-{name}"),
+            position,
+            -Vector3::z(),
+        )?);
     }
     let t200 = ThrusterModel::t200_16v(DeadZone::RoundToZero);
     Robot::new("bluerov2-style", vec![], mounts, t200)

@@ -60,7 +60,8 @@ fn regression_a_limits_only_thruster_allocates() {
         power_w: 400.0,
     };
     let limits = vec![row(1100.0, -40.0), row(1900.0, 40.0)];
-    let model = ThrusterModel::new(limits, [1500.0, 1500.0], 1500.0, DeadZone::RoundToZero).unwrap();
+    let model =
+        ThrusterModel::new(limits, [1500.0, 1500.0], 1500.0, DeadZone::RoundToZero).unwrap();
     let shipped = common::shipped_robot("bluerov2-heavy");
     let robot = Robot::new("limits-only", vec![], shipped.mounts, model).unwrap();
     assert_minimum_norm(robot);

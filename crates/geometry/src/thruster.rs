@@ -138,9 +138,9 @@ pub fn parse_table(text: &str) -> Result<Vec<TableRow>, ThrusterError> {
         let line_number = number + 1;
         let cells: Vec<&str> = line.split(',').map(str::trim).collect();
         let value = |k: usize| -> Result<f64, ThrusterError> {
-            let cell = cells.get(k).ok_or(ThrusterError::TooFewCells {
-                line: line_number,
-            })?;
+            let cell = cells
+                .get(k)
+                .ok_or(ThrusterError::TooFewCells { line: line_number })?;
             cell.parse::<f64>()
                 .ok()
                 .filter(|v| v.is_finite())
@@ -177,9 +177,9 @@ pub fn parse_table(text: &str) -> Result<Vec<TableRow>, ThrusterError> {
 /// interpolated, down to the edge (zero without a dead band, so a table of two rows, -40 N
 /// and +40 N, has no dead zone).
 fn smallest_on_side(rows: &[TableRow], k: usize, neighbour: usize, edge_us: f64) -> f64 {
-    let stall = rows
-        .get(neighbour)
-        .is_some_and(|n| n.thrust_n == 0.0 && (n.pwm_us - edge_us) * (rows[k].pwm_us - edge_us) > 0.0);
+    let stall = rows.get(neighbour).is_some_and(|n| {
+        n.thrust_n == 0.0 && (n.pwm_us - edge_us) * (rows[k].pwm_us - edge_us) > 0.0
+    });
     if stall {
         rows[k].thrust_n
     } else {
@@ -258,7 +258,8 @@ impl ThrusterModel {
             |side: &[TableRow]| side.windows(2).all(|w| w[1].thrust_n > w[0].thrust_n);
         let reverse_end = last_reverse.map_or(0, |k| k + 1);
         let forward_start = first_forward.unwrap_or(rows.len());
-        if !strictly_increasing(&rows[..reverse_end]) || !strictly_increasing(&rows[forward_start..])
+        if !strictly_increasing(&rows[..reverse_end])
+            || !strictly_increasing(&rows[forward_start..])
         {
             return Err(ThrusterError::NotMonotone);
         }

@@ -46,7 +46,12 @@ fn the_embedded_t200_is_the_scenario_table() {
 /// The constructors normalise directions and axes and give the same robot as a file.
 #[test]
 fn constructors_normalise_and_match_the_file() {
-    let m = Mount::fixed("f", Vector3::new(1.0, 2.0, 3.0), Vector3::new(0.0, 0.0, -2.0)).unwrap();
+    let m = Mount::fixed(
+        "f",
+        Vector3::new(1.0, 2.0, 3.0),
+        Vector3::new(0.0, 0.0, -2.0),
+    )
+    .unwrap();
     assert_eq!(m.direction.into_inner(), -Vector3::z());
     assert_eq!(m.joint, None);
     let robot = with(m).unwrap();
@@ -64,7 +69,10 @@ fn constructors_normalise_and_match_the_file() {
 fn constructors_refuse_bad_vectors_naming_the_key() {
     let (o, x) = (Vector3::zeros(), Vector3::x());
     let nan = Vector3::new(f64::NAN, 0.0, 0.0);
-    assert_eq!(Mount::fixed("f", nan, x), Err(bad_vector("f", "position_m")));
+    assert_eq!(
+        Mount::fixed("f", nan, x),
+        Err(bad_vector("f", "position_m"))
+    );
     assert_eq!(Mount::fixed("f", o, o), Err(bad_vector("f", "direction")));
     assert_eq!(Mount::fixed("f", o, nan), Err(bad_vector("f", "direction")));
     let on = |point, axis| Mount::on_joint("j", 0, point, axis, o, x);

@@ -261,14 +261,20 @@ fn missing_column_and_bad_cell_are_errors() {
         assert!(e.to_string().contains(name), "{e}");
     }
     let e = parse_table(&text.replacen("388.8", "x", 1)).unwrap_err();
-    assert!(e.to_string().contains("line 2") && e.to_string().contains("`x`"), "{e}");
+    assert!(
+        e.to_string().contains("line 2") && e.to_string().contains("`x`"),
+        "{e}"
+    );
     let e = parse_table(&text.replacen("388.8", "NaN", 1)).unwrap_err();
     assert!(e.to_string().contains("line 2"), "{e}");
     assert!(parse_table("").is_err());
     assert!(build(rows()[..1].to_vec()).is_err());
     // Regression: 1e308 kgf was accepted and became an infinite thrust in newtons.
     let e = parse_table(&text.replacen("-4.07", "-1e308", 1)).unwrap_err();
-    assert!(e.to_string().contains("line 2") && e.to_string().contains("overflows"), "{e}");
+    assert!(
+        e.to_string().contains("line 2") && e.to_string().contains("overflows"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -376,8 +382,13 @@ fn regression_a_table_of_limits_only_has_no_dead_zone() {
 /// the dead-band edge: here +-5 N at 1450 / 1550 us, where `thrust_n` jumps from zero.
 #[test]
 fn without_a_stall_row_the_dead_zone_ends_at_the_dead_band_edge() {
-    let m = ThrusterModel::new(limits_only(), [1450.0, 1550.0], 1500.0, DeadZone::RoundToMin)
-        .unwrap();
+    let m = ThrusterModel::new(
+        limits_only(),
+        [1450.0, 1550.0],
+        1500.0,
+        DeadZone::RoundToMin,
+    )
+    .unwrap();
     let [reverse, forward] = m.smallest_thrust_n();
     assert!((reverse + 5.0).abs() < 1e-12 && (forward - 5.0).abs() < 1e-12);
     assert!((m.thrust_n(1550.0 + 1e-9) - forward).abs() < 1e-6);
@@ -442,6 +453,8 @@ fn thruster_model_errors_are_typed() {
     let through = || -> Result<ThrusterModel, GeometryError> { Ok(build(r.clone())?) };
     assert!(matches!(
         through(),
-        Err(GeometryError::Thruster(ThrusterError::PwmNotIncreasing { row: 11 }))
+        Err(GeometryError::Thruster(ThrusterError::PwmNotIncreasing {
+            row: 11
+        }))
     ));
 }
