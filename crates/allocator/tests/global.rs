@@ -733,7 +733,7 @@ fn issue_cases_settle_at_the_global_optimum() {
     assert!(failures.is_empty(), "{failures:#?}");
 }
 
-/// `without_dead_zone` rounds no thrust of 1e-9 N or more, where the shipped T200 model
+/// `without_dead_zone` rounds no thrust, where the shipped T200 model
 /// rounds every thrust between zero and 0.39 N; the thrust range is the same.
 #[test]
 fn the_robots_have_no_dead_zone() {
@@ -757,7 +757,9 @@ fn the_robots_have_no_dead_zone() {
     assert!(rounded > 5000, "the shipped model rounded only {rounded}");
     for robot in [karst(), tilt3()] {
         let variant = without_dead_zone(&robot);
-        assert_eq!(variant.thruster.smallest_thrust_n(), [-1e-9, 1e-9]);
+        // Its zero row lies at the zero-width dead band, not beyond it: no stall is
+        // tabulated, so no thrust is too small to produce (the ramp rows are 1e-9 N).
+        assert_eq!(variant.thruster.smallest_thrust_n(), [0.0, 0.0]);
         assert_eq!(variant.joints, robot.joints);
         assert_eq!(variant.mounts, robot.mounts);
     }
