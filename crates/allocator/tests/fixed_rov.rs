@@ -1,13 +1,15 @@
-//! A fixed 8-thruster vectored ROV (the shipped `bluerov2-heavy.toml`): within the thrust
-//! limits the allocation is the minimum-norm exact one, `A^+ w` (an SVD pseudo-inverse,
-//! independent of the allocator's solvers), for thruster models with and without a dead zone.
+//! Vehicles without joints. A fixed 8-thruster vectored ROV (the shipped
+//! `bluerov2-heavy.toml`): within the thrust limits the allocation is the minimum-norm exact
+//! one, `A^+ w` (an SVD pseudo-inverse, independent of the allocator's solvers), for thruster
+//! models with and without a dead zone. Forward-only thrusters in opposed pairs: only the
+//! thruster pushing the demanded way runs, with the demand.
 
 mod common;
 
-use nalgebra::{DVector, Vector6};
-use rauv_allocator::{Allocator, Mode, RunContext, Settings};
+use nalgebra::{DVector, Vector3, Vector6};
+use rauv_allocator::{Allocator, DeadZoneSearch, Mode, RunContext, Settings};
 use rauv_geometry::thruster::TableRow;
-use rauv_geometry::{DeadZone, Robot, ThrusterModel};
+use rauv_geometry::{DeadZone, Mount, Robot, ThrusterModel};
 
 /// Largest distance between a thrust and the pseudo-inverse's (N).
 const THRUST_TOLERANCE_N: f64 = 1e-6;
@@ -65,4 +67,57 @@ fn regression_a_limits_only_thruster_allocates() {
     let shipped = common::shipped_robot("bluerov2-heavy");
     let robot = Robot::new("limits-only", vec![], shipped.mounts, model).unwrap();
     assert_minimum_norm(robot);
+}
+
+/// Six forward-only thrusters at the centre, one along each of +-x, +-y, +-z: a force is
+/// made by the three thrusters pushing its way, and the others stay at zero (their lower
+/// limit), with each search of the dead zone.
+#[test]
+fn forward_only_thrusters_in_opposed_pairs() {
+    let row = |pwm_us, thrust_n, power_w| TableRow {
+        pwm_us,
+        thrust_n,
+        power_w,
+    };
+    let rows = vec![
+        row(1000.0, 0.0, 0.0),
+        row(1100.0, 0.0, 0.0),
+        row(2000.0, 40.0, 300.0),
+    ];
+    let model = ThrusterModel::new(rows, [1000.0, 1100.0], 1000.0, DeadZone::RoundToZero).unwrap();
+    let axes = [
+        Vector3::x(),
+        -Vector3::x(),
+        Vector3::y(),
+        -Vector3::y(),
+        Vector3::z(),
+        -Vector3::z(),
+    ];
+    let mounts = axes
+        .iter()
+        .enumerate()
+        .map(|(i, &u)| Mount::fixed(format!("t{i}"), Vector3::zeros(), u).unwrap())
+        .collect();
+    let robot = Robot::new("forward-only", vec![], mounts, model).unwrap();
+    for search in [DeadZoneSearch::Candidates, DeadZoneSearch::Exact] {
+        let settings = Settings {
+            dead_zone_search: search,
+            ..Settings::default()
+        };
+        let fixed = RunContext {
+            mode: Mode::Fixed,
+            ..RunContext::default()
+        };
+        let mut allocator = Allocator::new(robot.clone(), fixed, settings).unwrap();
+        let out = allocator
+            .step(&Vector6::new(10.0, -5.0, 3.0, 0.0, 0.0, 0.0))
+            .unwrap();
+        let expected = [10.0, 0.0, 0.0, 5.0, 3.0, 0.0];
+        for (i, (f, e)) in out.forces_n.iter().zip(expected).enumerate() {
+            assert!(
+                (f - e).abs() < THRUST_TOLERANCE_N,
+                "{search:?}, thruster {i}: {f} N, want {e} N"
+            );
+        }
+    }
 }
