@@ -4,13 +4,15 @@
 //!
 //! Run with `cargo run -p rauv-allocator --example custom_robot`.
 
-use nalgebra::{Unit, Vector3, Vector6};
+use rauv_allocator::nalgebra::{Vector3, Vector6};
+use rauv_allocator::rauv_geometry::thruster::TableRow;
+use rauv_allocator::rauv_geometry::{DeadZone, Joint, Mount, Robot, ThrusterModel};
 use rauv_allocator::{Allocator, Mode, RunContext, Settings};
-use rauv_geometry::thruster::TableRow;
-use rauv_geometry::{DeadZone, Joint, Mount, Robot, ThrusterModel};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    // A made-up thruster: 30 N each way, a dead band of +-20 us around 1500 us.
+    // A made-up thruster: 30 N each way, an ESC dead band of +-20 us around 1500 us, and a
+    // stall measured up to +-25 us (zero-thrust rows beyond the band): thrusts below the
+    // first spinning rows' 0.5 N are its dead zone.
     let row = |pwm_us, thrust_n, power_w| TableRow {
         pwm_us,
         thrust_n,
@@ -21,8 +23,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             row(1100.0, -30.0, 300.0),
             row(1300.0, -10.0, 60.0),
             row(1460.0, -0.5, 2.0),
-            row(1480.0, 0.0, 0.0),
-            row(1520.0, 0.0, 0.0),
+            row(1475.0, 0.0, 0.0),
+            row(1525.0, 0.0, 0.0),
             row(1540.0, 0.5, 2.0),
             row(1700.0, 10.0, 60.0),
             row(1900.0, 30.0, 300.0),
@@ -31,40 +33,42 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         1500.0,
         DeadZone::RoundToMin,
     )?;
-    let joint = Joint {
-        name: "vector".into(),
-        min_rad: -45f64.to_radians(),
-        max_rad: 45f64.to_radians(),
-        rate_max_rad_s: 60f64.to_radians(),
-        reference_rad: 0.0,
+    let joint = Joint::new(
+        "vector",
+        [-45f64.to_radians(), 45f64.to_radians()],
+        60f64.to_radians(),
+        0.0,
+    )?;
+    let z_axis = Vector3::z();
+    let aft = |y: f64| {
+        let hinge = Vector3::new(-0.3, 0.0, 0.0);
+        let position = Vector3::new(-0.35, y, 0.0);
+        Mount::on_joint(
+            format!("aft {y:+}"),
+            0,
+            hinge,
+            z_axis,
+            position,
+            Vector3::x(),
+        )
     };
-    let z_axis = Unit::new_normalize(Vector3::z());
-    let aft = |y: f64| Mount {
-        name: format!("aft {y:+}"),
-        joint: Some(0),
-        hinge_point_m: Vector3::new(-0.3, 0.0, 0.0),
-        hinge_axis: z_axis,
-        position_m: Vector3::new(-0.35, y, 0.0),
-        direction: Unit::new_normalize(Vector3::x()),
-    };
-    let vertical = |x: f64, y: f64| Mount {
-        name: format!("vertical {x:+} {y:+}"),
-        joint: None,
-        hinge_point_m: Vector3::zeros(),
-        hinge_axis: z_axis,
-        position_m: Vector3::new(x, y, 0.0),
-        direction: z_axis,
+    let vertical = |x: f64, y: f64| {
+        Mount::fixed(
+            format!("vertical {x:+} {y:+}"),
+            Vector3::new(x, y, 0.0),
+            z_axis,
+        )
     };
     let robot = Robot::new(
         "vectored-rov",
         vec![joint],
         vec![
-            aft(0.15),
-            aft(-0.15),
-            vertical(0.2, 0.15),
-            vertical(0.2, -0.15),
-            vertical(-0.2, 0.15),
-            vertical(-0.2, -0.15),
+            aft(0.15)?,
+            aft(-0.15)?,
+            vertical(0.2, 0.15)?,
+            vertical(0.2, -0.15)?,
+            vertical(-0.2, 0.15)?,
+            vertical(-0.2, -0.15)?,
         ],
         thruster,
     )?;
