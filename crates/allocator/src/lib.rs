@@ -16,18 +16,45 @@
 //! - [`thrust_cost`]: the thruster-level cost: the exact dead zone (branch and bound over
 //!   eq. 15 with each thrust off or outside the dead zone, [`DeadZoneSearch`]) and the
 //!   power model of the electrical objective ([`Objective`]).
-//! - [`reference`](mod@reference): the same problem through Clarabel, for tests and benchmarks.
+//! - `reference` (with the `reference` cargo feature, off by default): the same problem
+//!   through Clarabel, for tests and benchmarks.
 //! - [`predictor`]: the SQP step on the angles (exact Hessian, slack, convexification).
 //! - the configuration supervisor of [`Mode::Dynamic`] (private): a map of the joint box
 //!   priced by the demand regime chooses the basin the predictor refines in
 //!   ([`SupervisorSettings`]).
 //! - [`Allocator`]: one sample per [`Allocator::step`] in the [`Mode`] chosen in
 //!   [`Settings`], returning an [`Allocation`]; see `docs/allocator.md`.
+//!
+//! Two fixed thrusters side by side, 0.2 m to port and to starboard, both pushing forward:
+//! 10 N of surge costs least as 5 N each (a hand check: equal thrusts meet the surge and
+//! give no yaw).
+//!
+//! ```
+//! use rauv_allocator::nalgebra::{Vector3, Vector6};
+//! use rauv_allocator::rauv_geometry::{DeadZone, Mount, Robot, ThrusterModel};
+//! use rauv_allocator::{Allocator, RunContext, Settings};
+//!
+//! let side = |name, y| Mount::fixed(name, Vector3::new(0.0, y, 0.0), Vector3::x());
+//! let mounts = vec![side("port", -0.2)?, side("starboard", 0.2)?];
+//! let t200 = ThrusterModel::t200_16v(DeadZone::RoundToZero);
+//! let robot = Robot::new("catamaran", vec![], mounts, t200)?;
+//! let mut allocator = Allocator::new(robot, RunContext::default(), Settings::default())?;
+//! let surge = Vector6::new(10.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+//! let out = allocator.step(&surge)?;
+//! for thrust in &out.forces_n {
+//!     assert!((thrust - 5.0).abs() < 1e-3, "{thrust}");
+//! }
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 
 pub mod corrector;
 pub mod lsq;
 pub mod lsq_low_rank;
+#[cfg(feature = "reference")]
 pub mod reference;
+#[cfg(not(feature = "reference"))]
+#[path = "reference_off.rs"]
+mod reference;
 pub mod thrust_cost;
 
 // The allocator (predictor + corrector + modes) and its settings and errors.
@@ -36,6 +63,12 @@ mod error;
 pub mod predictor;
 mod settings;
 mod supervisor;
+
+/// The linear-algebra crate of this API (`Vector6` wrenches), so that a user's version
+/// always matches.
+pub use nalgebra;
+/// The robot geometry this allocator works on (`Robot`, `Joint`, `Mount`, `ThrusterModel`).
+pub use rauv_geometry;
 
 pub use allocator::{Allocation, Allocator, Status};
 pub use error::{AllocError, ConfigError};
