@@ -29,8 +29,6 @@
 //!
 //! See docs/map.md for the outputs and what the map of karst shows.
 
-use std::sync::atomic::{AtomicUsize, Ordering};
-
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::SupportedConeT;
 use nalgebra::{DMatrix, Vector6};
@@ -565,39 +563,15 @@ pub fn compute(
     let lo = vec![robot.thruster.min_thrust_n(); n];
     let hi = vec![robot.thruster.max_thrust_n(); n];
     let count = grid.len();
-    let next = AtomicUsize::new(0);
-    let mut results: Vec<Option<Result<PointValues, SimError>>> =
-        (0..count).map(|_| None).collect();
-    std::thread::scope(|scope| {
-        let workers: Vec<_> = (0..threads.clamp(1, count.max(1)))
-            .map(|_| {
-                scope.spawn(|| {
-                    let mut done = Vec::new();
-                    loop {
-                        let k = next.fetch_add(1, Ordering::Relaxed);
-                        if k >= count {
-                            return done;
-                        }
-                        let alpha_deg = grid.alpha_deg(k);
-                        let alpha: Vec<f64> = alpha_deg.iter().map(|d| d.to_radians()).collect();
-                        let a = robot.configuration_matrix(&alpha);
-                        let values = point_values(&a, &lo, &hi)
-                            .map_err(|message| SimError::MapSolver { alpha_deg, message });
-                        done.push((k, values));
-                    }
-                })
-            })
-            .collect();
-        for worker in workers {
-            for (k, values) in worker.join().expect("a map thread panicked") {
-                results[k] = Some(values);
-            }
-        }
-    });
-    let points = results
-        .into_iter()
-        .map(|r| r.expect("every point ran"))
-        .collect::<Result<Vec<_>, _>>()?;
+    let indices: Vec<usize> = (0..count).collect();
+    let points = crate::run::parallel_map(&indices, threads, |&k| {
+        let alpha_deg = grid.alpha_deg(k);
+        let alpha: Vec<f64> = alpha_deg.iter().map(|d| d.to_radians()).collect();
+        let a = robot.configuration_matrix(&alpha);
+        point_values(&a, &lo, &hi).map_err(|message| SimError::MapSolver { alpha_deg, message })
+    })
+    .into_iter()
+    .collect::<Result<Vec<_>, _>>()?;
     let regions = Regions::new(&points, region_factor);
     Ok(ConfigMap {
         robot: robot.name.clone(),

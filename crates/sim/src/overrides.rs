@@ -37,11 +37,6 @@ impl Override {
     pub fn value_text(&self) -> &str {
         self.text.split_once('=').map_or("", |(_, v)| v)
     }
-
-    /// The same key with another value (a value of a sweep).
-    pub fn with_value(&self, value: &str) -> Result<Self, String> {
-        format!("{}={value}", self.key()).parse()
-    }
 }
 
 impl FromStr for Override {

@@ -282,7 +282,7 @@ pub fn parallel_map<T: Sync, R: Send>(
             })
             .collect();
         for worker in workers {
-            for (k, result) in worker.join().expect("a simulation thread panicked") {
+            for (k, result) in worker.join().expect("a worker thread panicked") {
                 results[k] = Some(result);
             }
         }

@@ -468,7 +468,10 @@ impl Scenario {
             },
             other => other,
         })?;
-        scenario.source.sha256 = crate::metadata::sha256_hex(text.as_bytes());
+        if !overrides.is_empty() {
+            // The file's own hash: what was parsed is the text with the overrides applied.
+            scenario.source.sha256 = crate::metadata::sha256_hex(text.as_bytes());
+        }
         scenario.source.overrides = overrides.iter().map(ToString::to_string).collect();
         Ok(scenario)
     }
