@@ -618,6 +618,29 @@ pub(crate) fn longest_step(
 }
 
 /// `x` clamped to `[lo, hi]`; NaN stays NaN.
+/// Moves the free variables of `x` (by `state`) along `step` (one entry per variable) as
+/// far as the box allows, at most the whole step; the first variable to reach a bound is
+/// set on it and held. Returns that variable, if any.
+pub(crate) fn step_free_variables(
+    state: &mut [i8],
+    step: &[f64],
+    x: &mut [f64],
+    lo: &[f64],
+    hi: &[f64],
+) -> Option<usize> {
+    let free = (0..x.len())
+        .filter(|&i| state[i] == FREE)
+        .map(|i| (i, i, step[i]));
+    let (alpha, blocking) = longest_step(free, x, lo, hi);
+    for i in (0..x.len()).filter(|&i| state[i] == FREE) {
+        x[i] = clamp(x[i] + alpha * step[i], lo[i], hi[i]);
+    }
+    let (i, side) = blocking?;
+    x[i] = if side == AT_LO { lo[i] } else { hi[i] };
+    state[i] = side;
+    Some(i)
+}
+
 pub(crate) fn clamp(x: f64, lo: f64, hi: f64) -> f64 {
     if x < lo {
         lo

@@ -36,7 +36,7 @@ use std::cmp::Ordering;
 
 use nalgebra::{Matrix6, Vector6};
 
-use crate::lsq::{clamp, longest_step, project_start, LsqOutcome, LsqSettings, AT_LO, FREE};
+use crate::lsq::{project_start, step_free_variables, LsqOutcome, LsqSettings, AT_LO, FREE};
 
 /// Number of wrench components.
 const WRENCH: usize = 6;
@@ -172,17 +172,8 @@ impl LowRankLsq {
                     0.0
                 };
             }
-            let free = (0..n)
-                .filter(|&i| self.state[i] == FREE)
-                .map(|i| (i, i, self.step[i]));
-            let (alpha, blocking) = longest_step(free, x, p.lo, p.hi);
-            for i in (0..n).filter(|&i| self.state[i] == FREE) {
-                x[i] = clamp(x[i] + alpha * self.step[i], p.lo[i], p.hi[i]);
-            }
-
-            if let Some((i, side)) = blocking {
-                x[i] = if side == AT_LO { p.lo[i] } else { p.hi[i] };
-                self.state[i] = side;
+            let (state, step) = (&mut self.state[..n], &self.step[..n]);
+            if step_free_variables(state, step, x, p.lo, p.hi).is_some() {
                 continue;
             }
 

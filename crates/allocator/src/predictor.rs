@@ -69,6 +69,7 @@ use nalgebra::{DMatrix, Vector6};
 use rauv_geometry::{ColumnDerivatives, Robot};
 
 use crate::lsq::{BoxLsq, LsqOutcome, LsqProblem};
+use crate::predictor_low_rank::{LowRankQp, StructuredQp};
 use crate::reference;
 
 /// Rows of a wrench.
@@ -80,6 +81,38 @@ const WRENCH: usize = 6;
 const SIZED_DIM: usize = 9;
 /// The joint count for which the eigenvalue solve is compiled the same way: karst's 2.
 const SIZED_JOINTS: usize = 2;
+
+/// From this many thrusters on, and with at least [`LOW_RANK_THRUSTERS_PER_JOINT`]
+/// thrusters per joint, [`Predictor::new`] takes the [`PredictorPath::LowRank`] path: its
+/// subproblems cost `O(n + J^3)` each where the dense factor costs `(n + J)^3 / 3` once,
+/// so it wins when the thrusters outnumber the joints. Measured crossover: see
+/// `docs/performance.md` ("Scale") and the `predictor_paths` bench.
+pub const LOW_RANK_MIN_THRUSTERS: usize = 24;
+/// See [`LOW_RANK_MIN_THRUSTERS`].
+pub const LOW_RANK_THRUSTERS_PER_JOINT: usize = 3;
+
+/// How [`Predictor`] solves its QP.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PredictorPath {
+    /// Dense Cholesky factor of the whole `(J + n) x (J + n)` Hessian and [`BoxLsq`] on
+    /// `M = L^T`: fastest for few thrusters.
+    Dense,
+    /// The thrusts eliminated through the wrench space in every active-set subproblem
+    /// (`crate::predictor_low_rank`): linear in the thruster count.
+    LowRank,
+}
+
+impl PredictorPath {
+    /// The path for `n` thrusters on `joints` joints: [`PredictorPath::LowRank`] from
+    /// [`LOW_RANK_MIN_THRUSTERS`] on with [`LOW_RANK_THRUSTERS_PER_JOINT`] per joint.
+    pub fn for_size(n: usize, joints: usize) -> Self {
+        if n >= LOW_RANK_MIN_THRUSTERS && n >= LOW_RANK_THRUSTERS_PER_JOINT * joints {
+            Self::LowRank
+        } else {
+            Self::Dense
+        }
+    }
+}
 /// Where the SQP step is taken from and what it aims at.
 #[derive(Clone, Copy, Debug)]
 pub struct Linearisation<'a> {
@@ -111,6 +144,7 @@ pub struct Linearisation<'a> {
 pub struct Predictor {
     joints: usize,
     thrusters: usize,
+    path: PredictorPath,
     /// Joint of each thruster.
     joint_of: Vec<Option<usize>>,
     /// Columns of A and their derivatives at the linearisation point.
@@ -174,17 +208,35 @@ pub struct Predictor {
     /// `lambda_{k+1}`.
     multipliers: Vector6<f64>,
     lsq: BoxLsq,
+    /// The low-rank path's solvers (main step and negative-curvature candidates) and the
+    /// diagonal of the angle block it solves with (`H_aa` plus the shift). Sized for the
+    /// path taken, as the dense path's buffers are.
+    low_rank: LowRankQp,
+    cand_low_rank: LowRankQp,
+    angle_curvature: Vec<f64>,
 }
 
 impl Predictor {
-    /// Buffers for `robot` (its joint and thruster counts).
+    /// Buffers for `robot` (its joint and thruster counts), on the path for its size.
     pub fn new(robot: &Robot) -> Self {
+        let size = (robot.thruster_count(), robot.joint_count());
+        Self::with_path(robot, PredictorPath::for_size(size.0, size.1))
+    }
+
+    /// Buffers for `robot` on a given path (both give the same step up to rounding).
+    pub fn with_path(robot: &Robot, path: PredictorPath) -> Self {
         let (joints, thrusters) = (robot.joint_count(), robot.thruster_count());
         let dim = joints + thrusters;
+        // Each path's own buffers, empty on the other.
+        let (dense, low_rank) = match path {
+            PredictorPath::Dense => (dim, (0, 0)),
+            PredictorPath::LowRank => (0, (joints, thrusters)),
+        };
         let alpha0: Vec<f64> = robot.joints.iter().map(|j| j.min_rad).collect();
         Self {
             joints,
             thrusters,
+            path,
             joint_of: robot.mounts.iter().map(|m| m.joint).collect(),
             columns: (0..thrusters).map(|i| robot.column(i, &alpha0)).collect(),
             b_mat: vec![0.0; WRENCH * dim],
@@ -193,14 +245,14 @@ impl Predictor {
             h_af: vec![0.0; thrusters],
             h_aa: vec![0.0; joints],
             shift: 0.0,
-            t: vec![0.0; dim * dim],
-            q: vec![0.0; dim],
+            t: vec![0.0; dense * dense],
+            q: vec![0.0; dense],
             schur: vec![0.0; joints * joints],
             eig: vec![0.0; joints * joints],
             eigvec: vec![0.0; joints * joints],
             curvature: 0.0,
             direction: vec![0.0; joints],
-            y: vec![0.0; dim],
+            y: vec![0.0; dense],
             angle_m: vec![0.0; joints * joints],
             angle_step: vec![0.0; joints],
             angle_lsq: BoxLsq::new(joints, joints),
@@ -211,18 +263,21 @@ impl Predictor {
             cand_lo: vec![0.0; dim],
             cand_hi: vec![0.0; dim],
             cand_step: vec![0.0; dim],
-            cand_lsq: BoxLsq::new(dim, dim),
+            cand_lsq: BoxLsq::new(dense, dense),
             curvature_step: false,
             forces: vec![0.0; thrusters],
             rho: 1.0,
             convexified: false,
-            m: vec![0.0; dim * dim],
+            m: vec![0.0; dense * dense],
             m_formed: false,
             lo: vec![0.0; dim],
             hi: vec![0.0; dim],
             step: vec![0.0; dim],
             multipliers: Vector6::zeros(),
-            lsq: BoxLsq::new(dim, dim),
+            lsq: BoxLsq::new(dense, dense),
+            low_rank: LowRankQp::new(low_rank.0, low_rank.1),
+            cand_low_rank: LowRankQp::new(low_rank.0, low_rank.1),
+            angle_curvature: vec![0.0; low_rank.0],
         }
     }
 
@@ -278,6 +333,11 @@ impl Predictor {
             }
         }
         self.r = at.wrench - achieved;
+        // B in the dx order, column-major, for the accessor and the reference path.
+        for c in 0..n + nj {
+            let e = self.external(c);
+            self.b_mat[e * WRENCH..(e + 1) * WRENCH].copy_from_slice(self.b_factor[c].as_slice());
+        }
         // Exact-penalty cap: a unit of unattained wrench is worth at most `limit`.
         let norm = self.r.norm();
         if norm * self.rho > at.multiplier_limit {
@@ -311,9 +371,72 @@ impl Predictor {
     fn factor(&mut self, min_eigenvalue: f64) {
         // The same code with the size a compile-time constant where it pays (see
         // `cholesky_columns`).
-        match self.dim() {
-            SIZED_DIM => self.factor_sized::<SIZED_DIM>(min_eigenvalue),
-            _ => self.factor_sized::<0>(min_eigenvalue),
+        match (self.path, self.dim()) {
+            (PredictorPath::LowRank, _) => self.convexify_low_rank(min_eigenvalue),
+            (PredictorPath::Dense, SIZED_DIM) => self.factor_sized::<SIZED_DIM>(min_eigenvalue),
+            (PredictorPath::Dense, _) => self.factor_sized::<0>(min_eigenvalue),
+        }
+    }
+
+    /// The low-rank path's part of [`Self::factor`]: the Schur complement `S` from the
+    /// wrench space, its smallest eigenpair and the shift (no `T`, no factor).
+    fn convexify_low_rank(&mut self, min_eigenvalue: f64) {
+        self.angle_curvature.copy_from_slice(&self.h_aa);
+        let mut schur = std::mem::take(&mut self.schur);
+        let mut solver = std::mem::take(&mut self.low_rank);
+        // `N >= 2 I`: its factorisation fails only on non-finite input, which the
+        // allocator's checks keep out; S is then left non-finite and so is the step.
+        if solver
+            .schur_complement(&self.structured(&self.lo, &self.hi), &mut schur)
+            .is_none()
+        {
+            schur.fill(f64::NAN);
+        }
+        (self.low_rank, self.schur) = (solver, schur);
+        self.set_curvature_and_shift(min_eigenvalue);
+        for j in 0..self.joints {
+            self.angle_curvature[j] = self.h_aa[j] + self.shift;
+        }
+    }
+
+    /// The QP in the low-rank path's form, with step box `lo..hi`.
+    fn structured<'a>(&'a self, lo: &'a [f64], hi: &'a [f64]) -> StructuredQp<'a> {
+        let n = self.thrusters;
+        StructuredQp {
+            joint_of: &self.joint_of,
+            columns: &self.b_factor[..n],
+            jacobian: &self.b_factor[n..],
+            coupling: &self.h_af,
+            angle_curvature: &self.angle_curvature,
+            forces: &self.forces,
+            residual: self.r,
+            rho: self.rho,
+            lo,
+            hi,
+        }
+    }
+
+    /// From the exact Schur complement in `schur`: its smallest eigenvalue and unit
+    /// eigenvector (the negative-curvature direction), whether to convexify and the shift,
+    /// added to `schur`'s diagonal.
+    fn set_curvature_and_shift(&mut self, min_eigenvalue: f64) {
+        let nj = self.joints;
+        self.eig.copy_from_slice(&self.schur);
+        let smallest = smallest_eigenpair(&mut self.eig, &mut self.eigvec, nj);
+        self.curvature = smallest;
+        let lowest = (0..nj)
+            .min_by(|&x, &y| self.eig[x * nj + x].total_cmp(&self.eig[y * nj + y]))
+            .unwrap_or(0);
+        for j in 0..nj {
+            self.direction[j] = self.eigvec[lowest * nj + j];
+        }
+        self.shift = 0.0;
+        self.convexified = smallest < min_eigenvalue;
+        if self.convexified {
+            self.shift = min_eigenvalue - smallest;
+            for j in 0..nj {
+                self.schur[j * nj + j] += self.shift;
+            }
         }
     }
 
@@ -322,11 +445,6 @@ impl Predictor {
         let (nj, n) = (self.joints, self.thrusters);
         let dim = if D > 0 { D } else { nj + n };
         assert!(self.t.len() == dim * dim && self.q.len() == dim && self.b_factor.len() == dim);
-        // B in the dx order, column-major, for the accessor and the reference path.
-        for c in 0..dim {
-            let e = self.external(c);
-            self.b_mat[e * WRENCH..(e + 1) * WRENCH].copy_from_slice(self.b_factor[c].as_slice());
-        }
         // T = rho B^T B (lower triangle, factorisation order), q = g - rho B^T r ...
         for c in 0..dim {
             let bc = self.b_factor[c];
@@ -354,23 +472,9 @@ impl Predictor {
                 self.schur[j * nj + i] = self.t[(n + i.min(j)) * dim + n + i.max(j)];
             }
         }
-        self.eig.copy_from_slice(&self.schur);
-        let smallest = smallest_eigenpair(&mut self.eig, &mut self.eigvec, nj);
-        self.curvature = smallest;
-        let lowest = (0..nj)
-            .min_by(|&x, &y| self.eig[x * nj + x].total_cmp(&self.eig[y * nj + y]))
-            .unwrap_or(0);
+        self.set_curvature_and_shift(min_eigenvalue);
         for j in 0..nj {
-            self.direction[j] = self.eigvec[lowest * nj + j];
-        }
-        self.shift = 0.0;
-        self.convexified = smallest < min_eigenvalue;
-        if self.convexified {
-            self.shift = min_eigenvalue - smallest;
-            for j in 0..nj {
-                self.t[(n + j) * dim + n + j] += self.shift;
-                self.schur[j * nj + j] += self.shift;
-            }
+            self.t[(n + j) * dim + n + j] += self.shift;
         }
         cholesky_columns(&mut self.t, dim, n, dim);
         // c = -L^-1 q by forward substitution, in place.
@@ -409,9 +513,17 @@ impl Predictor {
         // optimum with the thrusts free comes first (the angles' own small box QP, see
         // `thrusts_free_step_fits`); the full active-set solver only when it puts a thrust
         // outside its box.
-        let mut outcome = match self.thrusts_free_step_fits(max_iterations) {
-            Some(outcome) => outcome,
-            None => {
+        let fits = match self.path {
+            PredictorPath::Dense => self.thrusts_free_step_fits(max_iterations),
+            PredictorPath::LowRank => None,
+        };
+        let mut outcome = match (self.path, fits) {
+            (_, Some(outcome)) => outcome,
+            (PredictorPath::LowRank, None) => {
+                self.step.fill(0.0);
+                self.solve_low_rank(false, max_iterations)
+            }
+            (PredictorPath::Dense, None) => {
                 self.form_m();
                 self.step.fill(0.0);
                 let problem = LsqProblem {
@@ -621,7 +733,7 @@ impl Predictor {
     /// long as the box allows, with the thrust step re-optimised (convex for fixed angles),
     /// and keep whichever of the three steps has the lowest exact QP objective.
     fn try_curvature_steps(&mut self, max_iterations: usize) -> LsqOutcome {
-        let (nj, n, dim) = (self.joints, self.thrusters, self.dim());
+        let nj = self.joints;
         let mut best = self.exact_objective(&self.step);
         let mut outcome = LsqOutcome {
             iterations: 0,
@@ -648,13 +760,60 @@ impl Predictor {
             if !moves {
                 continue;
             }
-            // The thrusts for these angles, unless one leaves its box.
-            self.y[n..].copy_from_slice(&self.cand_lo[..nj]);
-            if self.thrusts_fit() {
-                self.cand_step[nj..].copy_from_slice(&self.y[..n]);
-                self.cand_step[..nj].copy_from_slice(&self.cand_lo[..nj]);
-                outcome.iterations += 1;
-            } else {
+            let o = self.solve_candidate(max_iterations);
+            outcome.iterations += o.iterations;
+            outcome.converged &= o.converged;
+            let value = self.exact_objective(&self.cand_step);
+            if value < best {
+                best = value;
+                self.step.copy_from_slice(&self.cand_step);
+                self.curvature_step = true;
+            }
+        }
+        outcome
+    }
+
+    /// The low-rank path's solve: over the step box into `step`, or with `candidate` over
+    /// the candidate box into `cand_step`, each with its own warm start.
+    fn solve_low_rank(&mut self, candidate: bool, max_iterations: usize) -> LsqOutcome {
+        // Taken out and put back so that the problem can borrow the rest (no allocation).
+        let (solver, step) = if candidate {
+            (&mut self.cand_low_rank, &mut self.cand_step)
+        } else {
+            (&mut self.low_rank, &mut self.step)
+        };
+        let (mut solver, mut step) = (std::mem::take(solver), std::mem::take(step));
+        let (lo, hi) = if candidate {
+            (&self.cand_lo, &self.cand_hi)
+        } else {
+            (&self.lo, &self.hi)
+        };
+        let outcome = solver.solve(&self.structured(lo, hi), &mut step, max_iterations);
+        if candidate {
+            (self.cand_low_rank, self.cand_step) = (solver, step);
+        } else {
+            (self.low_rank, self.step) = (solver, step);
+        }
+        outcome
+    }
+
+    /// The QP over the candidate box (`cand_lo..cand_hi`, the angles pinned) into
+    /// `cand_step`.
+    fn solve_candidate(&mut self, max_iterations: usize) -> LsqOutcome {
+        let (nj, n, dim) = (self.joints, self.thrusters, self.dim());
+        match self.path {
+            PredictorPath::LowRank => self.solve_low_rank(true, max_iterations),
+            PredictorPath::Dense => {
+                // The thrusts for these angles, unless one leaves its box.
+                self.y[n..].copy_from_slice(&self.cand_lo[..nj]);
+                if self.thrusts_fit() {
+                    self.cand_step[nj..].copy_from_slice(&self.y[..n]);
+                    self.cand_step[..nj].copy_from_slice(&self.cand_lo[..nj]);
+                    return LsqOutcome {
+                        iterations: 1,
+                        converged: true,
+                    };
+                }
                 self.form_m();
                 let problem = LsqProblem {
                     rows: dim,
@@ -664,20 +823,10 @@ impl Predictor {
                     lo: &self.cand_lo,
                     hi: &self.cand_hi,
                 };
-                let o = self
-                    .cand_lsq
-                    .solve(&problem, &mut self.cand_step, max_iterations);
-                outcome.iterations += o.iterations;
-                outcome.converged &= o.converged;
-            }
-            let value = self.exact_objective(&self.cand_step);
-            if value < best {
-                best = value;
-                self.step.copy_from_slice(&self.cand_step);
-                self.curvature_step = true;
+                self.cand_lsq
+                    .solve(&problem, &mut self.cand_step, max_iterations)
             }
         }
-        outcome
     }
 
     /// The QP objective with the exact Hessian at a step `dx`:
@@ -837,6 +986,7 @@ impl Predictor {
     pub fn forget_active_set(&mut self) {
         self.lsq.forget_active_set();
         self.angle_lsq.forget_active_set();
+        self.low_rank.forget_active_set();
     }
 }
 
@@ -845,7 +995,7 @@ impl Predictor {
 /// updated it; the trailing block after `to` is updated too (it becomes the Schur
 /// complement). The pivots must be positive (the callers guarantee it). Each entry
 /// receives its updates `-l_ip l_jp` in increasing `p`, as in the right-looking order.
-fn cholesky_columns(a: &mut [f64], dim: usize, from: usize, to: usize) {
+pub(crate) fn cholesky_columns(a: &mut [f64], dim: usize, from: usize, to: usize) {
     // The same loops with the size a compile-time constant, for the sizes worth it, so
     // that the compiler can unroll them and drop the bounds checks.
     match dim {
@@ -980,62 +1130,99 @@ mod tests {
         assert!((vm * d * vm.transpose() - m).norm() < 1e-12);
     }
 
-    /// karst with one of its aft thrusters on a third joint (a copy of the aft one): three
-    /// joints, step size 10, so the generic (not size-specialised) loops, and guesses with
-    /// several free joints. On random instances with rate boxes from tight to wide (some
-    /// joints held, some free) the dense step has the Clarabel reference's objective (or lower, for a
-    /// negative-curvature step) and lies in the step box.
-    #[test]
-    fn three_joints_match_clarabel() {
-        let path = concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../../scenarios/robots/karst.toml"
-        );
-        let mut robot = Robot::from_file(path).expect("karst loads");
-        robot.joints.push(robot.joints[1].clone());
-        let last = robot.mounts.len() - 1;
-        robot.mounts[last].joint = Some(2);
-        let (nj, n) = (robot.joint_count(), robot.thruster_count());
-        let thrust_box = [robot.thruster.min_thrust_n(), robot.thruster.max_thrust_n()];
-        let mut rng = crate::lsq::tests::Rng::new(7);
-        let mut held = 0;
-        for case in 0..200 {
+    /// A random linearisation point of `robot` with a random rate box (tens of joints'
+    /// worth of instances hold some joints and thrusts at their bounds).
+    struct RandomPoint {
+        alpha: Vec<f64>,
+        forces: Vec<f64>,
+        lambda: Vector6<f64>,
+        w: Vector6<f64>,
+        lo: Vec<f64>,
+        hi: Vec<f64>,
+    }
+
+    impl RandomPoint {
+        /// Thrusts up to `reach` of their box, demands up to `demand` (N, N m / 10).
+        fn new(robot: &Robot, rng: &mut crate::lsq::tests::Rng, reach: f64, demand: f64) -> Self {
+            let n = robot.thruster_count();
+            let thrust_box = [robot.thruster.min_thrust_n(), robot.thruster.max_thrust_n()];
             let alpha: Vec<f64> = robot
                 .joints
                 .iter()
                 .map(|j| rng.uniform(j.min_rad, j.max_rad))
                 .collect();
-            let forces: Vec<f64> = (0..n)
-                .map(|_| rng.uniform(0.5 * thrust_box[0], 0.5 * thrust_box[1]))
+            let forces = (0..n)
+                .map(|_| rng.uniform(reach * thrust_box[0], reach * thrust_box[1]))
                 .collect();
             let lambda = Vector6::from_fn(|_, _| rng.uniform(-20.0, 20.0));
-            let w =
-                Vector6::from_fn(|k, _| rng.uniform(-1.0, 1.0) * if k < 3 { 30.0 } else { 3.0 });
+            let w = Vector6::from_fn(|k, _| {
+                rng.uniform(-1.0, 1.0) * if k < 3 { demand } else { 0.1 * demand }
+            });
             let rate = rng.uniform(0.001, 0.5);
-            let lo: Vec<f64> = robot
+            let (lo, hi) = robot
                 .joints
                 .iter()
                 .zip(&alpha)
-                .map(|(j, a)| (j.min_rad - a).max(-rate))
-                .collect();
-            let hi: Vec<f64> = robot
-                .joints
-                .iter()
-                .zip(&alpha)
-                .map(|(j, a)| (j.max_rad - a).min(rate))
-                .collect();
-            let at = Linearisation {
-                alpha_rad: &alpha,
-                forces_n: &forces,
-                multipliers: &lambda,
-                wrench: &w,
-                dalpha_lo: &lo,
-                dalpha_hi: &hi,
-                thrust_box_n: thrust_box,
+                .map(|(j, a)| ((j.min_rad - a).max(-rate), (j.max_rad - a).min(rate)))
+                .unzip();
+            Self {
+                alpha,
+                forces,
+                lambda,
+                w,
+                lo,
+                hi,
+            }
+        }
+
+        /// The point with the slack weight capped by `multiplier_limit`.
+        fn at(&self, robot: &Robot, multiplier_limit: f64) -> Linearisation<'_> {
+            Linearisation {
+                alpha_rad: &self.alpha,
+                forces_n: &self.forces,
+                multipliers: &self.lambda,
+                wrench: &self.w,
+                dalpha_lo: &self.lo,
+                dalpha_hi: &self.hi,
+                thrust_box_n: [robot.thruster.min_thrust_n(), robot.thruster.max_thrust_n()],
                 slack_weight: 1e6,
                 min_eigenvalue: 1e-3,
-                multiplier_limit: 100.0,
-            };
+                multiplier_limit,
+            }
+        }
+    }
+
+    fn karst() -> Robot {
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../scenarios/robots/karst.toml"
+        );
+        Robot::from_file(path).expect("karst loads")
+    }
+
+    /// Karst with its last thruster on a third joint (a copy of the second).
+    fn karst_three_joints() -> Robot {
+        let mut robot = karst();
+        robot.joints.push(robot.joints[1].clone());
+        let last = robot.mounts.len() - 1;
+        robot.mounts[last].joint = Some(2);
+        robot
+    }
+
+    /// Karst with one of its aft thrusters on a third joint (a copy of the aft one): three
+    /// joints, step size 10, so the generic (not size-specialised) loops, and guesses with
+    /// several free joints. On random instances with rate boxes from tight to wide (some
+    /// joints held, some free) the dense step has the Clarabel reference's objective (or
+    /// lower, for a negative-curvature step) and lies in the step box.
+    #[test]
+    fn three_joints_match_clarabel() {
+        let robot = karst_three_joints();
+        let nj = robot.joint_count();
+        let mut rng = crate::lsq::tests::Rng::new(7);
+        let mut held = 0;
+        for case in 0..200 {
+            let point = RandomPoint::new(&robot, &mut rng, 0.5, 30.0);
+            let at = point.at(&robot, 100.0);
             let mut dense = Predictor::new(&robot);
             dense.build(&robot, &at);
             assert!(dense.solve(100).converged, "case {case}");
@@ -1061,6 +1248,93 @@ mod tests {
         }
         // The instances do exercise held joints.
         assert!(held > 20, "{held}");
+    }
+
+    /// The low-rank path solves the same QP as the dense one: the same Schur complement
+    /// and shift, the same optimal objective (the QP is strictly convex, so the same step)
+    /// and multipliers, on karst, a 3-joint robot and modular robots up to 16 joints, with
+    /// thrusts and joints at their bounds in many instances and negative curvature (the
+    /// candidate steps tried) in some.
+    #[test]
+    fn low_rank_path_matches_dense() {
+        let robots = [
+            karst(),
+            karst_three_joints(),
+            rauv_geometry::ModularSpec::new(16, 4)
+                .build(karst().thruster)
+                .unwrap(),
+            rauv_geometry::ModularSpec::new(32, 16)
+                .build(karst().thruster)
+                .unwrap(),
+        ];
+        let mut rng = crate::lsq::tests::Rng::new(11);
+        let (mut thrust_held, mut joint_held, mut curvature, mut convexified) = (0, 0, 0, 0);
+        for robot in &robots {
+            let (nj, n) = (robot.joint_count(), robot.thruster_count());
+            let mut dense = Predictor::with_path(robot, PredictorPath::Dense);
+            let mut low = Predictor::with_path(robot, PredictorPath::LowRank);
+            for case in 0..150 {
+                // Thrusts near their limits, demands beyond the attainable set and a slack
+                // weight that insists on them in some.
+                let reach = if case % 2 == 0 { 0.5 } else { 0.95 };
+                let demand = rng.uniform(1.0, 20.0) * n as f64;
+                let limit = if case % 3 == 0 { 100.0 } else { 1e5 };
+                let point = RandomPoint::new(robot, &mut rng, reach, demand);
+                let at = point.at(robot, limit);
+                dense.build(robot, &at);
+                low.build(robot, &at);
+                let scale = dense.schur.iter().fold(1.0, |m: f64, v| m.max(v.abs()));
+                for (d, l) in dense.schur_complement().iter().zip(low.schur_complement()) {
+                    assert!(
+                        (d - l).abs() <= 1e-9 * scale,
+                        "{n}/{nj} case {case}: S {d} vs {l}"
+                    );
+                }
+                assert_eq!(
+                    dense.convexified(),
+                    low.convexified(),
+                    "{n}/{nj} case {case}"
+                );
+                assert!((dense.hessian_shift() - low.hessian_shift()).abs() <= 1e-9 * scale);
+                assert!(dense.solve(200).converged && low.solve(200).converged);
+                let (vd, vl) = (
+                    dense.exact_objective(dense.step()),
+                    dense.exact_objective(low.step()),
+                );
+                assert!(
+                    (vd - vl).abs() <= 1e-9 * (1.0 + vd.abs()),
+                    "{n}/{nj} case {case}: {vd} vs {vl}"
+                );
+                for (k, d) in low.step().iter().enumerate() {
+                    assert!(
+                        low.lo[k] <= *d && *d <= low.hi[k],
+                        "{n}/{nj} case {case}: {k}"
+                    );
+                }
+                let gap = (dense.multipliers() - low.multipliers()).norm();
+                assert!(
+                    gap <= 1e-5 * (1.0 + dense.multipliers().norm()),
+                    "{n}/{nj} case {case}: multipliers {gap}"
+                );
+                let at_bound = |k: usize| low.step()[k] == low.lo[k] || low.step()[k] == low.hi[k];
+                thrust_held += usize::from((nj..nj + n).any(at_bound));
+                joint_held += usize::from((0..nj).any(at_bound));
+                // Where the exact S has negative curvature both paths try the candidate
+                // steps (a tie between a candidate and the convexified step may go
+                // either way: the objectives above agree).
+                curvature += usize::from(low.curvature < 0.0);
+                convexified += usize::from(low.convexified());
+            }
+        }
+        // The instances exercise every branch of the active-set method.
+        assert!(
+            thrust_held > 100 && joint_held > 100,
+            "{thrust_held} {joint_held}"
+        );
+        assert!(
+            curvature > 50 && convexified > 50,
+            "{curvature} {convexified}"
+        );
     }
 
     #[test]
