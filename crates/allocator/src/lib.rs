@@ -61,7 +61,6 @@ pub mod thrust_cost;
 mod allocator;
 mod error;
 pub mod predictor;
-mod predictor_low_rank;
 mod settings;
 mod supervisor;
 

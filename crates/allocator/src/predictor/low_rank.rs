@@ -28,34 +28,39 @@
 
 use nalgebra::{Cholesky, Matrix6, Vector6, U6};
 
+use super::kernels::cholesky_columns;
+use super::qp::StepQp;
 use crate::lsq::{project_start, step_free_variables, LsqOutcome, AT_LO, FREE};
-use crate::predictor::cholesky_columns;
 
 /// A bound is released only when its multiplier has the wrong sign by more than this
 /// fraction of the magnitude of the terms summed into it (their rounding scale).
 const MULTIPLIER_TOLERANCE: f64 = 1e-12;
 
-/// The predictor's QP in its structured form; steps in the `dx` order (angles, then
-/// thrusts).
+/// The predictor's QP with the angle block's diagonal raised by `shift` (0: exact) and
+/// the step box `lo..hi`; steps in the `dx` order (angles, then thrusts).
 #[derive(Clone, Copy, Debug)]
-pub(crate) struct StructuredQp<'a> {
-    /// Joint of each thruster.
-    pub joint_of: &'a [Option<usize>],
-    /// Columns of `A`, one per thruster, and of `J_alpha`, one per joint.
-    pub columns: &'a [Vector6<f64>],
-    pub jacobian: &'a [Vector6<f64>],
-    /// `e_i = H_{alpha_j F_i}`, one per thruster.
-    pub coupling: &'a [f64],
-    /// The diagonal of the Hessian's angle block (after convexification).
-    pub angle_curvature: &'a [f64],
-    /// `F_k`: the gradient of `||F||^2` is `2 F_k`.
-    pub forces: &'a [f64],
-    /// `r = w - A_k F_k` and the slack weight.
-    pub residual: Vector6<f64>,
-    pub rho: f64,
-    /// The step box.
+pub(super) struct StructuredQp<'a> {
+    pub qp: &'a StepQp,
+    pub shift: f64,
     pub lo: &'a [f64],
     pub hi: &'a [f64],
+}
+
+impl StructuredQp<'_> {
+    /// Columns of `A`, one per thruster.
+    fn columns(&self) -> &[Vector6<f64>] {
+        &self.qp.b_factor[..self.qp.thrusters]
+    }
+
+    /// Columns of `J_alpha`, one per joint.
+    fn jacobian(&self) -> &[Vector6<f64>] {
+        &self.qp.b_factor[self.qp.thrusters..]
+    }
+
+    /// The diagonal entry `j` of the angle block used.
+    fn angle_curvature(&self, j: usize) -> f64 {
+        self.qp.h_aa[j] + self.shift
+    }
 }
 
 /// Sums over the free thrusts on one joint.
@@ -80,7 +85,7 @@ struct Reduction {
 /// Active-set solver for [`StructuredQp`]s with a preallocated workspace (empty by
 /// default, which allocates nothing).
 #[derive(Clone, Debug, Default)]
-pub(crate) struct LowRankQp {
+pub(super) struct LowRankQp {
     /// Per variable: FREE, AT_LO or AT_HI. Kept between calls as the warm start.
     state: Vec<i8>,
     /// Gradient `T x + q` at the current point, and its rounding scale.
@@ -118,15 +123,14 @@ impl LowRankQp {
     /// `out`, column-major J x J: what [`crate::predictor`] convexifies. `None` when `N`
     /// is not positive definite (rounding only: it is `>= 2 I`).
     pub fn schur_complement(&mut self, p: &StructuredQp, out: &mut [f64]) -> Option<()> {
-        let nj = p.jacobian.len();
-        self.state.fill(FREE);
+        let nj = p.qp.joints;
+        // Every thrust free, whatever the warm start says (it is kept for `solve`).
         self.grad.fill(0.0);
         for (a, j) in self.free_angles.iter_mut().enumerate() {
             *j = a;
         }
-        self.reduce(p, nj)?;
+        self.reduce(p, nj, true)?;
         out.copy_from_slice(&self.s[..nj * nj]);
-        self.state.fill(FREE);
         Some(())
     }
 
@@ -190,26 +194,27 @@ impl LowRankQp {
 
     /// `grad = T x + q` and, per entry, the sum of the magnitudes of its terms.
     fn gradient(&mut self, p: &StructuredQp, x: &[f64]) {
-        let nj = p.jacobian.len();
+        let nj = p.qp.joints;
         let (angles, thrusts) = x.split_at(nj);
-        let mut made = -p.residual;
-        let mut made_scale = p.residual.norm();
-        for (b, &v) in p.jacobian.iter().chain(p.columns).zip(x) {
+        let mut made = -p.qp.r;
+        let mut made_scale = p.qp.r.norm();
+        for (b, &v) in p.jacobian().iter().chain(p.columns()).zip(x) {
             made += b * v;
             made_scale += b.norm() * v.abs();
         }
-        for (j, (b, &da)) in p.jacobian.iter().zip(angles).enumerate() {
-            let own = p.angle_curvature[j] * da;
-            self.grad[j] = own + p.rho * b.dot(&made);
-            self.scale[j] = own.abs() + p.rho * b.norm() * made_scale;
+        for (j, (b, &da)) in p.jacobian().iter().zip(angles).enumerate() {
+            let own = p.angle_curvature(j) * da;
+            self.grad[j] = own + p.qp.rho * b.dot(&made);
+            self.scale[j] = own.abs() + p.qp.rho * b.norm() * made_scale;
         }
-        for (i, (a, &f)) in p.columns.iter().zip(thrusts).enumerate() {
+        for (i, (a, &f)) in p.columns().iter().zip(thrusts).enumerate() {
             let k = nj + i;
-            let own = 2.0 * (f + p.forces[i]);
-            self.grad[k] = own + p.rho * a.dot(&made);
-            self.scale[k] = 2.0 * (f.abs() + p.forces[i].abs()) + p.rho * a.norm() * made_scale;
-            if let Some(j) = p.joint_of[i] {
-                let e = p.coupling[i];
+            let own = 2.0 * (f + p.qp.forces[i]);
+            self.grad[k] = own + p.qp.rho * a.dot(&made);
+            self.scale[k] =
+                2.0 * (f.abs() + p.qp.forces[i].abs()) + p.qp.rho * a.norm() * made_scale;
+            if let Some(j) = p.qp.joint_of[i] {
+                let e = p.qp.h_af[i];
                 self.grad[k] += e * angles[j];
                 self.grad[j] += e * f;
                 self.scale[k] += (e * angles[j]).abs();
@@ -221,7 +226,7 @@ impl LowRankQp {
     /// The subproblem's step from the current point (gradient in `grad`) into `dir`; `None`
     /// on a factorisation that fails (rounding only: the QP is strictly convex).
     fn direction(&mut self, p: &StructuredQp) -> Option<()> {
-        let (nj, n) = (p.jacobian.len(), p.columns.len());
+        let (nj, n) = (p.qp.joints, p.qp.thrusters);
         let mut f = 0;
         for j in 0..nj {
             if self.state[j] == FREE {
@@ -229,11 +234,11 @@ impl LowRankQp {
                 f += 1;
             }
         }
-        let Reduction { chol, gram, u } = self.reduce(p, f)?;
+        let Reduction { chol, gram, u } = self.reduce(p, f, false)?;
         // S d_a = -g_a + eta / 2 + rho Z^T u, by Cholesky in place.
         for a in 0..f {
             let j = self.free_angles[a];
-            self.rhs[a] = -self.grad[j] + 0.5 * self.sums[j].eta + p.rho * self.z[a].dot(&u);
+            self.rhs[a] = -self.grad[j] + 0.5 * self.sums[j].eta + p.qp.rho * self.z[a].dot(&u);
         }
         let s = &mut self.s[..f * f];
         cholesky_columns(s, f, 0, f);
@@ -255,21 +260,21 @@ impl LowRankQp {
         for (a, &da) in d.iter().enumerate() {
             let j = self.free_angles[a];
             self.dir[j] = da;
-            turned += p.jacobian[j] * da;
+            turned += p.jacobian()[j] * da;
             coupled += self.sums[j].m * da;
         }
         // d_F = 1/2 (y - rho A_s^T N^-1 A_s y), with A_s y = -u - sum m_j d_j - rho G J_f d_a.
-        let a_y = -u - coupled - gram * turned * p.rho;
+        let a_y = -u - coupled - gram * turned * p.qp.rho;
         let back = chol.solve(&a_y);
         for i in 0..n {
             let k = nj + i;
             self.dir[k] = if self.state[k] == FREE {
-                let a = &p.columns[i];
-                let mut y = -self.grad[k] - p.rho * a.dot(&turned);
-                if let Some(j) = p.joint_of[i] {
-                    y -= p.coupling[i] * self.dir[j];
+                let a = &p.columns()[i];
+                let mut y = -self.grad[k] - p.qp.rho * a.dot(&turned);
+                if let Some(j) = p.qp.joint_of[i] {
+                    y -= p.qp.h_af[i] * self.dir[j];
                 }
-                0.5 * (y - p.rho * a.dot(&back))
+                0.5 * (y - p.qp.rho * a.dot(&back))
             } else {
                 0.0
             };
@@ -277,23 +282,24 @@ impl LowRankQp {
         Some(())
     }
 
-    /// Over the free thrusts: the [`Reduction`] and the per-joint sums; for the first `f`
-    /// entries of `free_angles`, `Z` and `S` (f x f, column-major, in `s`).
-    fn reduce(&mut self, p: &StructuredQp, f: usize) -> Option<Reduction> {
-        let nj = p.jacobian.len();
+    /// Over the free thrusts (every thrust with `all_thrusts`): the [`Reduction`] and the
+    /// per-joint sums; for the first `f` entries of `free_angles`, `Z` and `S` (f x f,
+    /// column-major, in `s`).
+    fn reduce(&mut self, p: &StructuredQp, f: usize, all_thrusts: bool) -> Option<Reduction> {
+        let nj = p.qp.joints;
         self.sums.fill(JointSums::default());
         let mut gram = Matrix6::zeros();
         let mut u = Vector6::zeros();
-        for (i, a) in p.columns.iter().enumerate() {
+        for (i, a) in p.columns().iter().enumerate() {
             let k = nj + i;
-            if self.state[k] != FREE {
+            if !all_thrusts && self.state[k] != FREE {
                 continue;
             }
             gram.syger(1.0, a, a, 1.0);
             let g = self.grad[k];
             u += a * g;
-            if let Some(j) = p.joint_of[i] {
-                let e = p.coupling[i];
+            if let Some(j) = p.qp.joint_of[i] {
+                let e = p.qp.h_af[i];
                 let sums = &mut self.sums[j];
                 sums.m += a * e;
                 sums.eps += e * e;
@@ -302,18 +308,18 @@ impl LowRankQp {
         }
         // `syger` fills the lower triangle only.
         gram.fill_upper_triangle_with_lower_triangle();
-        let chol = (Matrix6::identity() * 2.0 + gram * p.rho).cholesky()?;
+        let chol = (Matrix6::identity() * 2.0 + gram * p.qp.rho).cholesky()?;
         for a in 0..f {
             let j = self.free_angles[a];
-            self.z[a] = chol.solve(&(p.jacobian[j] - self.sums[j].m * 0.5));
+            self.z[a] = chol.solve(&(p.jacobian()[j] - self.sums[j].m * 0.5));
         }
         for a in 0..f {
             let j = self.free_angles[a];
-            let pj = p.jacobian[j] - self.sums[j].m * 0.5;
+            let pj = p.jacobian()[j] - self.sums[j].m * 0.5;
             for b in 0..f {
-                self.s[b * f + a] = 2.0 * p.rho * pj.dot(&self.z[b]);
+                self.s[b * f + a] = 2.0 * p.qp.rho * pj.dot(&self.z[b]);
             }
-            self.s[a * f + a] += p.angle_curvature[j] - 0.5 * self.sums[j].eps;
+            self.s[a * f + a] += p.angle_curvature(j) - 0.5 * self.sums[j].eps;
         }
         Some(Reduction { chol, gram, u })
     }
