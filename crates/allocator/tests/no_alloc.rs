@@ -79,12 +79,16 @@ fn steps_allocate_nothing_in_any_mode() {
     }
 }
 
-/// A modular robot large enough for the corrector's low-rank path (in the main, pinned and
-/// supervisor correctors alike): no step allocates in any mode.
+/// A modular robot large enough for the corrector's and the predictor's low-rank paths (in
+/// the main, pinned and supervisor correctors alike): no step allocates in any mode.
 #[test]
 fn low_rank_steps_allocate_nothing_in_any_mode() {
-    use rauv_allocator::corrector::LOW_RANK_MIN_THRUSTERS;
+    use rauv_allocator::corrector::{CorrectorPath, LOW_RANK_MIN_THRUSTERS};
+    use rauv_allocator::predictor::PredictorPath;
     let n = 2 * LOW_RANK_MIN_THRUSTERS;
+    // Both solvers' low-rank paths are the ones exercised.
+    assert_eq!(CorrectorPath::for_size(n), CorrectorPath::LowRank);
+    assert_eq!(PredictorPath::for_size(n, 4), PredictorPath::LowRank);
     let robot = rauv_geometry::ModularSpec::new(n, 4)
         .build(common::karst().thruster)
         .expect("modular robot builds");
