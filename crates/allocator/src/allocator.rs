@@ -240,8 +240,10 @@ enum QpSolver {
 }
 
 impl Allocator {
-    /// Validates `settings`, allocates every buffer and starts at the paper's initial
-    /// guess: each joint at its lower limit (45/45 on karst), `F = 0`, `lambda = 0`.
+    /// Validates `settings`, allocates every buffer and starts with each joint at its
+    /// reference angle ([`rauv_geometry::Joint::reference_rad`]: 45/45 on karst, the
+    /// paper's initial guess; 0 for an azimuth rather than its -180 deg limit), `F = 0`,
+    /// `lambda = 0`. [`Allocator::reset`] starts anywhere else.
     ///
     /// # Errors
     /// [`ConfigError`] for an invalid setting or a thruster model whose thrust range does
@@ -253,7 +255,7 @@ impl Allocator {
             return Err(ConfigError::ThrustRange { min_n, max_n });
         }
         let (nj, n) = (robot.joint_count(), robot.thruster_count());
-        let alpha: Vec<f64> = robot.joints.iter().map(|j| j.min_rad).collect();
+        let alpha: Vec<f64> = robot.joints.iter().map(|j| j.reference_rad).collect();
         let thrust_weights = vec![settings.thrust_weight; n];
         let corrector = Corrector::new(n, &thrust_weights, &settings.wrench_weights);
         let columns: Vec<ColumnDerivatives> = (0..n).map(|i| robot.column(i, &alpha)).collect();

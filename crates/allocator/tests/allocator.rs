@@ -306,6 +306,38 @@ fn dynamic_beats_fixed_90_90_on_surge() {
     );
 }
 
+/// A new allocator starts at the joints' reference angles, not at their lower limits:
+/// karst's 45/45 (both at once), tilt3's 0/0/0 (limits -90 deg), in every mode; the first
+/// step of `fixed` mode (no target set) stays there.
+#[test]
+fn a_new_allocator_starts_at_the_reference_angles() {
+    // On tilt3 the reference is not the lower limit, so the test tells them apart.
+    assert!(common::tilt3()
+        .joints
+        .iter()
+        .all(|j| j.reference_rad > j.min_rad));
+    for robot in [karst(), common::tilt3()] {
+        let reference: Vec<f64> = robot.joints.iter().map(|j| j.reference_rad).collect();
+        for mode in Mode::ALL {
+            let alloc = allocator(&robot, mode);
+            assert_eq!(
+                alloc.alpha_rad(),
+                reference.as_slice(),
+                "{} {mode}",
+                robot.name
+            );
+        }
+        let mut fixed = allocator(&robot, Mode::Fixed);
+        let w = Vector6::new(1.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+        assert_eq!(
+            fixed.step(&w).unwrap().alpha_rad,
+            reference,
+            "{}",
+            robot.name
+        );
+    }
+}
+
 /// Fixed mode moves toward a scheduled target at exactly the rate limit, then holds it.
 #[test]
 fn fixed_mode_follows_its_target_at_the_rate_limit() {
