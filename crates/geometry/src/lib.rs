@@ -52,4 +52,6 @@ pub use error::{GeometryError, ThrusterError};
 pub use modular::ModularSpec;
 pub use robot::{ColumnDerivatives, Joint, Mount, Pose, Robot};
 pub use thruster::{DeadZone, TableRow, ThrusterModel};
-pub use toml_text::{parse_toml, read_text_file, toml_error_line, MAX_TEXT_FILE_BYTES};
+pub use toml_text::{
+    parse_toml, read_text_file, read_text_file_up_to, toml_error_line, MAX_TEXT_FILE_BYTES,
+};

@@ -13,15 +13,21 @@ pub const MAX_TEXT_FILE_BYTES: u64 = 16 << 20;
 
 /// Reads a UTF-8 text file of at most [`MAX_TEXT_FILE_BYTES`]; the error is one line.
 pub fn read_text_file(path: &Path) -> Result<String, String> {
+    read_text_file_up_to(path, MAX_TEXT_FILE_BYTES)
+}
+
+/// Reads a UTF-8 text file of at most `max_bytes` (reading stops there, so a device or a
+/// huge file cannot fill memory); the error is one line.
+pub fn read_text_file_up_to(path: &Path, max_bytes: u64) -> Result<String, String> {
     let file = std::fs::File::open(path).map_err(|e| e.to_string())?;
     let mut bytes = Vec::new();
-    file.take(MAX_TEXT_FILE_BYTES + 1)
+    file.take(max_bytes + 1)
         .read_to_end(&mut bytes)
         .map_err(|e| e.to_string())?;
-    if bytes.len() as u64 > MAX_TEXT_FILE_BYTES {
+    if bytes.len() as u64 > max_bytes {
         return Err(format!(
             "larger than {} MiB: not a rauv input file",
-            MAX_TEXT_FILE_BYTES >> 20
+            max_bytes >> 20
         ));
     }
     String::from_utf8(bytes).map_err(|_| "not UTF-8 text".to_string())
@@ -128,6 +134,19 @@ mod one_kind_tests {
 mod tests {
     use super::*;
     use serde::Deserialize;
+
+    /// Reading stops at the cap, so an endless device is refused, not read.
+    #[test]
+    fn reading_stops_at_the_cap() {
+        let message = read_text_file_up_to(Path::new("/dev/zero"), 1 << 20).unwrap_err();
+        assert_eq!(message, "larger than 1 MiB: not a rauv input file");
+        let dir = std::env::temp_dir().join(format!("rauv-cap-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("small.txt");
+        std::fs::write(&path, "x".repeat(1 << 20)).unwrap();
+        assert_eq!(read_text_file_up_to(&path, 1 << 20).unwrap().len(), 1 << 20);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 
     #[derive(Debug, Deserialize, Serialize, PartialEq)]
     #[serde(deny_unknown_fields)]

@@ -4,7 +4,14 @@
 
 use std::path::Path;
 
+use rauv_geometry::read_text_file_up_to;
+
 use crate::error::SimError;
+
+/// Largest CSV file [`Log::read_csv`] reads (bytes): a case's CSV takes about 620 bytes a
+/// sample, so 256 MiB is a 12-hour mission at 0.1 s, and a mistaken path (`/dev/zero`, a
+/// disk image) stops there instead of filling memory.
+pub const MAX_LOG_FILE_BYTES: u64 = 256 << 20;
 
 /// A table of named `f64` columns, one row per sample.
 ///
@@ -77,12 +84,14 @@ impl Log {
     }
 
     /// Reads a CSV file as [`Log::write_csv`] writes it: a header of distinct column names,
-    /// then one line of numbers per row, each with one value per column.
+    /// then one line of numbers per row, each with one value per column; UTF-8, at most
+    /// [`MAX_LOG_FILE_BYTES`].
     pub fn read_csv(path: &Path) -> Result<Self, SimError> {
-        let text = std::fs::read_to_string(path).map_err(|e| SimError::Io {
-            path: path.to_path_buf(),
-            message: e.to_string(),
-        })?;
+        let text =
+            read_text_file_up_to(path, MAX_LOG_FILE_BYTES).map_err(|message| SimError::Io {
+                path: path.to_path_buf(),
+                message,
+            })?;
         let fail = |line: usize, message: String| SimError::Csv {
             path: path.to_path_buf(),
             line,
@@ -210,6 +219,10 @@ mod tests {
             assert!(message.ends_with(expected), "{message}");
             assert!(message.contains("a.csv"), "{message}");
         }
+        // Bytes that are not text (a binary file given by mistake).
+        std::fs::write(&path, [0xff, 0xfe, 0x00, 0x81]).unwrap();
+        let message = Log::read_csv(&path).unwrap_err().to_string();
+        assert!(message.ends_with("a.csv: not UTF-8 text"), "{message}");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
