@@ -9,7 +9,7 @@ use crate::error::{AllocError, ConfigError};
 use crate::lsq::LsqOutcome;
 use crate::predictor::{Linearisation, Predictor};
 use crate::settings::{DeadZoneSearch, Mode, Objective, RunContext, Settings};
-use crate::supervisor::{fill_matrix, regularised_gram, Plan, Supervisor};
+use crate::supervisor::{fill_matrix, regularised_gram, travel_step, Plan, Supervisor};
 use crate::thrust_cost::{BranchAndBound, PowerModel, SearchOutcome};
 
 /// Rows of a wrench.
@@ -505,14 +505,8 @@ impl Allocator {
         };
         for (j, joint) in self.robot.joints.iter().enumerate() {
             let limit = joint.rate_max_rad_s * self.run.dt_s;
-            let gap = target[j] - self.alpha[j];
-            // The target itself once within reach (`a + (t - a)` need not round to `t`).
-            let reached = if gap.abs() <= limit {
-                target[j]
-            } else {
-                self.alpha[j] + limit.copysign(gap)
-            };
-            self.alpha_new[j] = reached.clamp(joint.min_rad, joint.max_rad);
+            let joint_box = [joint.min_rad, joint.max_rad];
+            self.alpha_new[j] = travel_step(self.alpha[j], target[j], limit, joint_box);
         }
     }
 

@@ -294,6 +294,9 @@ pub(crate) struct Supervisor {
     /// before any demand).
     sigma: [f64; PACKED],
     sigma_factor: Matrix6<f64>,
+    /// `sigma_factor` is that of this sample's `sigma`: it is factored only when a cost at
+    /// off-grid angles is needed (a refined step, a decision), not in every sample.
+    sigma_factored: bool,
     /// The direction floor's demand power per direction, and the most it may cost.
     floor_power: f64,
     floor_cap: f64,
@@ -308,6 +311,10 @@ pub(crate) struct Supervisor {
     /// [`Supervisor::accepts`]).
     here: Option<Factor>,
     rate_rad_s: Vec<f64>,
+    /// Per joint: the most it moves in one sample (rad) and its limits, as the allocator
+    /// moves it while travelling ([`travel_step`]).
+    step_limit_rad: Vec<f64>,
+    joint_box_rad: Vec<[f64; 2]>,
     inv_thrust_sq: f64,
     inv_wrench_sq: [f64; WRENCH],
     // Exact check at the mean demand.
@@ -392,6 +399,7 @@ impl Supervisor {
             },
             sigma: [0.0; PACKED],
             sigma_factor: Matrix6::zeros(),
+            sigma_factored: false,
             floor_power: 0.0,
             floor_cap: 0.0,
             cursor: 0,
@@ -401,6 +409,16 @@ impl Supervisor {
             travelling: false,
             here: None,
             rate_rad_s: robot.joints.iter().map(|j| j.rate_max_rad_s).collect(),
+            step_limit_rad: robot
+                .joints
+                .iter()
+                .map(|j| j.rate_max_rad_s * dt_s)
+                .collect(),
+            joint_box_rad: robot
+                .joints
+                .iter()
+                .map(|j| [j.min_rad, j.max_rad])
+                .collect(),
             inv_thrust_sq,
             inv_wrench_sq,
             corrector: Corrector::new(
@@ -480,20 +498,6 @@ impl Supervisor {
         columns: &[ColumnDerivatives],
     ) -> (Plan, bool) {
         self.window.observe(wrench);
-        self.sigma = self.window.second_packed();
-        // Every direction gets a small share of the demand's power, so that a configuration
-        // which cannot make some direction at all is priced for the demands the window has
-        // not seen lately (singularity avoidance in the units of the cost). Like any demand
-        // while the joints travel, that share is priced at most `multiplier_limit` per unit.
-        let trace: f64 = DIAGONAL.iter().map(|&k| self.sigma[k]).sum();
-        self.floor_power = self.settings.direction_floor * trace / WRENCH as f64;
-        self.floor_cap = WRENCH as f64 * self.multiplier_limit * self.floor_power.sqrt();
-        for k in DIAGONAL {
-            self.sigma[k] += self.floor_power;
-        }
-        self.sigma_factor = unpack(&self.sigma)
-            .cholesky()
-            .map_or_else(Matrix6::zeros, |c| c.unpack());
         if self.travelling {
             let arrived = alpha.iter().zip(&self.target).all(|(a, t)| a == t);
             if arrived {
@@ -507,14 +511,21 @@ impl Supervisor {
             self.settings.scan_points_per_step.min(len)
         };
         let end = (self.cursor + budget).min(len);
-        let (floor, cap) = (self.floor_power, self.floor_cap);
-        let points = self.map.prices[self.cursor..end]
-            .iter()
-            .zip(&self.map.traces[self.cursor..end]);
-        for (k, (price, trace)) in (self.cursor..end).zip(points) {
-            let cost = capped_floor(dot(price, &self.sigma), *trace, floor, cap);
-            if self.best.is_none_or(|(_, c)| cost < c) {
-                self.best = Some((k, cost));
+        // A sweep that ends while the joints still travel is thrown away (no decision is
+        // taken while travelling), so its points need not be priced; the cursor moves on
+        // as if they were, and `sigma` is used only in samples that do not travel.
+        let samples_left = (len - end).div_ceil(budget);
+        if !(self.travelling && self.travelling_after(alpha, samples_left)) {
+            self.update_sigma();
+            let (floor, cap) = (self.floor_power, self.floor_cap);
+            let points = self.map.prices[self.cursor..end]
+                .iter()
+                .zip(&self.map.traces[self.cursor..end]);
+            for (k, (price, trace)) in (self.cursor..end).zip(points) {
+                let cost = capped_floor(dot(price, &self.sigma), *trace, floor, cap);
+                if self.best.is_none_or(|(_, c)| cost < c) {
+                    self.best = Some((k, cost));
+                }
             }
         }
         let swept = end == len;
@@ -540,6 +551,50 @@ impl Supervisor {
             Plan::Refine
         };
         (plan, moved)
+    }
+
+    /// This sample's second moment with the direction floor, packed, and the floor's power
+    /// and cap (see [`Supervisor::plan`]); its factor is left to
+    /// [`Supervisor::factor_sigma`].
+    fn update_sigma(&mut self) {
+        self.sigma = self.window.second_packed();
+        // Every direction gets a small share of the demand's power, so that a configuration
+        // which cannot make some direction at all is priced for the demands the window has
+        // not seen lately (singularity avoidance in the units of the cost). Like any demand
+        // while the joints travel, that share is priced at most `multiplier_limit` per unit.
+        let trace: f64 = DIAGONAL.iter().map(|&k| self.sigma[k]).sum();
+        self.floor_power = self.settings.direction_floor * trace / WRENCH as f64;
+        self.floor_cap = WRENCH as f64 * self.multiplier_limit * self.floor_power.sqrt();
+        for k in DIAGONAL {
+            self.sigma[k] += self.floor_power;
+        }
+        self.sigma_factored = false;
+    }
+
+    /// The lower Cholesky factor of this sample's `sigma` into `sigma_factor`, once.
+    fn factor_sigma(&mut self) {
+        if !self.sigma_factored {
+            self.sigma_factor = unpack(&self.sigma)
+                .cholesky()
+                .map_or_else(Matrix6::zeros, |c| c.unpack());
+            self.sigma_factored = true;
+        }
+    }
+
+    /// Whether joints travelling from `alpha` are still short of the target after `samples`
+    /// more moves of [`travel_step`] (this sample's included).
+    fn travelling_after(&self, alpha: &[f64], samples: usize) -> bool {
+        alpha.iter().enumerate().any(|(j, &start)| {
+            let reached = (0..samples).fold(start, |a, _| {
+                travel_step(
+                    a,
+                    self.target[j],
+                    self.step_limit_rad[j],
+                    self.joint_box_rad[j],
+                )
+            });
+            reached != self.target[j]
+        })
     }
 
     /// The regime's cost at grid point `k`.
@@ -580,6 +635,7 @@ impl Supervisor {
         columns: &[ColumnDerivatives],
         proposed: &[ColumnDerivatives],
     ) -> bool {
+        self.factor_sigma();
         let Some(here) = self.factor_here(columns) else {
             return false;
         };
@@ -616,6 +672,7 @@ impl Supervisor {
         if travel_s == 0.0 || travel_s >= horizon {
             return false;
         }
+        self.factor_sigma();
         let Some(here) = self.factor_here(columns) else {
             return false;
         };
@@ -683,6 +740,18 @@ impl Supervisor {
         );
         (self.corrector.objective(&self.forces) - bound).max(0.0)
     }
+}
+
+/// One sample's move of a joint at `alpha` toward `target` at most `limit` (rad), within
+/// `[min, max]`: the target itself once within reach (`a + (t - a)` need not round to `t`).
+pub(crate) fn travel_step(alpha: f64, target: f64, limit: f64, [min, max]: [f64; 2]) -> f64 {
+    let gap = target - alpha;
+    let reached = if gap.abs() <= limit {
+        target
+    } else {
+        alpha + limit.copysign(gap)
+    };
+    reached.clamp(min, max)
 }
 
 /// Copies the columns of A into a column-major 6 x n slice.
