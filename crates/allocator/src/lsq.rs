@@ -174,6 +174,60 @@ pub struct BoxLsq {
     /// `M^T (M x - b)` at the last solution; `grad_len` entries valid.
     grad: Vec<f64>,
     grad_len: usize,
+    /// The last factorisation, reused when the next one has the same input.
+    last: Factorisation,
+}
+
+/// What [`BoxLsq::factor`] made from its input, `M` (bit for bit) and the column order
+/// `perm` with `n_free` free columns: `R` before any active-set update, the column order
+/// and basic count after the rank decisions, the column norms, and the Householder
+/// reflectors that make `Q^T b` from any `b`. The same input gives the same output, so a
+/// solve with an unchanged `M` and start working set (a re-solve at the same angles: the
+/// travel's price cap, the dead zone's candidates, held angles) skips the QR.
+#[derive(Clone, Debug)]
+struct Factorisation {
+    /// `(rows, cols)` of the input; `(0, 0)` when there is none.
+    shape: (usize, usize),
+    m: Vec<f64>,
+    perm_in: Vec<usize>,
+    n_free: usize,
+    r: Vec<f64>,
+    perm: Vec<usize>,
+    n_basic: usize,
+    colnorm: Vec<f64>,
+    /// Reflector of column position `k`, `I - tau v v^T` on rows `k..end` (`v` stored at
+    /// rows `k..end` of column `k`), or `None` for a zero column.
+    reflectors: Vec<Option<(f64, usize)>>,
+    v: Vec<f64>,
+}
+
+impl Factorisation {
+    fn new(max_rows: usize, max_cols: usize) -> Self {
+        Self {
+            shape: (0, 0),
+            m: vec![0.0; max_rows * max_cols],
+            perm_in: vec![0; max_cols],
+            n_free: 0,
+            r: vec![0.0; max_rows * max_cols],
+            perm: vec![0; max_cols],
+            n_basic: 0,
+            colnorm: vec![0.0; max_cols],
+            reflectors: vec![None; max_cols],
+            v: vec![0.0; max_rows * max_cols],
+        }
+    }
+
+    /// Whether `m`, `perm` and `n_free` are, bit for bit, the input of this factorisation.
+    fn made_from(&self, p: &LsqProblem, perm: &[usize], n_free: usize) -> bool {
+        let size = p.rows * p.cols;
+        self.shape == (p.rows, p.cols)
+            && self.n_free == n_free
+            && self.perm_in[..p.cols] == *perm
+            && self.m[..size]
+                .iter()
+                .zip(p.m)
+                .all(|(a, b)| a.to_bits() == b.to_bits())
+    }
 }
 
 impl BoxLsq {
@@ -208,6 +262,7 @@ impl BoxLsq {
             diag_inv: vec![0.0; max_cols],
             grad: vec![0.0; max_cols],
             grad_len: 0,
+            last: Factorisation::new(max_rows, max_cols),
         })
     }
 
@@ -371,8 +426,42 @@ impl BoxLsq {
     /// Householder QR of the columns of `M` in the order `perm`, with `Q^T b`. The first
     /// `n_free` columns are free; each of them whose part orthogonal to the basic columns
     /// before it is negligible is moved behind the free ones (it is held), so the basic
-    /// columns come first with a non-singular triangle.
+    /// columns come first with a non-singular triangle. The QR of the last call is reused
+    /// when its input was the same (see [`Factorisation`]).
     fn factor(&mut self, p: &LsqProblem, n_free: usize) {
+        let (rows, cols) = (p.rows, p.cols);
+        let size = rows * cols;
+        if self.last.made_from(p, &self.perm[..cols], n_free) {
+            self.r[..size].copy_from_slice(&self.last.r[..size]);
+            self.perm[..cols].copy_from_slice(&self.last.perm[..cols]);
+            self.colnorm[..cols].copy_from_slice(&self.last.colnorm[..cols]);
+            self.n_basic = self.last.n_basic;
+        } else {
+            let last = &mut self.last;
+            last.shape = (rows, cols);
+            last.m[..size].copy_from_slice(p.m);
+            last.perm_in[..cols].copy_from_slice(&self.perm[..cols]);
+            last.n_free = n_free;
+            self.factor_columns(p, n_free);
+            let last = &mut self.last;
+            last.r[..size].copy_from_slice(&self.r[..size]);
+            last.perm[..cols].copy_from_slice(&self.perm[..cols]);
+            last.colnorm[..cols].copy_from_slice(&self.colnorm[..cols]);
+            last.n_basic = self.n_basic;
+        }
+        // `Q^T b`: the reflectors in their order, as if applied alongside the columns.
+        self.qtb[..rows].copy_from_slice(p.b);
+        for (k, reflector) in self.last.reflectors[..rows.min(cols)].iter().enumerate() {
+            if let Some((tau, end)) = *reflector {
+                let v = &self.last.v[k * rows + k..k * rows + end];
+                reflect(v, tau, &mut self.qtb[k..end]);
+            }
+        }
+    }
+
+    /// The QR of [`BoxLsq::factor`], without `Q^T b`: `R`, the column order and the
+    /// reflectors (into `last`).
+    fn factor_columns(&mut self, p: &LsqProblem, n_free: usize) {
         let (rows, cols) = (p.rows, p.cols);
         for q in 0..cols {
             let var = self.perm[q];
@@ -384,7 +473,6 @@ impl BoxLsq {
                 .map_or(0, |last| last + 1);
             self.colnorm[var] = norm(&col[..self.extent[q]]);
         }
-        self.qtb[..rows].copy_from_slice(p.b);
         let mut undecided_end = n_free;
         self.n_basic = 0;
         let mut k = 0;
@@ -407,10 +495,12 @@ impl BoxLsq {
     }
 
     /// Reflects column `k` (rows `k..end`, norm `s`; zero below `end`) onto `R[k, k]`
-    /// and applies the same reflection to the columns after it and to `Q^T b`. The
-    /// reflection touches rows `k..end` only, so a column's extent grows to at most `end`.
+    /// and applies the same reflection to the columns after it; the reflector is kept in
+    /// `last` for `Q^T b`. The reflection touches rows `k..end` only, so a column's extent
+    /// grows to at most `end`.
     fn householder(&mut self, rows: usize, cols: usize, k: usize, end: usize, s: f64) {
         if s == 0.0 {
+            self.last.reflectors[k] = None;
             return;
         }
         let (head, tail) = self.r.split_at_mut((k + 1) * rows);
@@ -426,7 +516,8 @@ impl BoxLsq {
             reflect(v, tau, &mut col[k..end]);
             *extent = (*extent).max(end);
         }
-        reflect(v, tau, &mut self.qtb[k..end]);
+        self.last.reflectors[k] = Some((tau, end));
+        self.last.v[k * rows + k..k * rows + end].copy_from_slice(v);
         v[0] = alpha;
         v[1..].fill(0.0);
     }
