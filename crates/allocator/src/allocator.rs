@@ -1,7 +1,7 @@
 //! The allocator: predictor (SQP step on the angles), corrector (eq. 15 for the thrusts),
 //! dead-zone compensation and PWM, one sample per [`Allocator::step`].
 
-use nalgebra::Vector6;
+use nalgebra::{Cholesky, Vector6, U6};
 use rauv_geometry::{ColumnDerivatives, DeadZone, Robot};
 
 use crate::corrector::Corrector;
@@ -186,13 +186,21 @@ fn wrench_made(a: &[f64], forces: &[f64]) -> Vector6<f64> {
 /// `lambda = 2 (A W_F^-2 A^T + W_B^-2)^-1 A F`, regularised like eq. (15) so that it is
 /// defined at a singular configuration. (The residual form `2 W_B^2 (w - A F)` of eq.
 /// (15)'s optimum is too sensitive to rounding to use: `W_B^2` is 1e10 by default.)
-fn multiplier_estimate(a: &[f64], forces: &[f64], settings: &Settings) -> Vector6<f64> {
-    let columns = || a.chunks_exact(WRENCH).map(Vector6::from_column_slice);
+/// `gram` is [`multiplier_gram`] of `a`.
+fn multiplier_estimate(
+    gram: Option<&Cholesky<f64, U6>>,
+    a: &[f64],
+    forces: &[f64],
+) -> Vector6<f64> {
+    gram.map_or_else(Vector6::zeros, |c| 2.0 * c.solve(&wrench_made(a, forces)))
+}
+
+/// The Cholesky factor of `A W_F^-2 A^T + W_B^-2` for [`multiplier_estimate`]: positive
+/// definite, at least `W_B^-2 > 0` (validated); only non-finite input fails.
+fn multiplier_gram(a: &[f64], settings: &Settings) -> Option<Cholesky<f64, U6>> {
+    let columns = a.chunks_exact(WRENCH).map(Vector6::from_column_slice);
     let inv_wrench_sq = settings.wrench_weights.map(|w| w.powi(-2));
-    let gram = regularised_gram(columns(), settings.thrust_weight.powi(-2), &inv_wrench_sq);
-    // Positive definite: at least W_B^-2 > 0 (validated); only non-finite input fails.
-    gram.cholesky()
-        .map_or_else(Vector6::zeros, |c| 2.0 * c.solve(&wrench_made(a, forces)))
+    regularised_gram(columns, settings.thrust_weight.powi(-2), &inv_wrench_sq).cholesky()
 }
 
 /// Cap on the iterations of the 6 x 6 symmetric eigen-solver (it converges in well under
@@ -490,9 +498,12 @@ impl Allocator {
             self.correct(wrench, &mut status);
         }
         // Where the predictor's step was not taken, its multipliers are not those of the
-        // angles kept: estimated from the corrector's thrusts instead.
-        if status.travelling || held {
+        // angles kept: estimated from the corrector's thrusts instead (while travelling,
+        // already by `correct`).
+        if held {
             self.estimate_multipliers();
+        } else if status.travelling {
+            self.project_multipliers();
         }
         self.finish(wrench, status)
     }
@@ -513,7 +524,8 @@ impl Allocator {
     /// While the predictor rests, the multipliers it will start from: the estimate of
     /// [`multiplier_estimate`] at the corrector's thrusts, projected as the predictor's are.
     fn estimate_multipliers(&mut self) {
-        self.lambda_new = multiplier_estimate(&self.a, &self.corrected, &self.settings);
+        let gram = multiplier_gram(&self.a, &self.settings);
+        self.lambda_new = multiplier_estimate(gram.as_ref(), &self.a, &self.corrected);
         self.project_multipliers();
     }
 
@@ -634,8 +646,13 @@ impl Allocator {
         // configuration thrusters fight each other for a tiny torque). There the part of
         // the demand priced above the multiplier limit per unit (dJ/dw = lambda) is left to
         // the residual for those samples and the rest is met exactly.
-        let price = if status.travelling {
-            multiplier_estimate(&self.a, &self.corrected, &self.settings).norm()
+        // The estimate is also the travel's multipliers (unless re-solved below).
+        let gram = status
+            .travelling
+            .then(|| multiplier_gram(&self.a, &self.settings));
+        let price = if let Some(gram) = &gram {
+            self.lambda_new = multiplier_estimate(gram.as_ref(), &self.a, &self.corrected);
+            self.lambda_new.norm()
         } else {
             0.0
         };
@@ -647,6 +664,8 @@ impl Allocator {
                 w = shaped.into();
                 self.solve_main(&w, status);
                 status.price_capped = true;
+                let gram = gram.as_ref().and_then(Option::as_ref);
+                self.lambda_new = multiplier_estimate(gram, &self.a, &self.corrected);
             }
         }
         self.weights.fill(self.settings.thrust_weight);
