@@ -148,7 +148,10 @@ fn points_per_joint(cap: usize, joints: usize) -> usize {
 }
 
 /// Regularised Gram matrix `A W_F^-2 A^T + W_B^-2` from the columns of A (`inv_wrench_sq`
-/// all zero for `A W_F^-2 A^T` alone).
+/// all zero for `A W_F^-2 A^T` alone): its lower triangle and diagonal, the part that
+/// nalgebra's Cholesky factorisation and symmetric eigen-solver read; the upper triangle
+/// is zero. Each entry gets the terms `(W_F^-2 c_j) c_i` in column order, as
+/// `Matrix::ger` adds them.
 pub(crate) fn regularised_gram(
     columns: impl Iterator<Item = Vector6<f64>>,
     inv_thrust_sq: f64,
@@ -156,7 +159,12 @@ pub(crate) fn regularised_gram(
 ) -> Matrix6<f64> {
     let mut g = Matrix6::from_diagonal(&Vector6::from_column_slice(inv_wrench_sq));
     for c in columns {
-        g.ger(inv_thrust_sq, &c, &c, 1.0);
+        for j in 0..WRENCH {
+            let scaled = inv_thrust_sq * c[j];
+            for i in j..WRENCH {
+                g[(i, j)] += scaled * c[i];
+            }
+        }
     }
     g
 }
