@@ -626,8 +626,25 @@ impl BoxLsq {
     }
 }
 
-/// Applies the reflector `I - tau v v^T` to `y` (same length as `v`).
+/// Applies the reflector `I - tau v v^T` to `y` (same length as `v`). Reflectors of
+/// [`SHORT_REFLECTOR`] rows take the same arithmetic with the length known at compile
+/// time, which the compiler unrolls: those are the corrector's (each step of its QR
+/// reaches the six wrench rows and the one thrust-weight row below them).
 fn reflect(v: &[f64], tau: f64, y: &mut [f64]) {
+    match (
+        <&[f64; SHORT_REFLECTOR]>::try_from(v),
+        <&mut [f64; SHORT_REFLECTOR]>::try_from(&mut *y),
+    ) {
+        (Ok(v), Ok(y)) => reflect_any(v, tau, y),
+        _ => reflect_any(v, tau, y),
+    }
+}
+
+/// Rows of the reflectors [`reflect`] unrolls.
+const SHORT_REFLECTOR: usize = 7;
+
+#[inline(always)]
+fn reflect_any(v: &[f64], tau: f64, y: &mut [f64]) {
     let s = tau * dot(v, y);
     for (yi, vi) in y.iter_mut().zip(v) {
         *yi -= s * vi;
@@ -636,6 +653,7 @@ fn reflect(v: &[f64], tau: f64, y: &mut [f64]) {
 
 /// `a . b` over the shorter length, with four partial sums so that the additions do not
 /// wait on each other (the vectors here are 6..22 long; this is the solver's inner loop).
+#[inline(always)]
 fn dot(a: &[f64], b: &[f64]) -> f64 {
     let n = a.len().min(b.len());
     let (a, b) = (&a[..n], &b[..n]);
