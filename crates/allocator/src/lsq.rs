@@ -964,6 +964,52 @@ pub(crate) mod tests {
         }
 
         /// Stopped early, the point is feasible and no worse than the projected start.
+        /// Re-solving with the same `M` (new right-hand sides, the warm working set
+        /// carried) gives, bit for bit, what a solver that factors every time gives, and the
+        /// last QR is reused when the start working set repeats.
+        #[test]
+        fn reused_factorisation_changes_no_bit(
+            seed in any::<u64>(),
+            cols in 1usize..=16,
+            extra in 0usize..=6,
+            degenerate in any::<bool>(),
+        ) {
+            let bits = |v: &[f64]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
+            let mut inst = Instance::random(seed, cols, extra, degenerate);
+            let mut rng = Rng::new(seed ^ 0x5EED);
+            let mut reusing = BoxLsq::new(22, 16);
+            let mut factoring = BoxLsq::new(22, 16);
+            let (mut x, mut y) = (inst.x0.clone(), inst.x0.clone());
+            for _ in 0..6 {
+                for b in inst.b.iter_mut() {
+                    *b *= 1.0 + rng.uniform(-0.2, 0.2);
+                }
+                factoring.last.shape = (0, 0);
+                let p = inst.problem();
+                let out = (reusing.solve(&p, &mut x, MAX_ITERATIONS), factoring.solve(&p, &mut y, MAX_ITERATIONS));
+                prop_assert_eq!(out.0, out.1);
+                prop_assert_eq!(bits(&x), bits(&y));
+                prop_assert_eq!(bits(reusing.gradient()), bits(factoring.gradient()));
+            }
+            // A cold start at unchanged bounds starts from the same working set: the QR of
+            // the last cold solve is the one needed.
+            reusing.forget_active_set();
+            let mut x = inst.x0.clone();
+            reusing.solve(&inst.problem(), &mut x, MAX_ITERATIONS);
+            reusing.forget_active_set();
+            let pinned = |i: &usize| inst.lo[*i] == inst.hi[*i];
+            let perm: Vec<usize> = (0..cols).filter(|i| !pinned(i)).chain((0..cols).filter(pinned)).collect();
+            let n_free = perm.iter().filter(|i| !pinned(i)).count();
+            prop_assert!(reusing.last.made_from(&inst.problem(), &perm, n_free));
+            factoring.forget_active_set();
+            factoring.last.shape = (0, 0);
+            let (mut x, mut y) = (inst.x0.clone(), inst.x0.clone());
+            let p = inst.problem();
+            let out = (reusing.solve(&p, &mut x, MAX_ITERATIONS), factoring.solve(&p, &mut y, MAX_ITERATIONS));
+            prop_assert_eq!(out.0, out.1);
+            prop_assert_eq!(bits(&x), bits(&y));
+        }
+
         #[test]
         fn early_stop_is_feasible_and_no_worse(seed in any::<u64>(), cols in 1usize..=16, limit in 0usize..4) {
             let inst = Instance::random(seed, cols, 3, true);
