@@ -339,6 +339,12 @@ pub(crate) struct Supervisor {
     probe: Vec<f64>,
     candidate: Vec<f64>,
     columns: Vec<ColumnDerivatives>,
+    /// Tests only: price every sweep, the reference the skipped sweeps are checked against,
+    /// and the best point of the last sweep that ended with the joints not travelling.
+    #[cfg(test)]
+    price_every_sweep: bool,
+    #[cfg(test)]
+    usable_best: Option<(usize, f64)>,
 }
 
 impl Supervisor {
@@ -444,6 +450,10 @@ impl Supervisor {
             probe,
             columns,
             settings: s,
+            #[cfg(test)]
+            price_every_sweep: false,
+            #[cfg(test)]
+            usable_best: None,
         })
     }
 
@@ -523,7 +533,10 @@ impl Supervisor {
         // taken while travelling), so its points need not be priced; the cursor moves on
         // as if they were, and `sigma` is used only in samples that do not travel.
         let samples_left = (len - end).div_ceil(budget);
-        if !(self.travelling && self.travelling_after(alpha, samples_left)) {
+        let wasted = self.travelling && self.travelling_after(alpha, samples_left);
+        #[cfg(test)]
+        let wasted = wasted && !self.price_every_sweep;
+        if !wasted {
             self.update_sigma();
             let (floor, cap) = (self.floor_power, self.floor_cap);
             let points = self.map.prices[self.cursor..end]
@@ -541,6 +554,10 @@ impl Supervisor {
         self.first_sweep = false;
         let mut moved = false;
         if swept {
+            #[cfg(test)]
+            if !self.travelling {
+                self.usable_best = self.best;
+            }
             // A move waits until the window holds one time constant of demand (a first
             // sample says little about the regime), unless the demand is not being met
             // here: then the joints must go where it can be.
@@ -788,5 +805,121 @@ fn grid_point(axes: &[Vec<f64>], mut index: usize, out: &mut [f64]) {
     for (j, axis) in axes.iter().enumerate().rev() {
         out[j] = axis[index % axis.len()];
         index /= axis.len();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::lsq::tests::Rng;
+
+    /// The Gram matrix's lower triangle is, bit for bit, the one `Matrix::ger` makes, its
+    /// upper triangle zero, and the factorisations that read it give what they give on the
+    /// full symmetric matrix.
+    #[test]
+    fn gram_lower_triangle_is_gers() {
+        let mut rng = Rng::new(5);
+        for _ in 0..50 {
+            let columns: Vec<Vector6<f64>> = (0..7)
+                .map(|_| Vector6::from_fn(|_, _| rng.uniform(-1.0, 1.0)))
+                .collect();
+            let inv_thrust_sq = rng.uniform(0.1, 3.0);
+            let inv_wrench_sq = [1e-10, 2e-10, 0.0, 1e-3, 0.5, 1e-10];
+            let mut full = Matrix6::from_diagonal(&Vector6::from_column_slice(&inv_wrench_sq));
+            for c in &columns {
+                full.ger(inv_thrust_sq, c, c, 1.0);
+            }
+            let lower = regularised_gram(columns.iter().copied(), inv_thrust_sq, &inv_wrench_sq);
+            for i in 0..WRENCH {
+                for j in 0..WRENCH {
+                    let expected = if i >= j { full[(i, j)] } else { 0.0 };
+                    assert_eq!(lower[(i, j)].to_bits(), expected.to_bits(), "({i}, {j})");
+                }
+            }
+            let factor = |m: Matrix6<f64>| m.cholesky().map(|c| c.unpack());
+            assert_eq!(factor(lower), factor(full));
+            let eigen = |m: Matrix6<f64>| m.try_symmetric_eigen(f64::EPSILON, 100);
+            let (a, b) = (eigen(lower).unwrap(), eigen(full).unwrap());
+            assert_eq!(
+                (a.eigenvalues, a.eigenvectors),
+                (b.eigenvalues, b.eigenvectors)
+            );
+        }
+    }
+
+    /// Skipping the sweeps that end while the joints travel changes nothing the supervisor
+    /// decides: against a supervisor that prices every sweep, through the same demands, with
+    /// the joints moved as the allocator moves them (toward the target at the rate limit
+    /// while travelling, some step within it otherwise) and restarts at random angles.
+    #[test]
+    fn skipped_sweeps_change_no_decision() {
+        let robot = Robot::from_file(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../scenarios/robots/karst.toml"
+        ))
+        .expect("karst robot");
+        let settings = Settings::default();
+        let dt_s = 0.1;
+        let start: Vec<f64> = robot.joints.iter().map(|j| j.min_rad).collect();
+        let mut skipping = Supervisor::new(&robot, &settings, dt_s, 103.0, &start).unwrap();
+        let mut pricing = skipping.clone();
+        pricing.price_every_sweep = true;
+        let mut rng = Rng::new(11);
+        let mut alpha = start.clone();
+        let mut columns: Vec<ColumnDerivatives> = (0..robot.thruster_count())
+            .map(|i| robot.column(i, &alpha))
+            .collect();
+        let scale = Vector6::new(40.0, 15.0, 15.0, 1.0, 3.0, 3.0);
+        let mut w = Vector6::zeros();
+        let (mut skipped, mut moves, mut arrivals) = (0, 0, 0);
+        for sample in 0..4000 {
+            if sample % 400 == 0 {
+                for (a, j) in alpha.iter_mut().zip(&robot.joints) {
+                    *a = rng.uniform(j.min_rad, j.max_rad);
+                }
+                robot.columns_into(&alpha, &mut columns);
+                skipping.reset(&alpha);
+                pricing.reset(&alpha);
+            }
+            if sample % 40 == 0 {
+                w = Vector6::from_fn(|k, _| scale[k] * rng.uniform(-1.0, 1.0));
+            }
+            w += Vector6::from_fn(|k, _| 0.05 * scale[k] * rng.uniform(-1.0, 1.0));
+            let demand_met = rng.uniform(0.0, 1.0) < 0.7;
+            let was_travelling = skipping.travelling;
+            let planned = skipping.plan(&robot, &w, demand_met, &alpha, &columns);
+            let reference = pricing.plan(&robot, &w, demand_met, &alpha, &columns);
+            assert_eq!(planned, reference, "sample {sample}");
+            assert_eq!(skipping.target, pricing.target, "sample {sample}");
+            assert_eq!(skipping.usable_best, pricing.usable_best, "sample {sample}");
+            skipped += usize::from(skipping.best.is_none() && pricing.best.is_some());
+            moves += usize::from(planned.1);
+            arrivals += usize::from(was_travelling && planned.0 == Plan::Refine);
+            for (j, joint) in robot.joints.iter().enumerate() {
+                let step = joint.rate_max_rad_s * dt_s;
+                let next = match planned.0 {
+                    Plan::Travel => {
+                        let gap = skipping.target[j] - alpha[j];
+                        if gap.abs() <= step {
+                            skipping.target[j]
+                        } else {
+                            alpha[j] + step * gap.signum()
+                        }
+                    }
+                    Plan::Refine => alpha[j] + rng.uniform(-step, step),
+                };
+                alpha[j] = next.clamp(joint.min_rad, joint.max_rad);
+            }
+            if planned.0 == Plan::Refine {
+                skipping.angles_moved();
+                pricing.angles_moved();
+            }
+            robot.columns_into(&alpha, &mut columns);
+        }
+        assert!(skipped > 50, "{skipped} samples skipped");
+        assert!(
+            moves > 20 && arrivals > 20,
+            "{moves} moves, {arrivals} arrivals"
+        );
     }
 }
