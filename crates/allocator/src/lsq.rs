@@ -13,9 +13,10 @@
 //!
 //! Every step lowers the objective (or leaves it unchanged), so the method is finite.
 //!
-//! The subproblems are solved from one QR factorisation per call, never through the
-//! normal equations: with a residual weight of `1e5` the normal matrix would have a
-//! condition number near `1e10` or more, QR works with the square root of it.
+//! The subproblems are solved from one QR factorisation per call (the last call's, when
+//! `M` and the start working set are unchanged), never through the normal equations: with
+//! a residual weight of `1e5` the normal matrix would have a condition number near `1e10`
+//! or more, QR works with the square root of it.
 //! - At the start, Householder QR of all columns of `M`, permuted so that the free ones
 //!   come first: `M P = Q R`, with `Q^T b` formed alongside. `Q` itself is never stored:
 //!   every quantity the method needs is in `R`, `Q^T b` and `u = Q^T (b - M x) =
