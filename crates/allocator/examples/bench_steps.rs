@@ -12,7 +12,8 @@ use nalgebra::Vector6;
 use rauv_allocator::{Allocator, DeadZoneSearch, Mode, RunContext, Settings};
 use rauv_geometry::Robot;
 
-/// The generator, seed, scales and walk of `src/bench.rs` (the same cases).
+/// The generator, seed, scales and walk of `src/bench.rs`, copied (the bench is a binary,
+/// not a library): the same cases only while both stay the same.
 struct Rng(u64);
 
 impl Rng {
