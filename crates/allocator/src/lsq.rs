@@ -13,9 +13,10 @@
 //!
 //! Every step lowers the objective (or leaves it unchanged), so the method is finite.
 //!
-//! The subproblems are solved from one QR factorisation per call, never through the
-//! normal equations: with a residual weight of `1e5` the normal matrix would have a
-//! condition number near `1e10` or more, QR works with the square root of it.
+//! The subproblems are solved from one QR factorisation per call (the last call's, when
+//! `M` and the start working set are unchanged), never through the normal equations: with
+//! a residual weight of `1e5` the normal matrix would have a condition number near `1e10`
+//! or more, QR works with the square root of it.
 //! - At the start, Householder QR of all columns of `M`, permuted so that the free ones
 //!   come first: `M P = Q R`, with `Q^T b` formed alongside. `Q` itself is never stored:
 //!   every quantity the method needs is in `R`, `Q^T b` and `u = Q^T (b - M x) =
@@ -174,6 +175,60 @@ pub struct BoxLsq {
     /// `M^T (M x - b)` at the last solution; `grad_len` entries valid.
     grad: Vec<f64>,
     grad_len: usize,
+    /// The last factorisation, reused when the next one has the same input.
+    last: Factorisation,
+}
+
+/// What [`BoxLsq::factor`] made from its input, `M` (bit for bit) and the column order
+/// `perm` with `n_free` free columns: `R` before any active-set update, the column order
+/// and basic count after the rank decisions, the column norms, and the Householder
+/// reflectors that make `Q^T b` from any `b`. The same input gives the same output, so a
+/// solve with an unchanged `M` and start working set (a re-solve at the same angles: the
+/// travel's price cap, the dead zone's candidates, held angles) skips the QR.
+#[derive(Clone, Debug)]
+struct Factorisation {
+    /// `(rows, cols)` of the input; `(0, 0)` when there is none.
+    shape: (usize, usize),
+    m: Vec<f64>,
+    perm_in: Vec<usize>,
+    n_free: usize,
+    r: Vec<f64>,
+    perm: Vec<usize>,
+    n_basic: usize,
+    colnorm: Vec<f64>,
+    /// Reflector of column position `k`, `I - tau v v^T` on rows `k..end` (`v` stored at
+    /// rows `k..end` of column `k`), or `None` for a zero column.
+    reflectors: Vec<Option<(f64, usize)>>,
+    v: Vec<f64>,
+}
+
+impl Factorisation {
+    fn new(max_rows: usize, max_cols: usize) -> Self {
+        Self {
+            shape: (0, 0),
+            m: vec![0.0; max_rows * max_cols],
+            perm_in: vec![0; max_cols],
+            n_free: 0,
+            r: vec![0.0; max_rows * max_cols],
+            perm: vec![0; max_cols],
+            n_basic: 0,
+            colnorm: vec![0.0; max_cols],
+            reflectors: vec![None; max_cols],
+            v: vec![0.0; max_rows * max_cols],
+        }
+    }
+
+    /// Whether `m`, `perm` and `n_free` are, bit for bit, the input of this factorisation.
+    fn made_from(&self, p: &LsqProblem, perm: &[usize], n_free: usize) -> bool {
+        let size = p.rows * p.cols;
+        self.shape == (p.rows, p.cols)
+            && self.n_free == n_free
+            && self.perm_in[..p.cols] == *perm
+            && self.m[..size]
+                .iter()
+                .zip(p.m)
+                .all(|(a, b)| a.to_bits() == b.to_bits())
+    }
 }
 
 impl BoxLsq {
@@ -208,6 +263,7 @@ impl BoxLsq {
             diag_inv: vec![0.0; max_cols],
             grad: vec![0.0; max_cols],
             grad_len: 0,
+            last: Factorisation::new(max_rows, max_cols),
         })
     }
 
@@ -371,8 +427,42 @@ impl BoxLsq {
     /// Householder QR of the columns of `M` in the order `perm`, with `Q^T b`. The first
     /// `n_free` columns are free; each of them whose part orthogonal to the basic columns
     /// before it is negligible is moved behind the free ones (it is held), so the basic
-    /// columns come first with a non-singular triangle.
+    /// columns come first with a non-singular triangle. The QR of the last call is reused
+    /// when its input was the same (see [`Factorisation`]).
     fn factor(&mut self, p: &LsqProblem, n_free: usize) {
+        let (rows, cols) = (p.rows, p.cols);
+        let size = rows * cols;
+        if self.last.made_from(p, &self.perm[..cols], n_free) {
+            self.r[..size].copy_from_slice(&self.last.r[..size]);
+            self.perm[..cols].copy_from_slice(&self.last.perm[..cols]);
+            self.colnorm[..cols].copy_from_slice(&self.last.colnorm[..cols]);
+            self.n_basic = self.last.n_basic;
+        } else {
+            let last = &mut self.last;
+            last.shape = (rows, cols);
+            last.m[..size].copy_from_slice(p.m);
+            last.perm_in[..cols].copy_from_slice(&self.perm[..cols]);
+            last.n_free = n_free;
+            self.factor_columns(p, n_free);
+            let last = &mut self.last;
+            last.r[..size].copy_from_slice(&self.r[..size]);
+            last.perm[..cols].copy_from_slice(&self.perm[..cols]);
+            last.colnorm[..cols].copy_from_slice(&self.colnorm[..cols]);
+            last.n_basic = self.n_basic;
+        }
+        // `Q^T b`: the reflectors in their order, as if applied alongside the columns.
+        self.qtb[..rows].copy_from_slice(p.b);
+        for (k, reflector) in self.last.reflectors[..rows.min(cols)].iter().enumerate() {
+            if let Some((tau, end)) = *reflector {
+                let v = &self.last.v[k * rows + k..k * rows + end];
+                reflect(v, tau, &mut self.qtb[k..end]);
+            }
+        }
+    }
+
+    /// The QR of [`BoxLsq::factor`], without `Q^T b`: `R`, the column order and the
+    /// reflectors (into `last`).
+    fn factor_columns(&mut self, p: &LsqProblem, n_free: usize) {
         let (rows, cols) = (p.rows, p.cols);
         for q in 0..cols {
             let var = self.perm[q];
@@ -384,7 +474,6 @@ impl BoxLsq {
                 .map_or(0, |last| last + 1);
             self.colnorm[var] = norm(&col[..self.extent[q]]);
         }
-        self.qtb[..rows].copy_from_slice(p.b);
         let mut undecided_end = n_free;
         self.n_basic = 0;
         let mut k = 0;
@@ -407,10 +496,12 @@ impl BoxLsq {
     }
 
     /// Reflects column `k` (rows `k..end`, norm `s`; zero below `end`) onto `R[k, k]`
-    /// and applies the same reflection to the columns after it and to `Q^T b`. The
-    /// reflection touches rows `k..end` only, so a column's extent grows to at most `end`.
+    /// and applies the same reflection to the columns after it; the reflector is kept in
+    /// `last` for `Q^T b`. The reflection touches rows `k..end` only, so a column's extent
+    /// grows to at most `end`.
     fn householder(&mut self, rows: usize, cols: usize, k: usize, end: usize, s: f64) {
         if s == 0.0 {
+            self.last.reflectors[k] = None;
             return;
         }
         let (head, tail) = self.r.split_at_mut((k + 1) * rows);
@@ -426,7 +517,8 @@ impl BoxLsq {
             reflect(v, tau, &mut col[k..end]);
             *extent = (*extent).max(end);
         }
-        reflect(v, tau, &mut self.qtb[k..end]);
+        self.last.reflectors[k] = Some((tau, end));
+        self.last.v[k * rows + k..k * rows + end].copy_from_slice(v);
         v[0] = alpha;
         v[1..].fill(0.0);
     }
@@ -535,8 +627,25 @@ impl BoxLsq {
     }
 }
 
-/// Applies the reflector `I - tau v v^T` to `y` (same length as `v`).
+/// Applies the reflector `I - tau v v^T` to `y` (same length as `v`). Reflectors of
+/// [`SHORT_REFLECTOR`] rows take the same arithmetic with the length known at compile
+/// time, which the compiler unrolls: those are the corrector's (each step of its QR
+/// reaches the six wrench rows and the one thrust-weight row below them).
 fn reflect(v: &[f64], tau: f64, y: &mut [f64]) {
+    match (
+        <&[f64; SHORT_REFLECTOR]>::try_from(v),
+        <&mut [f64; SHORT_REFLECTOR]>::try_from(&mut *y),
+    ) {
+        (Ok(v), Ok(y)) => reflect_any(v, tau, y),
+        _ => reflect_any(v, tau, y),
+    }
+}
+
+/// Rows of the reflectors [`reflect`] unrolls.
+const SHORT_REFLECTOR: usize = 7;
+
+#[inline(always)]
+fn reflect_any(v: &[f64], tau: f64, y: &mut [f64]) {
     let s = tau * dot(v, y);
     for (yi, vi) in y.iter_mut().zip(v) {
         *yi -= s * vi;
@@ -545,6 +654,7 @@ fn reflect(v: &[f64], tau: f64, y: &mut [f64]) {
 
 /// `a . b` over the shorter length, with four partial sums so that the additions do not
 /// wait on each other (the vectors here are 6..22 long; this is the solver's inner loop).
+#[inline(always)]
 fn dot(a: &[f64], b: &[f64]) -> f64 {
     let n = a.len().min(b.len());
     let (a, b) = (&a[..n], &b[..n]);
@@ -878,6 +988,52 @@ pub(crate) mod tests {
         }
 
         /// Stopped early, the point is feasible and no worse than the projected start.
+        /// Re-solving with the same `M` (new right-hand sides, the warm working set
+        /// carried) gives, bit for bit, what a solver that factors every time gives, and the
+        /// last QR is reused when the start working set repeats.
+        #[test]
+        fn reused_factorisation_changes_no_bit(
+            seed in any::<u64>(),
+            cols in 1usize..=16,
+            extra in 0usize..=6,
+            degenerate in any::<bool>(),
+        ) {
+            let bits = |v: &[f64]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
+            let mut inst = Instance::random(seed, cols, extra, degenerate);
+            let mut rng = Rng::new(seed ^ 0x5EED);
+            let mut reusing = BoxLsq::new(22, 16);
+            let mut factoring = BoxLsq::new(22, 16);
+            let (mut x, mut y) = (inst.x0.clone(), inst.x0.clone());
+            for _ in 0..6 {
+                for b in inst.b.iter_mut() {
+                    *b *= 1.0 + rng.uniform(-0.2, 0.2);
+                }
+                factoring.last.shape = (0, 0);
+                let p = inst.problem();
+                let out = (reusing.solve(&p, &mut x, MAX_ITERATIONS), factoring.solve(&p, &mut y, MAX_ITERATIONS));
+                prop_assert_eq!(out.0, out.1);
+                prop_assert_eq!(bits(&x), bits(&y));
+                prop_assert_eq!(bits(reusing.gradient()), bits(factoring.gradient()));
+            }
+            // A cold start at unchanged bounds starts from the same working set: the QR of
+            // the last cold solve is the one needed.
+            reusing.forget_active_set();
+            let mut x = inst.x0.clone();
+            reusing.solve(&inst.problem(), &mut x, MAX_ITERATIONS);
+            reusing.forget_active_set();
+            let pinned = |i: &usize| inst.lo[*i] == inst.hi[*i];
+            let perm: Vec<usize> = (0..cols).filter(|i| !pinned(i)).chain((0..cols).filter(pinned)).collect();
+            let n_free = perm.iter().filter(|i| !pinned(i)).count();
+            prop_assert!(reusing.last.made_from(&inst.problem(), &perm, n_free));
+            factoring.forget_active_set();
+            factoring.last.shape = (0, 0);
+            let (mut x, mut y) = (inst.x0.clone(), inst.x0.clone());
+            let p = inst.problem();
+            let out = (reusing.solve(&p, &mut x, MAX_ITERATIONS), factoring.solve(&p, &mut y, MAX_ITERATIONS));
+            prop_assert_eq!(out.0, out.1);
+            prop_assert_eq!(bits(&x), bits(&y));
+        }
+
         #[test]
         fn early_stop_is_feasible_and_no_worse(seed in any::<u64>(), cols in 1usize..=16, limit in 0usize..4) {
             let inst = Instance::random(seed, cols, 3, true);

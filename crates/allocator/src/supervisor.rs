@@ -148,7 +148,10 @@ fn points_per_joint(cap: usize, joints: usize) -> usize {
 }
 
 /// Regularised Gram matrix `A W_F^-2 A^T + W_B^-2` from the columns of A (`inv_wrench_sq`
-/// all zero for `A W_F^-2 A^T` alone).
+/// all zero for `A W_F^-2 A^T` alone): its lower triangle and diagonal, the part that
+/// nalgebra's Cholesky factorisation and symmetric eigen-solver read; the upper triangle
+/// is zero. Each entry gets the terms `(W_F^-2 c_j) c_i` in column order, as
+/// `Matrix::ger` adds them.
 pub(crate) fn regularised_gram(
     columns: impl Iterator<Item = Vector6<f64>>,
     inv_thrust_sq: f64,
@@ -156,7 +159,12 @@ pub(crate) fn regularised_gram(
 ) -> Matrix6<f64> {
     let mut g = Matrix6::from_diagonal(&Vector6::from_column_slice(inv_wrench_sq));
     for c in columns {
-        g.ger(inv_thrust_sq, &c, &c, 1.0);
+        for j in 0..WRENCH {
+            let scaled = inv_thrust_sq * c[j];
+            for i in j..WRENCH {
+                g[(i, j)] += scaled * c[i];
+            }
+        }
     }
     g
 }
@@ -294,6 +302,9 @@ pub(crate) struct Supervisor {
     /// before any demand).
     sigma: [f64; PACKED],
     sigma_factor: Matrix6<f64>,
+    /// `sigma_factor` is that of this sample's `sigma`: it is factored only when a cost at
+    /// off-grid angles is needed (a refined step, a decision), not in every sample.
+    sigma_factored: bool,
     /// The direction floor's demand power per direction, and the most it may cost.
     floor_power: f64,
     floor_cap: f64,
@@ -308,6 +319,10 @@ pub(crate) struct Supervisor {
     /// [`Supervisor::accepts`]).
     here: Option<Factor>,
     rate_rad_s: Vec<f64>,
+    /// Per joint: the most it moves in one sample (rad) and its limits, as the allocator
+    /// moves it while travelling ([`travel_step`]).
+    step_limit_rad: Vec<f64>,
+    joint_box_rad: Vec<[f64; 2]>,
     inv_thrust_sq: f64,
     inv_wrench_sq: [f64; WRENCH],
     // Exact check at the mean demand.
@@ -324,6 +339,12 @@ pub(crate) struct Supervisor {
     probe: Vec<f64>,
     candidate: Vec<f64>,
     columns: Vec<ColumnDerivatives>,
+    /// Tests only: price every sweep, the reference the skipped sweeps are checked against,
+    /// and the best point of the last sweep that ended with the joints not travelling.
+    #[cfg(test)]
+    price_every_sweep: bool,
+    #[cfg(test)]
+    usable_best: Option<(usize, f64)>,
 }
 
 impl Supervisor {
@@ -392,6 +413,7 @@ impl Supervisor {
             },
             sigma: [0.0; PACKED],
             sigma_factor: Matrix6::zeros(),
+            sigma_factored: false,
             floor_power: 0.0,
             floor_cap: 0.0,
             cursor: 0,
@@ -401,6 +423,16 @@ impl Supervisor {
             travelling: false,
             here: None,
             rate_rad_s: robot.joints.iter().map(|j| j.rate_max_rad_s).collect(),
+            step_limit_rad: robot
+                .joints
+                .iter()
+                .map(|j| j.rate_max_rad_s * dt_s)
+                .collect(),
+            joint_box_rad: robot
+                .joints
+                .iter()
+                .map(|j| [j.min_rad, j.max_rad])
+                .collect(),
             inv_thrust_sq,
             inv_wrench_sq,
             corrector: Corrector::new(
@@ -418,6 +450,10 @@ impl Supervisor {
             probe,
             columns,
             settings: s,
+            #[cfg(test)]
+            price_every_sweep: false,
+            #[cfg(test)]
+            usable_best: None,
         })
     }
 
@@ -480,20 +516,6 @@ impl Supervisor {
         columns: &[ColumnDerivatives],
     ) -> (Plan, bool) {
         self.window.observe(wrench);
-        self.sigma = self.window.second_packed();
-        // Every direction gets a small share of the demand's power, so that a configuration
-        // which cannot make some direction at all is priced for the demands the window has
-        // not seen lately (singularity avoidance in the units of the cost). Like any demand
-        // while the joints travel, that share is priced at most `multiplier_limit` per unit.
-        let trace: f64 = DIAGONAL.iter().map(|&k| self.sigma[k]).sum();
-        self.floor_power = self.settings.direction_floor * trace / WRENCH as f64;
-        self.floor_cap = WRENCH as f64 * self.multiplier_limit * self.floor_power.sqrt();
-        for k in DIAGONAL {
-            self.sigma[k] += self.floor_power;
-        }
-        self.sigma_factor = unpack(&self.sigma)
-            .cholesky()
-            .map_or_else(Matrix6::zeros, |c| c.unpack());
         if self.travelling {
             let arrived = alpha.iter().zip(&self.target).all(|(a, t)| a == t);
             if arrived {
@@ -507,14 +529,24 @@ impl Supervisor {
             self.settings.scan_points_per_step.min(len)
         };
         let end = (self.cursor + budget).min(len);
-        let (floor, cap) = (self.floor_power, self.floor_cap);
-        let points = self.map.prices[self.cursor..end]
-            .iter()
-            .zip(&self.map.traces[self.cursor..end]);
-        for (k, (price, trace)) in (self.cursor..end).zip(points) {
-            let cost = capped_floor(dot(price, &self.sigma), *trace, floor, cap);
-            if self.best.is_none_or(|(_, c)| cost < c) {
-                self.best = Some((k, cost));
+        // A sweep that ends while the joints still travel is thrown away (no decision is
+        // taken while travelling), so its points need not be priced; the cursor moves on
+        // as if they were, and `sigma` is used only in samples that do not travel.
+        let samples_left = (len - end).div_ceil(budget);
+        let wasted = self.travelling && self.travelling_after(alpha, samples_left);
+        #[cfg(test)]
+        let wasted = wasted && !self.price_every_sweep;
+        if !wasted {
+            self.update_sigma();
+            let (floor, cap) = (self.floor_power, self.floor_cap);
+            let points = self.map.prices[self.cursor..end]
+                .iter()
+                .zip(&self.map.traces[self.cursor..end]);
+            for (k, (price, trace)) in (self.cursor..end).zip(points) {
+                let cost = capped_floor(dot(price, &self.sigma), *trace, floor, cap);
+                if self.best.is_none_or(|(_, c)| cost < c) {
+                    self.best = Some((k, cost));
+                }
             }
         }
         let swept = end == len;
@@ -522,6 +554,10 @@ impl Supervisor {
         self.first_sweep = false;
         let mut moved = false;
         if swept {
+            #[cfg(test)]
+            if !self.travelling {
+                self.usable_best = self.best;
+            }
             // A move waits until the window holds one time constant of demand (a first
             // sample says little about the regime), unless the demand is not being met
             // here: then the joints must go where it can be.
@@ -540,6 +576,50 @@ impl Supervisor {
             Plan::Refine
         };
         (plan, moved)
+    }
+
+    /// This sample's second moment with the direction floor, packed, and the floor's power
+    /// and cap (see [`Supervisor::plan`]); its factor is left to
+    /// [`Supervisor::factor_sigma`].
+    fn update_sigma(&mut self) {
+        self.sigma = self.window.second_packed();
+        // Every direction gets a small share of the demand's power, so that a configuration
+        // which cannot make some direction at all is priced for the demands the window has
+        // not seen lately (singularity avoidance in the units of the cost). Like any demand
+        // while the joints travel, that share is priced at most `multiplier_limit` per unit.
+        let trace: f64 = DIAGONAL.iter().map(|&k| self.sigma[k]).sum();
+        self.floor_power = self.settings.direction_floor * trace / WRENCH as f64;
+        self.floor_cap = WRENCH as f64 * self.multiplier_limit * self.floor_power.sqrt();
+        for k in DIAGONAL {
+            self.sigma[k] += self.floor_power;
+        }
+        self.sigma_factored = false;
+    }
+
+    /// The lower Cholesky factor of this sample's `sigma` into `sigma_factor`, once.
+    fn factor_sigma(&mut self) {
+        if !self.sigma_factored {
+            self.sigma_factor = unpack(&self.sigma)
+                .cholesky()
+                .map_or_else(Matrix6::zeros, |c| c.unpack());
+            self.sigma_factored = true;
+        }
+    }
+
+    /// Whether joints travelling from `alpha` are still short of the target after `samples`
+    /// more moves of [`travel_step`] (this sample's included).
+    fn travelling_after(&self, alpha: &[f64], samples: usize) -> bool {
+        alpha.iter().enumerate().any(|(j, &start)| {
+            let reached = (0..samples).fold(start, |a, _| {
+                travel_step(
+                    a,
+                    self.target[j],
+                    self.step_limit_rad[j],
+                    self.joint_box_rad[j],
+                )
+            });
+            reached != self.target[j]
+        })
     }
 
     /// The regime's cost at grid point `k`.
@@ -580,6 +660,7 @@ impl Supervisor {
         columns: &[ColumnDerivatives],
         proposed: &[ColumnDerivatives],
     ) -> bool {
+        self.factor_sigma();
         let Some(here) = self.factor_here(columns) else {
             return false;
         };
@@ -616,6 +697,7 @@ impl Supervisor {
         if travel_s == 0.0 || travel_s >= horizon {
             return false;
         }
+        self.factor_sigma();
         let Some(here) = self.factor_here(columns) else {
             return false;
         };
@@ -685,6 +767,18 @@ impl Supervisor {
     }
 }
 
+/// One sample's move of a joint at `alpha` toward `target` at most `limit` (rad), within
+/// `[min, max]`: the target itself once within reach (`a + (t - a)` need not round to `t`).
+pub(crate) fn travel_step(alpha: f64, target: f64, limit: f64, [min, max]: [f64; 2]) -> f64 {
+    let gap = target - alpha;
+    let reached = if gap.abs() <= limit {
+        target
+    } else {
+        alpha + limit.copysign(gap)
+    };
+    reached.clamp(min, max)
+}
+
 /// Copies the columns of A into a column-major 6 x n slice.
 pub(crate) fn fill_matrix(columns: &[ColumnDerivatives], a: &mut [f64]) {
     for (i, c) in columns.iter().enumerate() {
@@ -711,5 +805,121 @@ fn grid_point(axes: &[Vec<f64>], mut index: usize, out: &mut [f64]) {
     for (j, axis) in axes.iter().enumerate().rev() {
         out[j] = axis[index % axis.len()];
         index /= axis.len();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::lsq::tests::Rng;
+
+    /// The Gram matrix's lower triangle is, bit for bit, the one `Matrix::ger` makes, its
+    /// upper triangle zero, and the factorisations that read it give what they give on the
+    /// full symmetric matrix.
+    #[test]
+    fn gram_lower_triangle_is_gers() {
+        let mut rng = Rng::new(5);
+        for _ in 0..50 {
+            let columns: Vec<Vector6<f64>> = (0..7)
+                .map(|_| Vector6::from_fn(|_, _| rng.uniform(-1.0, 1.0)))
+                .collect();
+            let inv_thrust_sq = rng.uniform(0.1, 3.0);
+            let inv_wrench_sq = [1e-10, 2e-10, 0.0, 1e-3, 0.5, 1e-10];
+            let mut full = Matrix6::from_diagonal(&Vector6::from_column_slice(&inv_wrench_sq));
+            for c in &columns {
+                full.ger(inv_thrust_sq, c, c, 1.0);
+            }
+            let lower = regularised_gram(columns.iter().copied(), inv_thrust_sq, &inv_wrench_sq);
+            for i in 0..WRENCH {
+                for j in 0..WRENCH {
+                    let expected = if i >= j { full[(i, j)] } else { 0.0 };
+                    assert_eq!(lower[(i, j)].to_bits(), expected.to_bits(), "({i}, {j})");
+                }
+            }
+            let factor = |m: Matrix6<f64>| m.cholesky().map(|c| c.unpack());
+            assert_eq!(factor(lower), factor(full));
+            let eigen = |m: Matrix6<f64>| m.try_symmetric_eigen(f64::EPSILON, 100);
+            let (a, b) = (eigen(lower).unwrap(), eigen(full).unwrap());
+            assert_eq!(
+                (a.eigenvalues, a.eigenvectors),
+                (b.eigenvalues, b.eigenvectors)
+            );
+        }
+    }
+
+    /// Skipping the sweeps that end while the joints travel changes nothing the supervisor
+    /// decides: against a supervisor that prices every sweep, through the same demands, with
+    /// the joints moved as the allocator moves them (toward the target at the rate limit
+    /// while travelling, some step within it otherwise) and restarts at random angles.
+    #[test]
+    fn skipped_sweeps_change_no_decision() {
+        let robot = Robot::from_file(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../scenarios/robots/karst.toml"
+        ))
+        .expect("karst robot");
+        let settings = Settings::default();
+        let dt_s = 0.1;
+        let start: Vec<f64> = robot.joints.iter().map(|j| j.min_rad).collect();
+        let mut skipping = Supervisor::new(&robot, &settings, dt_s, 103.0, &start).unwrap();
+        let mut pricing = skipping.clone();
+        pricing.price_every_sweep = true;
+        let mut rng = Rng::new(11);
+        let mut alpha = start.clone();
+        let mut columns: Vec<ColumnDerivatives> = (0..robot.thruster_count())
+            .map(|i| robot.column(i, &alpha))
+            .collect();
+        let scale = Vector6::new(40.0, 15.0, 15.0, 1.0, 3.0, 3.0);
+        let mut w = Vector6::zeros();
+        let (mut skipped, mut moves, mut arrivals) = (0, 0, 0);
+        for sample in 0..4000 {
+            if sample % 400 == 0 {
+                for (a, j) in alpha.iter_mut().zip(&robot.joints) {
+                    *a = rng.uniform(j.min_rad, j.max_rad);
+                }
+                robot.columns_into(&alpha, &mut columns);
+                skipping.reset(&alpha);
+                pricing.reset(&alpha);
+            }
+            if sample % 40 == 0 {
+                w = Vector6::from_fn(|k, _| scale[k] * rng.uniform(-1.0, 1.0));
+            }
+            w += Vector6::from_fn(|k, _| 0.05 * scale[k] * rng.uniform(-1.0, 1.0));
+            let demand_met = rng.uniform(0.0, 1.0) < 0.7;
+            let was_travelling = skipping.travelling;
+            let planned = skipping.plan(&robot, &w, demand_met, &alpha, &columns);
+            let reference = pricing.plan(&robot, &w, demand_met, &alpha, &columns);
+            assert_eq!(planned, reference, "sample {sample}");
+            assert_eq!(skipping.target, pricing.target, "sample {sample}");
+            assert_eq!(skipping.usable_best, pricing.usable_best, "sample {sample}");
+            skipped += usize::from(skipping.best.is_none() && pricing.best.is_some());
+            moves += usize::from(planned.1);
+            arrivals += usize::from(was_travelling && planned.0 == Plan::Refine);
+            for (j, joint) in robot.joints.iter().enumerate() {
+                let step = joint.rate_max_rad_s * dt_s;
+                let next = match planned.0 {
+                    Plan::Travel => {
+                        let gap = skipping.target[j] - alpha[j];
+                        if gap.abs() <= step {
+                            skipping.target[j]
+                        } else {
+                            alpha[j] + step * gap.signum()
+                        }
+                    }
+                    Plan::Refine => alpha[j] + rng.uniform(-step, step),
+                };
+                alpha[j] = next.clamp(joint.min_rad, joint.max_rad);
+            }
+            if planned.0 == Plan::Refine {
+                skipping.angles_moved();
+                pricing.angles_moved();
+            }
+            robot.columns_into(&alpha, &mut columns);
+        }
+        assert!(skipped > 50, "{skipped} samples skipped");
+        assert!(
+            moves > 20 && arrivals > 20,
+            "{moves} moves, {arrivals} arrivals"
+        );
     }
 }
