@@ -8,7 +8,8 @@
 //! whose relaxed optimum has no thrust strictly inside the dead zone is an allocation the
 //! thrusters make (a leaf); otherwise it branches on the thruster inside the dead zone
 //! nearest its side's smallest thrust into off (`[0, 0]`), forward (`[f_small+, f_max]`)
-//! and reverse (`[f_min, f_small-]`), depth first, the child nearest the thruster model's
+//! and reverse (`[f_min, f_small-]`), with `f_min`, `f_max` that thruster's own limits (a
+//! side a degraded thruster cannot reach is no child), depth first, the child nearest the thruster model's
 //! rounding first, and prunes every node whose bound is not below the best leaf. Each node is a
 //! box least-squares problem warm-started from its parent's solution and the last node's
 //! active set. A branched thruster is never inside the dead zone again, so a path holds at
@@ -56,8 +57,6 @@ pub struct BranchAndBound {
     n: usize,
     /// `[f_small- (< 0), f_small+ (> 0)]` (N).
     small: [f64; 2],
-    /// `[f_min, f_max]` (N).
-    range: [f64; 2],
     /// Child order: the rounded side first (`round-to-min`) or off first (`round-to-zero`).
     dead_zone: DeadZone,
     lo: Vec<f64>,
@@ -80,7 +79,6 @@ impl BranchAndBound {
         Self {
             n,
             small: thruster.smallest_thrust_n(),
-            range: [thruster.min_thrust_n(), thruster.max_thrust_n()],
             dead_zone: thruster.dead_zone,
             lo: vec![0.0; n],
             hi: vec![0.0; n],
@@ -93,13 +91,27 @@ impl BranchAndBound {
         }
     }
 
-    /// `[lo, hi]` of a branch.
-    fn bounds(&self, branch: Branch) -> [f64; 2] {
+    /// `[lo, hi]` of a branch of a thruster whose box is `[lo, hi]` (each containing 0);
+    /// `None` when that side of the box holds no thrust outside the dead zone (a degraded
+    /// thruster).
+    fn bounds(&self, branch: Branch, [lo, hi]: [f64; 2]) -> Option<[f64; 2]> {
         match branch {
-            Branch::Off => [0.0, 0.0],
-            Branch::Forward => [self.small[1], self.range[1]],
-            Branch::Reverse => [self.range[0], self.small[0]],
+            Branch::Off => Some([0.0, 0.0]),
+            Branch::Forward => (hi >= self.small[1]).then_some([self.small[1], hi]),
+            Branch::Reverse => (lo <= self.small[0]).then_some([lo, self.small[0]]),
         }
+    }
+
+    /// The bounds of the first child of depth `d`, from its `next_child` on, whose side of
+    /// the box is not empty (moving `next_child` to it); `None` when none is left.
+    fn next_bounds(&mut self, d: usize) -> Option<[f64; 2]> {
+        while let Some(&branch) = self.children[d].get(self.next_child[d]) {
+            if let Some(bounds) = self.bounds(branch, self.saved[d]) {
+                return Some(bounds);
+            }
+            self.next_child[d] += 1;
+        }
+        None
     }
 
     /// The exact minimiser of the corrector's objective (its current thrust weights) for
@@ -176,9 +188,12 @@ impl BranchAndBound {
                         self.branched[depth] = i;
                         self.next_child[depth] = 0;
                         self.saved[depth] = [self.lo[i], self.hi[i]];
-                        [self.lo[i], self.hi[i]] = self.bounds(self.children[depth][0]);
-                        depth += 1;
-                        continue;
+                        // Off is among the children: one is always left.
+                        if let Some(bounds) = self.next_bounds(depth) {
+                            [self.lo[i], self.hi[i]] = bounds;
+                            depth += 1;
+                            continue;
+                        }
                     }
                 }
             }
@@ -190,8 +205,8 @@ impl BranchAndBound {
                 let d = depth - 1;
                 let i = self.branched[d];
                 self.next_child[d] += 1;
-                if let Some(&branch) = self.children[d].get(self.next_child[d]) {
-                    [self.lo[i], self.hi[i]] = self.bounds(branch);
+                if let Some(bounds) = self.next_bounds(d) {
+                    [self.lo[i], self.hi[i]] = bounds;
                     break;
                 }
                 [self.lo[i], self.hi[i]] = self.saved[d];
