@@ -75,7 +75,9 @@ fn main() {
                 .expect("modular robot builds");
             let points = points(&robot);
             let (lo, hi) = (vec![-RATE_RAD; joints], vec![RATE_RAD; joints]);
-            let thrust_box_n = [robot.thruster.min_thrust_n(), robot.thruster.max_thrust_n()];
+            let n = robot.thruster_count();
+            let thrust_lo = vec![robot.thruster.min_thrust_n(); n];
+            let thrust_hi = vec![robot.thruster.max_thrust_n(); n];
             for (name, path) in [
                 ("dense", PredictorPath::Dense),
                 ("low-rank", PredictorPath::LowRank),
@@ -91,7 +93,8 @@ fn main() {
                                 wrench: &p.wrench,
                                 dalpha_lo: &lo,
                                 dalpha_hi: &hi,
-                                thrust_box_n,
+                                thrust_lo_n: &thrust_lo,
+                                thrust_hi_n: &thrust_hi,
                                 slack_weight: SLACK_WEIGHT,
                                 min_eigenvalue: MIN_EIGENVALUE,
                                 multiplier_limit: MULTIPLIER_LIMIT,

@@ -6,6 +6,7 @@ use rauv_geometry::{ColumnDerivatives, DeadZone, Robot};
 
 use crate::corrector::Corrector;
 use crate::error::{AllocError, ConfigError};
+use crate::faults::{Faults, Health};
 use crate::lsq::LsqOutcome;
 use crate::predictor::{Linearisation, Predictor};
 use crate::settings::{DeadZoneSearch, Mode, Objective, RunContext, Settings};
@@ -50,6 +51,11 @@ pub struct Status {
     /// `exact` dead-zone search: a search reached [`Settings::dead_zone_max_nodes`] and
     /// kept the best allocation it had found, which may not be the exact optimum.
     pub node_limit_hit: bool,
+    /// Thrusters out of the allocation ([`Health::Failed`], or degraded to no thrust);
+    /// which ones: [`Allocator::thruster_health`].
+    pub thrusters_out: usize,
+    /// Joints stuck ([`Allocator::set_joint_stuck`]).
+    pub joints_stuck: usize,
 }
 
 impl Status {
@@ -76,11 +82,17 @@ pub struct Allocation {
     pub wrench_achieved: Vector6<f64>,
     /// `wrench_desired - wrench_achieved`: the unallocated wrench.
     pub residual: Vector6<f64>,
+    /// The part of the demand the thrusters left cannot make within their limits at these
+    /// angles: `wrench_desired - A F*` for the corrector's optimum `F*` before dead-zone
+    /// rounding (the residual adds the rounding). Near zero while the demand is attainable.
+    pub unattainable: Vector6<f64>,
     /// `||F||^2` of the commanded thrusts (N^2): the paper's energy-like criterion (their
     /// electrical power is `ThrusterModel::power_sum_w`, not computed here: it costs a
     /// table look-up per thruster).
     pub energy: f64,
-    /// Per thruster: the commanded thrust is at its lower or upper limit.
+    /// Per thruster that can thrust: the commanded thrust is at its lower or upper limit
+    /// (of its current box: [`Health::Degraded`] scales it). A thruster out is never
+    /// saturated.
     pub saturated: Vec<bool>,
     /// What the solvers did.
     pub status: Status,
@@ -122,7 +134,8 @@ pub struct Allocator {
     run: RunContext,
     /// `Settings::multiplier_limit`, or the limit derived from the robot.
     multiplier_limit: f64,
-    thrust_box_n: [f64; 2],
+    /// Thruster health and thrust boxes, stuck joints.
+    faults: Faults,
     /// Current angles, linearisation thrusts and multipliers.
     alpha: Vec<f64>,
     forces: Vec<f64>,
@@ -150,8 +163,6 @@ pub struct Allocator {
     dalpha_lo: Vec<f64>,
     dalpha_hi: Vec<f64>,
     a: Vec<f64>,
-    f_lo: Vec<f64>,
-    f_hi: Vec<f64>,
     pin_lo: Vec<f64>,
     pin_hi: Vec<f64>,
     corrected: Vec<f64>,
@@ -239,6 +250,23 @@ enum Target {
     Supervisor,
 }
 
+/// Where the thrusts of a sample are allocated.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum ThrustsAt {
+    /// At the angles commanded this sample ([`Allocator::step`]).
+    Command,
+    /// At the measured angles the sample started from ([`Allocator::step_measured`]).
+    Measured,
+}
+
+/// [`AllocError::NonFiniteWrench`] for the first NaN or infinite component.
+fn check_wrench(wrench: &Vector6<f64>) -> Result<(), AllocError> {
+    match wrench.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+        Some((axis, &value)) => Err(AllocError::NonFiniteWrench { axis, value }),
+        None => Ok(()),
+    }
+}
+
 /// Which solver the predictor QP goes to.
 #[derive(Clone, Copy, PartialEq, Eq)]
 enum QpSolver {
@@ -279,7 +307,7 @@ impl Allocator {
             predictor: Predictor::new(&robot),
             pinned: corrector.clone(),
             corrector,
-            thrust_box_n: [min_n, max_n],
+            faults: Faults::new(&robot),
             target: alpha.clone(),
             alpha_new: alpha.clone(),
             out: Allocation {
@@ -289,6 +317,7 @@ impl Allocator {
                 wrench_desired: Vector6::zeros(),
                 wrench_achieved: Vector6::zeros(),
                 residual: Vector6::zeros(),
+                unattainable: Vector6::zeros(),
                 energy: 0.0,
                 saturated: vec![false; n],
                 status: Status::default(),
@@ -301,8 +330,6 @@ impl Allocator {
             dalpha_lo: vec![0.0; nj],
             dalpha_hi: vec![0.0; nj],
             a: vec![0.0; WRENCH * n],
-            f_lo: vec![min_n; n],
-            f_hi: vec![max_n; n],
             pin_lo: vec![min_n; n],
             pin_hi: vec![max_n; n],
             corrected: vec![0.0; n],
@@ -330,14 +357,16 @@ impl Allocator {
     pub fn reset(&mut self, alpha_rad: &[f64]) -> Result<(), AllocError> {
         self.robot.check_angles(alpha_rad)?;
         self.alpha.copy_from_slice(alpha_rad);
-        self.target.copy_from_slice(alpha_rad);
-        self.robot.columns_into(alpha_rad, &mut self.columns);
+        self.faults.pin_stuck(&mut self.alpha);
+        self.target.copy_from_slice(&self.alpha);
+        self.faults
+            .columns_into(&self.robot, &self.alpha, &mut self.columns);
         self.forces.fill(0.0);
         self.lambda = Vector6::zeros();
         self.demand_met = false;
         self.forget_active_sets();
         if let Some(supervisor) = &mut self.supervisor {
-            supervisor.reset(alpha_rad);
+            supervisor.reset(&self.alpha);
         }
         Ok(())
     }
@@ -353,6 +382,140 @@ impl Allocator {
         Ok(())
     }
 
+    /// Sets thruster `i`'s health from the next step on: a [`Health::Failed`] thruster is
+    /// left out of the allocation (no thrust, its column out), a [`Health::Degraded`] one
+    /// gets scaled limits. The warm start is kept where it is still valid (thrusts clamped
+    /// into the new box, the active sets' consistent part), and `dynamic` mode's supervisor
+    /// re-prices its map for the thrusters left (one map rebuild, about as long as
+    /// [`Allocator::new`]'s) and re-chooses the configuration at the next step. Allocates
+    /// nothing.
+    ///
+    /// # Errors
+    /// [`AllocError::ThrusterIndex`] for an index out of range,
+    /// [`AllocError::DegradedFraction`] for a fraction outside `[0, 1]`,
+    /// [`AllocError::ReducedMap`] when the supervisor's map cannot be priced for the
+    /// thrusters left; the state is then unchanged.
+    pub fn set_thruster_health(&mut self, i: usize, health: Health) -> Result<(), AllocError> {
+        let count = self.robot.thruster_count();
+        if i >= count {
+            return Err(AllocError::ThrusterIndex { index: i, count });
+        }
+        if let Health::Degraded { max_fraction } = health {
+            if !(0.0..=1.0).contains(&max_fraction) {
+                return Err(AllocError::DegradedFraction {
+                    thruster: self.robot.mounts[i].name.clone(),
+                    value: max_fraction,
+                });
+            }
+        }
+        let previous = self.faults.health[i];
+        self.faults.set_health(i, health, &self.robot.thruster);
+        if let Err(error) = self.refit() {
+            self.faults.set_health(i, previous, &self.robot.thruster);
+            // The previous faults priced before: the map is restored.
+            let _ = self.refit();
+            return Err(error);
+        }
+        let (lo, hi) = (self.faults.thrust_lo[i], self.faults.thrust_hi[i]);
+        self.forces[i] = self.forces[i].clamp(lo, hi);
+        Ok(())
+    }
+
+    /// The health of thruster `i` (`None` out of range).
+    pub fn thruster_health(&self, i: usize) -> Option<Health> {
+        self.faults.health.get(i).copied()
+    }
+
+    /// Joint `j` is stuck at `angle_rad` from now on (the joint is taken to be there): it
+    /// no longer moves in any mode and its thrusters stay in use at that angle; the
+    /// supervisor re-chooses among the configurations left. Allocates nothing.
+    ///
+    /// # Errors
+    /// [`AllocError::JointIndex`] for an index out of range, [`AllocError::Angles`] for an
+    /// angle that is not finite or outside the joint's limits, [`AllocError::ReducedMap`]
+    /// as for [`Allocator::set_thruster_health`]; the state is then unchanged.
+    pub fn set_joint_stuck(&mut self, j: usize, angle_rad: f64) -> Result<(), AllocError> {
+        self.set_stuck(j, Some(angle_rad))
+    }
+
+    /// Joint `j` moves again (the undo of [`Allocator::set_joint_stuck`]).
+    ///
+    /// # Errors
+    /// As [`Allocator::set_joint_stuck`].
+    pub fn free_joint(&mut self, j: usize) -> Result<(), AllocError> {
+        self.set_stuck(j, None)
+    }
+
+    /// The angle joint `j` is stuck at (rad), if it is.
+    pub fn joint_stuck(&self, j: usize) -> Option<f64> {
+        self.faults.stuck.get(j).copied().flatten()
+    }
+
+    fn set_stuck(&mut self, j: usize, angle_rad: Option<f64>) -> Result<(), AllocError> {
+        let count = self.robot.joint_count();
+        if j >= count {
+            return Err(AllocError::JointIndex { index: j, count });
+        }
+        self.alpha_new.copy_from_slice(&self.alpha);
+        self.alpha_new[j] = angle_rad.unwrap_or(self.alpha[j]);
+        self.robot.check_angles(&self.alpha_new)?;
+        let previous = (self.faults.stuck[j], self.alpha[j]);
+        (self.faults.stuck[j], self.alpha[j]) = (angle_rad, self.alpha_new[j]);
+        if let Err(error) = self.refit() {
+            (self.faults.stuck[j], self.alpha[j]) = previous;
+            // The previous faults priced before: the map is restored.
+            let _ = self.refit();
+            return Err(error);
+        }
+        self.target[j] = self.alpha[j];
+        Ok(())
+    }
+
+    /// After a fault changed: the columns at the current angles with the thrusters out
+    /// left out, the supervisor's map re-priced, and the demand taken as unmet (the last
+    /// allocation was for other thrusters or joints).
+    fn refit(&mut self) -> Result<(), AllocError> {
+        self.faults
+            .columns_into(&self.robot, &self.alpha, &mut self.columns);
+        self.demand_met = false;
+        if let Some(supervisor) = &mut self.supervisor {
+            if !supervisor.refit(&self.robot, &self.faults, &self.alpha) {
+                return Err(AllocError::ReducedMap);
+            }
+        }
+        Ok(())
+    }
+
+    /// [`Allocator::step`] for a robot that measures its joint angles: the sample starts
+    /// from `measured_alpha_rad` instead of the angles last commanded, and the thrusts are
+    /// allocated at those angles (exactly, where the demand is attainable there), so a
+    /// joint that lags behind its command is allocated for where it is. The returned
+    /// angles are the new command, from the measured angles within the rate limits. The
+    /// warm start is kept. A stuck joint keeps its stuck angle whatever is measured.
+    /// Allocates no memory.
+    ///
+    /// # Errors
+    /// As [`Allocator::step`], and [`AllocError::Angles`] for measured angles of the wrong
+    /// count, not finite or outside the joint limits; in both cases before the measured
+    /// angles are taken in, with the state unchanged. (After a
+    /// [`AllocError::NonFiniteComputation`] the measured angles are kept.)
+    pub fn step_measured(
+        &mut self,
+        wrench: &Vector6<f64>,
+        measured_alpha_rad: &[f64],
+    ) -> Result<&Allocation, AllocError> {
+        check_wrench(wrench)?;
+        self.robot.check_angles(measured_alpha_rad)?;
+        self.alpha.copy_from_slice(measured_alpha_rad);
+        self.faults.pin_stuck(&mut self.alpha);
+        self.faults
+            .columns_into(&self.robot, &self.alpha, &mut self.columns);
+        if let Some(supervisor) = &mut self.supervisor {
+            supervisor.angles_moved();
+        }
+        self.step_inner(wrench, QpSolver::Dense, ThrustsAt::Measured)
+    }
+
     /// Allocates one sample for the desired body wrench `(Fx, Fy, Fz, Tx, Ty, Tz)` (N, N m).
     /// Allocates no memory. Reaching an iteration cap is reported in the status, not as an
     /// error.
@@ -362,7 +525,7 @@ impl Allocator {
     /// [`AllocError::NonFiniteComputation`] if a finite but absurdly large wrench
     /// overflows; in both cases the state is unchanged.
     pub fn step(&mut self, wrench: &Vector6<f64>) -> Result<&Allocation, AllocError> {
-        self.step_inner(wrench, QpSolver::Dense)
+        self.step_inner(wrench, QpSolver::Dense, ThrustsAt::Command)
     }
 
     /// (With the `reference` feature.)
@@ -377,7 +540,7 @@ impl Allocator {
         &mut self,
         wrench: &Vector6<f64>,
     ) -> Result<&Allocation, AllocError> {
-        self.step_inner(wrench, QpSolver::Clarabel)
+        self.step_inner(wrench, QpSolver::Clarabel, ThrustsAt::Command)
     }
 
     /// The robot.
@@ -428,11 +591,10 @@ impl Allocator {
         &mut self,
         wrench: &Vector6<f64>,
         solver: QpSolver,
+        thrusts_at: ThrustsAt,
     ) -> Result<&Allocation, AllocError> {
-        if let Some((axis, &value)) = wrench.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-            return Err(AllocError::NonFiniteWrench { axis, value });
-        }
-        if let Err(error) = self.sample(wrench, solver) {
+        check_wrench(wrench)?;
+        if let Err(error) = self.sample(wrench, solver, thrusts_at) {
             // The supervisor took this sample's demand in: restart it where the joints are,
             // so that a failed sample leaves no trace in its statistics.
             if let Some(supervisor) = &mut self.supervisor {
@@ -444,7 +606,12 @@ impl Allocator {
     }
 
     /// One sample for a finite wrench; the state is committed only if it returns `Ok`.
-    fn sample(&mut self, wrench: &Vector6<f64>, solver: QpSolver) -> Result<(), AllocError> {
+    fn sample(
+        &mut self,
+        wrench: &Vector6<f64>,
+        solver: QpSolver,
+        thrusts_at: ThrustsAt,
+    ) -> Result<(), AllocError> {
         let mut status = Status::default();
         self.lambda_new = self.lambda;
         let plan = self.supervisor.as_mut().map(|supervisor| {
@@ -476,8 +643,8 @@ impl Allocator {
             }
             (Mode::Fixed | Mode::Pinv, _) => self.move_toward(Target::Set),
         }
-        self.robot
-            .columns_into(&self.alpha_new, &mut self.columns_new);
+        self.faults
+            .columns_into(&self.robot, &self.alpha_new, &mut self.columns_new);
         // The filter holds the angles only once the corrector meets the demand: while it
         // does not, the predictor's step is how the angles find where it can be made.
         // (While travelling, `plan` has already forgotten its factor at the current angles.)
@@ -493,7 +660,10 @@ impl Allocator {
             Some(supervisor) if !status.travelling => supervisor.angles_moved(),
             _ => {}
         }
-        fill_matrix(&self.columns_new, &mut self.a);
+        match thrusts_at {
+            ThrustsAt::Command => fill_matrix(&self.columns_new, &mut self.a),
+            ThrustsAt::Measured => fill_matrix(&self.columns, &mut self.a),
+        }
         if self.run.mode == Mode::Pinv {
             self.pseudo_inverse(wrench);
         } else {
@@ -518,7 +688,7 @@ impl Allocator {
         };
         for (j, joint) in self.robot.joints.iter().enumerate() {
             let limit = joint.rate_max_rad_s * self.run.dt_s;
-            let joint_box = [joint.min_rad, joint.max_rad];
+            let joint_box = self.faults.joint_box(j, joint);
             self.alpha_new[j] = travel_step(self.alpha[j], target[j], limit, joint_box);
         }
     }
@@ -555,7 +725,6 @@ impl Allocator {
         let s = &self.settings;
         self.alpha_new.copy_from_slice(&self.alpha);
         self.iterate_forces.copy_from_slice(&self.forces);
-        let [f_min, f_max] = self.thrust_box_n;
         let mut small_step = false;
         // The slack weight is chosen at the sample's first linearisation and then held, so
         // that the SQP iterations of `converged` mode solve one fixed problem.
@@ -564,8 +733,9 @@ impl Allocator {
             // The angle box intersected with the rate box around this sample's start angle.
             for (j, joint) in self.robot.joints.iter().enumerate() {
                 let limit = joint.rate_max_rad_s * self.run.dt_s;
-                let mut lo = joint.min_rad.max(self.alpha[j] - limit);
-                let mut hi = joint.max_rad.min(self.alpha[j] + limit);
+                let [joint_lo, joint_hi] = self.faults.joint_box(j, joint);
+                let mut lo = joint_lo.max(self.alpha[j] - limit);
+                let mut hi = joint_hi.min(self.alpha[j] + limit);
                 if let (true, Some(supervisor)) = (in_basin, &self.supervisor) {
                     let [basin_lo, basin_hi] = supervisor.basin(j);
                     (lo, hi) = (lo.max(basin_lo), hi.min(basin_hi));
@@ -580,7 +750,8 @@ impl Allocator {
                 wrench,
                 dalpha_lo: &self.dalpha_lo,
                 dalpha_hi: &self.dalpha_hi,
-                thrust_box_n: self.thrust_box_n,
+                thrust_lo_n: &self.faults.thrust_lo,
+                thrust_hi_n: &self.faults.thrust_hi,
                 slack_weight: rho,
                 min_eigenvalue: s.hessian_min_eigenvalue,
                 multiplier_limit: limit,
@@ -610,12 +781,14 @@ impl Allocator {
             for (j, joint) in self.robot.joints.iter().enumerate() {
                 let limit = joint.rate_max_rad_s * self.run.dt_s;
                 // Clamp away rounding: the rate and angle bounds hold exactly.
+                let [lo, hi] = self.faults.joint_box(j, joint);
                 self.alpha_new[j] = (self.alpha_new[j] + step[j])
                     .clamp(self.alpha[j] - limit, self.alpha[j] + limit)
-                    .clamp(joint.min_rad, joint.max_rad);
+                    .clamp(lo, hi);
             }
-            for (f, d) in self.iterate_forces.iter_mut().zip(&step[nj..]) {
-                *f = (*f + d).clamp(f_min, f_max);
+            let (lo, hi) = (&self.faults.thrust_lo, &self.faults.thrust_hi);
+            for (i, (f, d)) in self.iterate_forces.iter_mut().zip(&step[nj..]).enumerate() {
+                *f = (*f + d).clamp(lo[i], hi[i]);
             }
             self.lambda_new = *self.predictor.multipliers();
             if iteration == 0 {
@@ -672,8 +845,8 @@ impl Allocator {
         }
         self.weights.fill(self.settings.thrust_weight);
         self.pinned.set_thrust_weights(&self.weights);
-        self.base_lo.copy_from_slice(&self.f_lo);
-        self.base_hi.copy_from_slice(&self.f_hi);
+        self.base_lo.copy_from_slice(&self.faults.thrust_lo);
+        self.base_hi.copy_from_slice(&self.faults.thrust_hi);
         self.continuous.copy_from_slice(&self.corrected);
         self.dead_zone(&w, status);
         self.out.forces_n.copy_from_slice(&self.dead_zone_best);
@@ -776,8 +949,8 @@ impl Allocator {
             if self.out.forces_n[i] == 0.0 {
                 continue;
             }
-            self.base_lo.copy_from_slice(&self.f_lo);
-            self.base_hi.copy_from_slice(&self.f_hi);
+            self.base_lo.copy_from_slice(&self.faults.thrust_lo);
+            self.base_hi.copy_from_slice(&self.faults.thrust_hi);
             (self.base_lo[i], self.base_hi[i]) = (0.0, 0.0);
             self.solve_continuous(w, status);
             self.dead_zone(w, status);
@@ -832,8 +1005,8 @@ impl Allocator {
         let outcome = self.corrector.solve(
             &self.a,
             w,
-            &self.f_lo,
-            &self.f_hi,
+            &self.faults.thrust_lo,
+            &self.faults.thrust_hi,
             &mut self.corrected,
             self.settings.corrector_max_iterations,
         );
@@ -876,10 +1049,10 @@ impl Allocator {
         let y = gram
             .cholesky()
             .map_or_else(Vector6::zeros, |c| c.solve(wrench));
-        let [f_min, f_max] = self.thrust_box_n;
+        let (lo, hi) = (&self.faults.thrust_lo, &self.faults.thrust_hi);
         for i in 0..self.robot.thruster_count() {
             let col = Vector6::from_column_slice(&self.a[i * WRENCH..(i + 1) * WRENCH]);
-            self.corrected[i] = col.dot(&y).clamp(f_min, f_max);
+            self.corrected[i] = col.dot(&y).clamp(lo[i], hi[i]);
             self.out.forces_n[i] = self.robot.thruster.compensate(self.corrected[i]);
         }
     }
@@ -908,18 +1081,21 @@ impl Allocator {
             .all(|(r, w)| r.abs() <= threshold.max(limit / (2.0 * w * w)));
 
         let out = &mut self.out;
-        let [f_min, f_max] = self.thrust_box_n;
+        let faults = &self.faults;
         out.alpha_rad.copy_from_slice(&self.alpha);
         let achieved = wrench_made(&self.a, &out.forces_n);
         for (i, &f) in out.forces_n.iter().enumerate() {
             out.pwm_us[i] = self.robot.thruster.pwm_us(f);
-            out.saturated[i] = f <= f_min || f >= f_max;
+            out.saturated[i] =
+                !faults.out[i] && (f <= faults.thrust_lo[i] || f >= faults.thrust_hi[i]);
         }
         out.wrench_desired = *wrench;
         out.wrench_achieved = achieved;
         out.residual = wrench - achieved;
+        out.unattainable = unmet;
         out.energy = out.forces_n.iter().map(|f| f * f).sum();
         out.status = status;
+        (out.status.thrusters_out, out.status.joints_stuck) = faults.counts();
         Ok(())
     }
 }

@@ -47,6 +47,38 @@ pub enum AllocError {
     /// overflow); the primal-dual state is unchanged and the solvers' active sets are reset.
     #[error("the allocation overflowed (desired wrench too large to represent); state unchanged")]
     NonFiniteComputation,
+    /// A thruster index given to `set_thruster_health` is out of range.
+    #[error("thruster index {index} is out of range: the robot has {count} thrusters")]
+    ThrusterIndex {
+        /// The index given.
+        index: usize,
+        /// The robot's thruster count.
+        count: usize,
+    },
+    /// A joint index given to `set_joint_stuck` or `free_joint` is out of range.
+    #[error("joint index {index} is out of range: the robot has {count} joints")]
+    JointIndex {
+        /// The index given.
+        index: usize,
+        /// The robot's joint count.
+        count: usize,
+    },
+    /// A `Health::Degraded` fraction outside `[0, 1]` (or NaN).
+    #[error("thruster `{thruster}`: degraded max_fraction {value} is not in [0, 1]")]
+    DegradedFraction {
+        /// The thruster's name.
+        thruster: String,
+        /// The fraction given.
+        value: f64,
+    },
+    /// With the thrusters and joints the fault leaves, a grid point of the supervisor's map
+    /// is singular in floating point (`wrench_weights` far too large against
+    /// `thrust_weight`); the fault was not applied.
+    #[error(
+        "the supervisor's map cannot be priced for the thrusters and joints left \
+         (wrench_weights too large against thrust_weight); the fault was not applied"
+    )]
+    ReducedMap,
     /// The reference (Clarabel) predictor path failed; only from
     /// `Allocator::step_with_clarabel_predictor` (with the `reference` feature).
     #[error("reference QP solver: {message}")]

@@ -60,6 +60,7 @@ pub mod thrust_cost;
 // The allocator (predictor + corrector + modes) and its settings and errors.
 mod allocator;
 mod error;
+mod faults;
 pub mod predictor;
 mod settings;
 mod supervisor;
@@ -72,4 +73,5 @@ pub use rauv_geometry;
 
 pub use allocator::{Allocation, Allocator, Status};
 pub use error::{AllocError, ConfigError};
+pub use faults::Health;
 pub use settings::{DeadZoneSearch, Mode, Objective, RunContext, Settings, SupervisorSettings};

@@ -32,6 +32,7 @@ use rauv_geometry::{ColumnDerivatives, Robot};
 
 use crate::corrector::Corrector;
 use crate::error::ConfigError;
+use crate::faults::Faults;
 use crate::settings::{Settings, SupervisorSettings};
 
 /// Rows of a wrench.
@@ -329,8 +330,8 @@ pub(crate) struct Supervisor {
     corrector: Corrector,
     a: Vec<f64>,
     forces: Vec<f64>,
-    thrust_lo: Vec<f64>,
-    thrust_hi: Vec<f64>,
+    /// The faults the map was last priced for (thrusters out, thrust boxes).
+    faults: Faults,
     max_iterations: usize,
     /// While travelling the corrector pays at most this per unit of wrench (see
     /// `Allocator`), so the cost along the way is at most it times the RMS demand.
@@ -373,31 +374,10 @@ impl Supervisor {
         let count: usize = axes.iter().map(Vec::len).product();
         let inv_thrust_sq = settings.thrust_weight.powi(-2);
         let inv_wrench_sq = settings.wrench_weights.map(|w| w.powi(-2));
-        let mut points = Vec::with_capacity(count * nj);
-        let mut prices = Vec::with_capacity(count);
-        let mut traces = Vec::with_capacity(count);
-        let mut columns: Vec<ColumnDerivatives> = (0..n).map(|i| robot.column(i, alpha)).collect();
-        let mut probe = vec![0.0; nj];
-        for index in 0..count {
-            grid_point(&axes, index, &mut probe);
-            points.extend_from_slice(&probe);
-            robot.columns_into(&probe, &mut columns);
-            let p = price(gram(&columns, inv_thrust_sq, &inv_wrench_sq)).ok_or(
-                ConfigError::InvalidSetting {
-                    name: "wrench_weights",
-                    value: settings
-                        .wrench_weights
-                        .iter()
-                        .fold(0.0, |m: f64, w| m.max(*w)),
-                    reason: "too large against thrust_weight for the supervisor's map \
-                             (A W_F^-2 A^T + W_B^-2 is singular in floating point)",
-                },
-            )?;
-            traces.push(DIAGONAL.iter().map(|&k| p[k]).sum());
-            prices.push(p);
-        }
-        let thrust_box = [robot.thruster.min_thrust_n(), robot.thruster.max_thrust_n()];
-        Ok(Self {
+        let columns: Vec<ColumnDerivatives> = (0..n).map(|i| robot.column(i, alpha)).collect();
+        let probe = vec![0.0; nj];
+        let faults = Faults::new(robot);
+        let mut supervisor = Self {
             window: DemandWindow {
                 decay: (-dt_s / s.demand_window_s).exp(),
                 gate: s.outlier_gate,
@@ -407,9 +387,9 @@ impl Supervisor {
             },
             map: ConfigurationMap {
                 axes,
-                points,
-                prices,
-                traces,
+                points: vec![0.0; count * nj],
+                prices: vec![[0.0; PACKED]; count],
+                traces: vec![0.0; count],
             },
             sigma: [0.0; PACKED],
             sigma_factor: Matrix6::zeros(),
@@ -442,8 +422,7 @@ impl Supervisor {
             ),
             a: vec![0.0; WRENCH * n],
             forces: vec![0.0; n],
-            thrust_lo: vec![thrust_box[0]; n],
-            thrust_hi: vec![thrust_box[1]; n],
+            faults: faults.clone(),
             max_iterations: settings.corrector_max_iterations,
             multiplier_limit,
             candidate: probe.clone(),
@@ -454,7 +433,46 @@ impl Supervisor {
             price_every_sweep: false,
             #[cfg(test)]
             usable_best: None,
-        })
+        };
+        if !supervisor.refit(robot, &faults, alpha) {
+            return Err(ConfigError::InvalidSetting {
+                name: "wrench_weights",
+                value: settings
+                    .wrench_weights
+                    .iter()
+                    .fold(0.0, |m: f64, w| m.max(*w)),
+                reason: "too large against thrust_weight for the supervisor's map \
+                         (A W_F^-2 A^T + W_B^-2 is singular in floating point)",
+            });
+        }
+        Ok(supervisor)
+    }
+
+    /// Prices the map for the thrusters and joints `faults` leaves (a thruster out has no
+    /// column; a stuck joint is at its angle at every grid point, so that a target there
+    /// keeps it) and restarts at `alpha` with the demand statistics kept, so that the next
+    /// sample's full sweep re-chooses the configuration for the regime. Allocates nothing.
+    /// `false` when some grid point's Gram matrix does not factor (the map is then only
+    /// partly priced and must be refitted for other faults before use).
+    pub(crate) fn refit(&mut self, robot: &Robot, faults: &Faults, alpha: &[f64]) -> bool {
+        let nj = alpha.len();
+        self.faults.copy_from(faults);
+        for index in 0..self.map.prices.len() {
+            grid_point(&self.map.axes, index, &mut self.probe);
+            faults.pin_stuck(&mut self.probe);
+            self.map.points[index * nj..(index + 1) * nj].copy_from_slice(&self.probe);
+            faults.columns_into(robot, &self.probe, &mut self.columns);
+            let Some(p) = price(gram(&self.columns, self.inv_thrust_sq, &self.inv_wrench_sq))
+            else {
+                return false;
+            };
+            self.map.traces[index] = DIAGONAL.iter().map(|&k| p[k]).sum();
+            self.map.prices[index] = p;
+        }
+        let window = self.window.clone();
+        self.reset(alpha);
+        self.window = window;
+        true
     }
 
     /// Restarts at `alpha`: target there, demand statistics cleared, a full sweep next.
@@ -733,7 +751,8 @@ impl Supervisor {
         let mean = self.window.mean();
         fill_matrix(columns, &mut self.a);
         let excess_here = self.limit_excess(&mean, here.quadratic(&mean));
-        robot.columns_into(&self.candidate, &mut self.columns);
+        self.faults
+            .columns_into(robot, &self.candidate, &mut self.columns);
         fill_matrix(&self.columns, &mut self.a);
         let bound_there = dot(
             &self.map.prices[index],
@@ -758,8 +777,8 @@ impl Supervisor {
         self.corrector.solve(
             &self.a,
             &w,
-            &self.thrust_lo,
-            &self.thrust_hi,
+            &self.faults.thrust_lo,
+            &self.faults.thrust_hi,
             &mut self.forces,
             self.max_iterations,
         );

@@ -45,6 +45,8 @@ fn step_box(robot: &Robot, alpha: &[f64], rate: Option<f64>) -> (Vec<f64>, Vec<f
 
 fn build(robot: &Robot, p: &Point, rate: Option<f64>, limit: f64) -> Predictor {
     let (lo, hi) = step_box(robot, &p.alpha, rate);
+    let n = robot.thruster_count();
+    let [f_lo, f_hi] = thrust_box(robot).map(|f| vec![f; n]);
     let mut pred = Predictor::new(robot);
     pred.build(
         robot,
@@ -55,7 +57,8 @@ fn build(robot: &Robot, p: &Point, rate: Option<f64>, limit: f64) -> Predictor {
             wrench: &p.w,
             dalpha_lo: &lo,
             dalpha_hi: &hi,
-            thrust_box_n: thrust_box(robot),
+            thrust_lo_n: &f_lo,
+            thrust_hi_n: &f_hi,
             slack_weight: RHO,
             min_eigenvalue: EPS,
             multiplier_limit: limit,

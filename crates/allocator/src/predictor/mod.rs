@@ -136,8 +136,10 @@ pub struct Linearisation<'a> {
     pub dalpha_lo: &'a [f64],
     /// Upper bounds of the angle step (rad), one per joint, `>= 0`.
     pub dalpha_hi: &'a [f64],
-    /// Thrust box (N): `[min, max]`, the same for every thruster.
-    pub thrust_box_n: [f64; 2],
+    /// Lower thrust bounds (N), one per thruster.
+    pub thrust_lo_n: &'a [f64],
+    /// Upper thrust bounds (N), one per thruster.
+    pub thrust_hi_n: &'a [f64],
     /// Slack weight rho.
     pub slack_weight: f64,
     /// Smallest accepted eigenvalue eps of the Schur complement.

@@ -107,14 +107,13 @@ impl StepQp {
             self.rho = at.multiplier_limit / norm;
         }
         // Step box: the given angle box; thrusts stay in their box.
-        let [f_min, f_max] = at.thrust_box_n;
         for j in 0..nj {
             self.lo[j] = at.dalpha_lo[j];
             self.hi[j] = at.dalpha_hi[j];
         }
         for i in 0..n {
-            self.lo[nj + i] = f_min - at.forces_n[i];
-            self.hi[nj + i] = f_max - at.forces_n[i];
+            self.lo[nj + i] = at.thrust_lo_n[i] - at.forces_n[i];
+            self.hi[nj + i] = at.thrust_hi_n[i] - at.forces_n[i];
         }
     }
 

@@ -15,6 +15,8 @@ struct RandomPoint {
     w: Vector6<f64>,
     lo: Vec<f64>,
     hi: Vec<f64>,
+    thrust_lo: Vec<f64>,
+    thrust_hi: Vec<f64>,
 }
 
 impl RandomPoint {
@@ -48,11 +50,13 @@ impl RandomPoint {
             w,
             lo,
             hi,
+            thrust_lo: vec![thrust_box[0]; n],
+            thrust_hi: vec![thrust_box[1]; n],
         }
     }
 
     /// The point with the slack weight capped by `multiplier_limit`.
-    fn at(&self, robot: &Robot, multiplier_limit: f64) -> Linearisation<'_> {
+    fn at(&self, multiplier_limit: f64) -> Linearisation<'_> {
         Linearisation {
             alpha_rad: &self.alpha,
             forces_n: &self.forces,
@@ -60,7 +64,8 @@ impl RandomPoint {
             wrench: &self.w,
             dalpha_lo: &self.lo,
             dalpha_hi: &self.hi,
-            thrust_box_n: [robot.thruster.min_thrust_n(), robot.thruster.max_thrust_n()],
+            thrust_lo_n: &self.thrust_lo,
+            thrust_hi_n: &self.thrust_hi,
             slack_weight: 1e6,
             min_eigenvalue: 1e-3,
             multiplier_limit,
@@ -98,7 +103,7 @@ fn three_joints_match_clarabel() {
     let mut held = 0;
     for case in 0..200 {
         let point = RandomPoint::new(&robot, &mut rng, 0.5, 30.0);
-        let at = point.at(&robot, 100.0);
+        let at = point.at(100.0);
         let mut dense = Predictor::new(&robot);
         dense.build(&robot, &at);
         assert!(dense.solve(100).converged, "case {case}");
@@ -159,7 +164,7 @@ fn low_rank_path_matches_dense() {
             let demand = rng.uniform(1.0, 20.0) * n as f64;
             let limit = if case % 3 == 0 { 100.0 } else { 1e5 };
             let point = RandomPoint::new(robot, &mut rng, reach, demand);
-            let at = point.at(robot, limit);
+            let at = point.at(limit);
             dense.build(robot, &at);
             low.build(robot, &at);
             let scale = dense
