@@ -4,20 +4,12 @@
 
 mod common;
 
-use common::{corrector_objective, jalpha_fd, karst, wrench_of};
+use common::{allocator, corrector_objective, jalpha_fd, karst, wrench_of};
 use nalgebra::{DMatrix, DVector, Vector6};
 use proptest::prelude::*;
 use proptest::test_runner::FileFailurePersistence;
-use rauv_allocator::{Allocator, Mode, RunContext, Settings};
+use rauv_allocator::Mode;
 use rauv_geometry::{DeadZone, Robot};
-
-fn allocator(robot: &Robot, mode: Mode) -> Allocator {
-    let run = RunContext {
-        mode,
-        ..RunContext::default()
-    };
-    Allocator::new(robot.clone(), run, Settings::default()).unwrap()
-}
 
 fn mode_strategy() -> impl Strategy<Value = Mode> {
     prop::sample::select(Mode::ALL.to_vec())

@@ -163,3 +163,53 @@ fn thrust_cost_paths_allocate_nothing() {
         }
     }
 }
+
+/// Every fault state allocates nothing, nor do the calls that set it: a failed, a
+/// degraded and a repaired thruster, a stuck and a freed joint, measured angles; in every
+/// mode, with both dead-zone searches (the exact one branches within a degraded box).
+#[test]
+fn fault_states_allocate_nothing() {
+    use rauv_allocator::{DeadZoneSearch, Health};
+    assert!(rauv_testkit::counter_works());
+    let robot = common::karst();
+    let degraded = Health::Degraded { max_fraction: 0.3 };
+    for search in [DeadZoneSearch::Candidates, DeadZoneSearch::Exact] {
+        for mode in Mode::ALL {
+            let settings = Settings {
+                dead_zone_search: search,
+                ..Settings::default()
+            };
+            let run = RunContext {
+                mode,
+                ..RunContext::default()
+            };
+            let mut allocator = Allocator::new(robot.clone(), run, settings).unwrap();
+            allocator.step(&wrenches()[0]).unwrap(); // warm-up
+            let ws = wrenches();
+            let mut out_samples = 0;
+            let (count, ()) = rauv_testkit::allocations_during(|| {
+                for k in 0..240 {
+                    match k {
+                        20 => allocator.set_thruster_health(1, Health::Failed).unwrap(),
+                        60 => allocator.set_thruster_health(4, degraded).unwrap(),
+                        100 => allocator.set_joint_stuck(1, 1.1).unwrap(),
+                        160 => allocator.free_joint(1).unwrap(),
+                        200 => allocator.set_thruster_health(1, Health::Healthy).unwrap(),
+                        _ => {}
+                    }
+                    let w = ws[(k / 20) % ws.len()] * (1.0 + 0.01 * (k as f64).sin());
+                    let out = if (120..180).contains(&k) {
+                        let measured = [0.9 + 0.002 * k as f64, 1.0];
+                        allocator.step_measured(&w, &measured).unwrap()
+                    } else {
+                        allocator.step(&w).unwrap()
+                    };
+                    out_samples += usize::from(out.status.thrusters_out > 0);
+                    std::hint::black_box(out.energy);
+                }
+            });
+            assert_eq!(count, 0, "mode {mode}, {search} search allocated");
+            assert_eq!(out_samples, 180, "mode {mode}: samples with a thruster out");
+        }
+    }
+}

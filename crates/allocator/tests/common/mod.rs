@@ -271,6 +271,15 @@ pub fn angles_from_fractions(robot: &Robot, fraction: &[f64]) -> Vec<f64> {
         .collect()
 }
 
+/// An allocator for `robot` in `mode` at 0.1 s with the default settings.
+pub fn allocator(robot: &Robot, mode: Mode) -> Allocator {
+    let run = RunContext {
+        mode,
+        ..RunContext::default()
+    };
+    Allocator::new(robot.clone(), run, Settings::default()).expect("default settings")
+}
+
 /// A uniform random point of the joint box (rad).
 pub fn random_angles(robot: &Robot, rng: &mut Rng) -> Vec<f64> {
     robot
