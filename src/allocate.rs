@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use clap::Args;
 use nalgebra::Vector6;
-use rauv_allocator::{Allocator, DeadZoneSearch, Mode, Objective, RunContext, Settings};
+use rauv_allocator::{Allocator, DeadZoneSearch, Health, Mode, Objective, RunContext, Settings};
 use serde::Serialize;
 
 use crate::{load_robot, parse_angles, parse_numbers};
@@ -39,6 +39,12 @@ pub struct AllocateArgs {
     /// bound). Default candidates.
     #[arg(long, allow_hyphen_values = true, default_value = "candidates")]
     dead_zone_search: String,
+    /// Thrusters that have failed (no thrust), by name, comma-separated, e.g. 2,5.
+    #[arg(long, allow_hyphen_values = true)]
+    failed_thrusters: Option<String>,
+    /// Joints stuck at an angle, NAME=DEGREES, comma-separated, e.g. alpha_B=60.
+    #[arg(long, allow_hyphen_values = true)]
+    stuck_joint: Option<String>,
 }
 
 #[derive(Serialize)]
@@ -59,11 +65,33 @@ struct AllocateReport {
     /// Electrical power of the thrusts from the bench table (W).
     power_w: f64,
     saturated: Vec<bool>,
+    /// The thrusters failed (`--failed-thrusters`) and the joints stuck (`--stuck-joint`).
+    failed_thrusters: Vec<String>,
+    stuck_joints: Vec<String>,
+    /// Norm of the part of the demand the thrusters left cannot make at the final angles
+    /// (before dead-zone rounding; N and N m together).
+    unattainable_norm: f64,
     steps: usize,
     /// Box least-squares problems of the exact dead-zone search in the last sample.
     dead_zone_nodes: usize,
     /// The exact search stopped at its node cap in the last sample.
     node_limit_hit: bool,
+}
+
+/// The comma-separated, trimmed items of an optional list.
+fn names(text: Option<&str>) -> Vec<String> {
+    text.map_or_else(Vec::new, |t| {
+        t.split(',').map(|s| s.trim().to_string()).collect()
+    })
+}
+
+/// "no KIND `NAME` (the robot's KINDs: ...)".
+fn unknown<'a>(kind: &str, name: &str, known: impl Iterator<Item = &'a str>) -> String {
+    let known: Vec<&str> = known.collect();
+    format!(
+        "no {kind} `{name}` (the robot's {kind}s: {})",
+        known.join(", ")
+    )
 }
 
 /// Runs `rauv allocate`.
@@ -113,6 +141,32 @@ pub fn allocate(args: AllocateArgs) -> Result<()> {
         let (_, alpha) = parse_angles(allocator.robot(), Some(text))?;
         allocator.reset(&alpha)?;
     }
+    let failed = names(args.failed_thrusters.as_deref());
+    for name in &failed {
+        let robot = allocator.robot();
+        let i = robot.thruster_index(name).with_context(|| {
+            let known = robot.mounts.iter().map(|m| m.name.as_str());
+            format!("--failed-thrusters: {}", unknown("thruster", name, known))
+        })?;
+        allocator.set_thruster_health(i, Health::Failed)?;
+    }
+    let stuck = names(args.stuck_joint.as_deref());
+    for entry in &stuck {
+        let (name, degrees) = entry
+            .split_once('=')
+            .and_then(|(n, d)| Some((n.trim(), d.trim().parse::<f64>().ok()?)))
+            .with_context(|| {
+                format!("--stuck-joint: `{entry}` is not NAME=DEGREES (e.g. alpha_B=60)")
+            })?;
+        let robot = allocator.robot();
+        let j = robot.joint_index(name).with_context(|| {
+            let known = robot.joints.iter().map(|j| j.name.as_str());
+            format!("--stuck-joint: {}", unknown("joint", name, known))
+        })?;
+        allocator
+            .set_joint_stuck(j, degrees.to_radians())
+            .context("--stuck-joint")?;
+    }
     for _ in 1..steps {
         allocator.step(&wrench)?;
     }
@@ -130,6 +184,9 @@ pub fn allocate(args: AllocateArgs) -> Result<()> {
         energy_n2: out.energy,
         power_w: thruster.power_sum_w(&out.forces_n),
         saturated: out.saturated.clone(),
+        failed_thrusters: failed,
+        stuck_joints: stuck,
+        unattainable_norm: out.unattainable.norm(),
         steps,
         dead_zone_nodes: out.status.dead_zone_nodes,
         node_limit_hit: out.status.node_limit_hit,

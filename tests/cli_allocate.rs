@@ -267,3 +267,48 @@ fn exact_and_electrical_meet_a_small_demand() {
         .sum();
     assert!((power(&exact) - table).abs() <= 1e-9 * table);
 }
+
+/// `--failed-thrusters` and `--stuck-joint`: no thrust on the failed thrusters, the stuck
+/// joint at its angle (in `dynamic`, which would otherwise move it); with one thruster
+/// failed the six left still make the demand (with five, a 6-D demand is generically out
+/// of reach); bad names and values are one-line errors naming the option.
+#[test]
+fn faults_from_the_command_line() {
+    let with_faults = |failed| {
+        json(&[
+            "allocate",
+            "--wrench",
+            "10,0,2,0,0,0.3",
+            "--steps",
+            "50",
+            "--failed-thrusters",
+            failed,
+            "--stuck-joint",
+            "alpha_B=60",
+        ])
+    };
+    let v = with_faults("2,5");
+    let forces = numbers(&v["forces_n"]);
+    assert_eq!((forces[1], forces[4]), (0.0, 0.0), "{forces:?}");
+    assert!((numbers(&v["alpha_deg"])[1] - 60.0).abs() < 1e-9);
+    assert_eq!(v["failed_thrusters"], serde_json::json!(["2", "5"]));
+    assert_eq!(v["stuck_joints"], serde_json::json!(["alpha_B=60"]));
+    let one = with_faults("2");
+    assert_eq!(numbers(&one["forces_n"])[1], 0.0);
+    assert!(one["unattainable_norm"].as_f64().unwrap() < 1e-6, "{one}");
+    let w = "1,0,0,0,0,0";
+    let unknown = fails(&["allocate", "--wrench", w, "--failed-thrusters", "2,9"]);
+    assert!(unknown.contains("--failed-thrusters") && unknown.contains("`9`"));
+    for (value, needle) in [
+        ("alpha_C=60", "no joint `alpha_C`"),
+        ("alpha_B:60", "NAME=DEGREES"),
+        ("alpha_B=sixty", "NAME=DEGREES"),
+        ("alpha_B=120", "alpha_B"),
+    ] {
+        let message = fails(&["allocate", "--wrench", w, "--stuck-joint", value]);
+        assert!(
+            message.contains("--stuck-joint") && message.contains(needle),
+            "{value}: {message}"
+        );
+    }
+}

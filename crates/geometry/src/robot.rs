@@ -308,6 +308,16 @@ impl Robot {
         self.joints.len()
     }
 
+    /// The index of the thruster (mount) named `name` (names are unique).
+    pub fn thruster_index(&self, name: &str) -> Option<usize> {
+        self.mounts.iter().position(|m| m.name == name)
+    }
+
+    /// The index of the joint named `name` (names are unique).
+    pub fn joint_index(&self, name: &str) -> Option<usize> {
+        self.joints.iter().position(|j| j.name == name)
+    }
+
     /// Checks that `alpha` has one finite angle per joint, each within its limits.
     pub fn check_angles(&self, alpha: &[f64]) -> Result<(), GeometryError> {
         if alpha.len() != self.joints.len() {
