@@ -85,15 +85,6 @@ fn names(text: Option<&str>) -> Vec<String> {
     })
 }
 
-/// "no KIND `NAME` (the robot's KINDs: ...)".
-fn unknown<'a>(kind: &str, name: &str, known: impl Iterator<Item = &'a str>) -> String {
-    let known: Vec<&str> = known.collect();
-    format!(
-        "no {kind} `{name}` (the robot's {kind}s: {})",
-        known.join(", ")
-    )
-}
-
 /// Runs `rauv allocate`.
 /// Most samples `allocate` holds a wrench for: 1e5 s at 0.1 s, far past any settling.
 const MAX_STEPS: usize = 1_000_000;
@@ -143,11 +134,10 @@ pub fn allocate(args: AllocateArgs) -> Result<()> {
     }
     let failed = names(args.failed_thrusters.as_deref());
     for name in &failed {
-        let robot = allocator.robot();
-        let i = robot.thruster_index(name).with_context(|| {
-            let known = robot.mounts.iter().map(|m| m.name.as_str());
-            format!("--failed-thrusters: {}", unknown("thruster", name, known))
-        })?;
+        let i = allocator
+            .robot()
+            .thruster_index(name)
+            .context("--failed-thrusters")?;
         allocator.set_thruster_health(i, Health::Failed)?;
     }
     let stuck = names(args.stuck_joint.as_deref());
@@ -158,11 +148,10 @@ pub fn allocate(args: AllocateArgs) -> Result<()> {
             .with_context(|| {
                 format!("--stuck-joint: `{entry}` is not NAME=DEGREES (e.g. alpha_B=60)")
             })?;
-        let robot = allocator.robot();
-        let j = robot.joint_index(name).with_context(|| {
-            let known = robot.joints.iter().map(|j| j.name.as_str());
-            format!("--stuck-joint: {}", unknown("joint", name, known))
-        })?;
+        let j = allocator
+            .robot()
+            .joint_index(name)
+            .context("--stuck-joint")?;
         allocator
             .set_joint_stuck(j, degrees.to_radians())
             .context("--stuck-joint")?;

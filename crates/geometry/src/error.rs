@@ -100,6 +100,16 @@ pub enum GeometryError {
     /// The robot has no thrusters.
     #[error("the robot has no thrusters")]
     NoThrusters,
+    /// A thruster or joint name the robot does not have.
+    #[error("no {kind} `{name}` (the robot's {kind}s: {known})")]
+    UnknownName {
+        /// `thruster` or `joint`.
+        kind: &'static str,
+        /// The name given.
+        name: String,
+        /// The robot's names of that kind, comma-separated.
+        known: String,
+    },
     /// Wrong number of joint angles.
     #[error("expected {expected} joint angles, got {got}")]
     AngleCount {

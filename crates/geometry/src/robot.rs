@@ -309,13 +309,23 @@ impl Robot {
     }
 
     /// The index of the thruster (mount) named `name` (names are unique).
-    pub fn thruster_index(&self, name: &str) -> Option<usize> {
-        self.mounts.iter().position(|m| m.name == name)
+    ///
+    /// # Errors
+    /// [`GeometryError::UnknownName`] listing the robot's thrusters.
+    pub fn thruster_index(&self, name: &str) -> Result<usize, GeometryError> {
+        index_of(
+            "thruster",
+            name,
+            self.mounts.iter().map(|m| m.name.as_str()),
+        )
     }
 
     /// The index of the joint named `name` (names are unique).
-    pub fn joint_index(&self, name: &str) -> Option<usize> {
-        self.joints.iter().position(|j| j.name == name)
+    ///
+    /// # Errors
+    /// [`GeometryError::UnknownName`] listing the robot's joints.
+    pub fn joint_index(&self, name: &str) -> Result<usize, GeometryError> {
+        index_of("joint", name, self.joints.iter().map(|j| j.name.as_str()))
     }
 
     /// Checks that `alpha` has one finite angle per joint, each within its limits.
@@ -480,6 +490,22 @@ struct MountFile {
 }
 
 /// The first name that occurs twice.
+/// The position of `name` among `names`, or the error listing them.
+fn index_of<'a>(
+    kind: &'static str,
+    name: &str,
+    names: impl Iterator<Item = &'a str> + Clone,
+) -> Result<usize, GeometryError> {
+    names
+        .clone()
+        .position(|n| n == name)
+        .ok_or_else(|| GeometryError::UnknownName {
+            kind,
+            name: name.to_string(),
+            known: names.collect::<Vec<_>>().join(", "),
+        })
+}
+
 fn first_duplicate<'a>(names: impl Iterator<Item = &'a str>) -> Option<&'a str> {
     let mut seen = std::collections::BTreeSet::new();
     names.into_iter().find(|name| !seen.insert(*name))
