@@ -127,6 +127,16 @@ impl JointActuator {
         Ok(())
     }
 
+    /// Joint `j` sticks where it is: its range becomes its current angle, so it no longer
+    /// moves whatever it is commanded.
+    ///
+    /// # Panics
+    /// If `j` is not a joint index.
+    pub fn stick(&mut self, j: usize) {
+        let angle = self.angles_rad[j];
+        (self.limits[j].min_rad, self.limits[j].max_rad) = (angle, angle);
+    }
+
     /// Current joint angles (rad).
     pub fn angles(&self) -> &[f64] {
         &self.angles_rad
@@ -142,6 +152,20 @@ impl JointActuator {
 mod tests {
     use super::*;
     use proptest::prelude::*;
+
+    /// A stuck joint stays where it stuck; the other one still follows its command.
+    #[test]
+    fn a_stuck_joint_stays() {
+        let mut joints = JointActuator::new(limits(), &[0.5, 0.0]).unwrap();
+        joints.follow(&[1.0, 1.0], 0.1).unwrap();
+        let stuck_at = joints.angles()[0];
+        joints.stick(0);
+        for _ in 0..20 {
+            joints.follow(&[0.0, -1.0], 0.1).unwrap();
+        }
+        assert_eq!(joints.angles()[0], stuck_at);
+        assert_eq!(joints.angles()[1], -1.0);
+    }
 
     fn limits() -> Vec<JointLimits> {
         vec![
