@@ -8,6 +8,11 @@
 //! 3. the plant sees the thruster through its PWM: `T_i = thrust(pwm_i)`;
 //! 4. over the sample, in `plant_substeps` RK4 steps, the joints move toward `alpha_cmd`
 //!    within their rate limit and the plant gets `A(alpha_reached) T + disturbance(t)`.
+//!
+//! A fault of the scenario (`[[faults]]`) takes effect at the first sample at or after its
+//! time, in the plant and, detected at once, in the allocator: a failed thruster makes no
+//! thrust whatever its PWM (a degraded one at most its scaled limits); a stuck joint stays
+//! where it is, and the allocator is told that angle.
 
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
@@ -18,8 +23,8 @@ use rauv_plant::{disturbance_at, JointActuator, Plant};
 
 use crate::error::SimError;
 use crate::mission::{AxisSaturation, Controller};
-use crate::scenario::{Case, CaseMode, Mission, Scenario, Trigger};
-use crate::summary::{CaseSummary, LegsCompleted, SampleStats, Totals};
+use crate::scenario::{Case, CaseMode, FaultEvent, Mission, Scenario, Trigger};
+use crate::summary::{fault_windows, CaseSummary, LegsCompleted, SampleStats, Totals};
 use crate::trace::{Sample, Trace};
 
 /// The outcome of one case.
@@ -116,9 +121,29 @@ pub fn run_case(
     let substep = dt / scenario.timing.plant_substeps as f64;
     let (mut energy, mut wh, mut legs_done) = (0.0, 0.0, 0);
     let mut summary = CaseSummary::builder(scenario.metrics.settle_s, allocator.alpha_rad());
+    // The plant's thrust limits per thruster (a fault changes them) and the faults applied.
+    let mut thrust_box = vec![[robot.thruster.min_thrust_n(), robot.thruster.max_thrust_n()]; m];
+    let mut faults_done = 0;
 
     for k in 0..steps {
         let time_s = k as f64 * dt;
+        for fault in scenario.faults[faults_done..]
+            .iter()
+            .take_while(|f| f.time_s <= time_s)
+        {
+            match fault.event {
+                FaultEvent::Thruster { index, health } => {
+                    thrust_box[index] = health.thrust_box_n(&robot.thruster);
+                    allocator.set_thruster_health(index, health)
+                }
+                FaultEvent::JointStuck { index } => {
+                    joints.stick(index);
+                    allocator.set_joint_stuck(index, joints.angles()[index])
+                }
+            }
+            .map_err(|e| fail(time_s, format!("{}: {e}", fault.label)))?;
+            faults_done += 1;
+        }
         let state = *plant.state();
         let command = controller
             .update(&state, &saturated)
@@ -145,8 +170,8 @@ pub fn run_case(
         let alloc = allocator
             .step(&wrench_desired)
             .map_err(|e| fail(time_s, e.to_string()))?;
-        for (t, &pwm) in thrust.iter_mut().zip(&alloc.pwm_us) {
-            *t = robot.thruster.thrust_n(pwm);
+        for ((t, &pwm), [lo, hi]) in thrust.iter_mut().zip(&alloc.pwm_us).zip(&thrust_box) {
+            *t = robot.thruster.thrust_n(pwm).clamp(*lo, *hi);
         }
         for (axis, (flag, r)) in saturated.iter_mut().zip(alloc.residual.iter()).enumerate() {
             let threshold = if axis < 3 { aw.force_n } else { aw.torque_n_m };
@@ -208,7 +233,7 @@ pub fn run_case(
         }
         progress.store(k + 1, Ordering::Relaxed);
     }
-    let summary = summary.finish(Totals {
+    let mut summary = summary.finish(Totals {
         name: case.name.clone(),
         energy_criterion_n2_s: energy,
         electrical_energy_wh: wh,
@@ -222,6 +247,12 @@ pub fn run_case(
         },
         steps,
     });
+    let labels: Vec<(f64, String)> = scenario
+        .faults
+        .iter()
+        .map(|f| (f.time_s, f.label.clone()))
+        .collect();
+    summary.faults = fault_windows(trace.samples(), &labels);
     if let Some((key, value)) = summary.non_finite() {
         return Err(fail(
             steps as f64 * dt,

@@ -7,7 +7,7 @@
 use std::path::{Path, PathBuf};
 
 use nalgebra::{UnitQuaternion, Vector3};
-use rauv_allocator::{DeadZoneSearch, Objective, Settings as AllocatorSettings};
+use rauv_allocator::{DeadZoneSearch, Health, Objective, Settings as AllocatorSettings};
 use rauv_control::{AttitudeGains, Ellipse, LosSettings, PidGains, Waypoints};
 use rauv_geometry::Robot;
 use rauv_plant::{PlantParams, State, WrenchPulse};
@@ -62,8 +62,69 @@ struct ScenarioFile {
     /// How the summary's error statistics are taken.
     #[serde(default)]
     pub metrics: Metrics,
+    /// Thruster and joint faults during the run, the same in every case.
+    #[serde(default)]
+    pub faults: Vec<FaultSpec>,
     /// The runs to compare: same mission, different allocation.
     pub cases: Vec<CaseSpec>,
+}
+
+/// A fault as written: one `[[faults]]` table, its `kind` one of these.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum FaultSpec {
+    /// `kind = "thruster-failed"`: from `time_s` (s) on, the thruster makes no thrust.
+    ThrusterFailed {
+        /// When (s), in `[0, duration_s)`.
+        time_s: f64,
+        /// The thruster's name in the robot file.
+        thruster: String,
+    },
+    /// `kind = "thruster-degraded"`: from `time_s` on, the thruster's limits are scaled by
+    /// `max_fraction` (in [0, 1]).
+    ThrusterDegraded {
+        /// When (s), in `[0, duration_s)`.
+        time_s: f64,
+        /// The thruster's name in the robot file.
+        thruster: String,
+        /// Fraction of its thrust limits left.
+        max_fraction: f64,
+    },
+    /// `kind = "joint-stuck"`: from `time_s` on, the joint stays where it is.
+    JointStuck {
+        /// When (s), in `[0, duration_s)`.
+        time_s: f64,
+        /// The joint's name in the robot file.
+        joint: String,
+    },
+}
+
+/// A checked fault: when, and what it does.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Fault {
+    /// When (s).
+    pub time_s: f64,
+    /// What fails.
+    pub event: FaultEvent,
+    /// What it is, for summaries (e.g. "thruster 2 failed").
+    pub label: String,
+}
+
+/// What a fault does.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum FaultEvent {
+    /// Thruster `index` gets this health (in the allocator and the plant).
+    Thruster {
+        /// The thruster's index.
+        index: usize,
+        /// Its health from then on.
+        health: Health,
+    },
+    /// Joint `index` sticks at the angle it has then.
+    JointStuck {
+        /// The joint's index.
+        index: usize,
+    },
 }
 
 fn default_dt_s() -> f64 {
@@ -390,6 +451,8 @@ pub struct Scenario {
     pub controller_disturbances: Vec<WrenchPulse>,
     /// How the summary's error statistics are taken.
     pub metrics: Metrics,
+    /// The faults, in time order.
+    pub faults: Vec<Fault>,
     /// The robot it names.
     pub robot: Robot,
     /// Allocator settings (mode set per case at run time).
@@ -547,6 +610,14 @@ impl Scenario {
         allocator
             .validate(file.dt_s)
             .map_err(|e| invalid("allocator", e.to_string()))?;
+        let mut faults = Vec::with_capacity(file.faults.len());
+        for (k, spec) in file.faults.iter().enumerate() {
+            let fault = check_fault(spec, &robot, file.duration_s)
+                .map_err(|(key, reason)| invalid(&format!("faults[{k}].{key}"), reason))?;
+            faults.push(fault);
+        }
+        // Stable: faults at the same time keep the file's order.
+        faults.sort_by(|a, b| a.time_s.total_cmp(&b.time_s));
         let mission = mission(&file.mission).map_err(|(key, reason)| invalid(&key, reason))?;
         control_fits(&file.control, &mission).map_err(|(key, reason)| invalid(&key, reason))?;
         if file.cases.is_empty() {
@@ -589,6 +660,7 @@ impl Scenario {
             disturbances: file.disturbances,
             controller_disturbances: file.controller_disturbances,
             metrics: file.metrics,
+            faults,
             robot,
             allocator,
             mission,
@@ -821,6 +893,73 @@ fn control_fits(control: &ControlGains, mission: &Mission) -> Result<(), KeyErro
         }
     }
     Ok(())
+}
+
+/// A fault checked against the robot and the run's duration.
+fn check_fault(spec: &FaultSpec, robot: &Robot, duration_s: f64) -> Result<Fault, KeyError> {
+    let thruster = |name: &str| {
+        robot
+            .thruster_index(name)
+            .map_err(|e| key_err("thruster", e.to_string()))
+    };
+    let (time_s, event, label) = match spec {
+        FaultSpec::ThrusterFailed {
+            time_s,
+            thruster: name,
+        } => {
+            let health = Health::Failed;
+            let event = FaultEvent::Thruster {
+                index: thruster(name)?,
+                health,
+            };
+            (*time_s, event, format!("thruster {name} failed"))
+        }
+        FaultSpec::ThrusterDegraded {
+            time_s,
+            thruster: name,
+            max_fraction,
+        } => {
+            if !(0.0..=1.0).contains(max_fraction) {
+                return Err(key_err(
+                    "max_fraction",
+                    format!("{max_fraction} is not in [0, 1]"),
+                ));
+            }
+            let health = Health::Degraded {
+                max_fraction: *max_fraction,
+            };
+            let event = FaultEvent::Thruster {
+                index: thruster(name)?,
+                health,
+            };
+            (
+                *time_s,
+                event,
+                format!("thruster {name} degraded to {max_fraction}"),
+            )
+        }
+        FaultSpec::JointStuck { time_s, joint } => {
+            let index = robot
+                .joint_index(joint)
+                .map_err(|e| key_err("joint", e.to_string()))?;
+            (
+                *time_s,
+                FaultEvent::JointStuck { index },
+                format!("joint {joint} stuck"),
+            )
+        }
+    };
+    if !(time_s.is_finite() && (0.0..duration_s).contains(&time_s)) {
+        return Err(key_err(
+            "time_s",
+            format!("{time_s} is not in [0, duration_s = {duration_s})"),
+        ));
+    }
+    Ok(Fault {
+        time_s,
+        event,
+        label,
+    })
 }
 
 /// Angles in degrees -> radians, checked against the robot's joints.

@@ -2,6 +2,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::trace::Sample;
+
 /// The numbers that compare cases (the fields of `summary.json`'s `cases`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct CaseSummary {
@@ -31,8 +33,91 @@ pub struct CaseSummary {
     /// Legs completed out of the mission's (a legs mission; absent for the others).
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub legs: Option<LegsCompleted>,
+    /// Per fault of the scenario, in time order: what followed it (absent without faults).
+    #[serde(skip_serializing_if = "Vec::is_empty", default)]
+    pub faults: Vec<FaultSummary>,
     /// Control samples run.
     pub steps: usize,
+}
+
+/// What followed one fault: the samples from its time to the next fault's (or the end).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FaultSummary {
+    /// When it happened (s).
+    pub time_s: f64,
+    /// What it was (e.g. "thruster 2 failed").
+    pub fault: String,
+    /// Until when its window runs (s): the next fault or the end of the run.
+    pub until_s: f64,
+    /// RMS over the window of the force part of the unmet wrench (the residual) (N).
+    pub unmet_force_rms_n: f64,
+    /// RMS over the window of the torque part of the unmet wrench (N m).
+    pub unmet_torque_rms_n_m: f64,
+    /// Largest force part of the unmet wrench in the window (N).
+    pub unmet_force_max_n: f64,
+    /// Largest torque part of the unmet wrench in the window (N m).
+    pub unmet_torque_max_n_m: f64,
+    /// RMS of the tracking error over the window (m).
+    pub error_rms_m: f64,
+    /// Largest tracking error in the window (m).
+    pub error_max_m: f64,
+    /// The energy criterion spent in the window (N^2 s).
+    pub energy_criterion_n2_s: f64,
+    /// The electrical energy spent in the window (Wh).
+    pub electrical_energy_wh: f64,
+}
+
+/// The fault windows of a run from its trace: `faults` are `(time_s, label)` in time
+/// order, the trace one sample per control sample with cumulative energies.
+pub fn fault_windows(samples: &[Sample], faults: &[(f64, String)]) -> Vec<FaultSummary> {
+    let end_s = samples.last().map_or(0.0, |s| s.t_s);
+    faults
+        .iter()
+        .enumerate()
+        .map(|(k, (time_s, label))| {
+            let until_s = faults.get(k + 1).map_or(f64::INFINITY, |f| f.0);
+            let window: Vec<&Sample> = samples
+                .iter()
+                .filter(|s| s.t_s >= *time_s && s.t_s < until_s)
+                .collect();
+            // Energies are cumulative: the window's is the rise across it (from the sample
+            // before its first).
+            let before = samples.iter().rev().find(|s| s.t_s < *time_s);
+            let rise = |f: fn(&Sample) -> f64| {
+                window
+                    .last()
+                    .map_or(0.0, |last| f(last) - before.map_or(0.0, f))
+            };
+            let (mut force, mut torque, mut error) =
+                (Rms::default(), Rms::default(), Rms::default());
+            let (mut force_max, mut torque_max, mut error_max) = (0.0f64, 0.0f64, 0.0f64);
+            for s in &window {
+                let (f, t) = (
+                    s.residual.fixed_rows::<3>(0).norm(),
+                    s.residual.fixed_rows::<3>(3).norm(),
+                );
+                force.add(f);
+                torque.add(t);
+                error.add(s.error_m);
+                force_max = force_max.max(f);
+                torque_max = torque_max.max(t);
+                error_max = error_max.max(s.error_m);
+            }
+            FaultSummary {
+                time_s: *time_s,
+                fault: label.clone(),
+                until_s: until_s.min(end_s),
+                unmet_force_rms_n: force.value().unwrap_or(0.0),
+                unmet_torque_rms_n_m: torque.value().unwrap_or(0.0),
+                unmet_force_max_n: force_max,
+                unmet_torque_max_n_m: torque_max,
+                error_rms_m: error.value().unwrap_or(0.0),
+                error_max_m: error_max,
+                energy_criterion_n2_s: rise(|s| s.energy_criterion_n2_s),
+                electrical_energy_wh: rise(|s| s.electrical_energy_wh),
+            }
+        })
+        .collect()
 }
 
 /// How many of a legs mission's legs a case completed.
@@ -199,6 +284,7 @@ impl SummaryBuilder {
             residual_force_rms_n: self.residual_force.value().unwrap_or(0.0),
             residual_torque_rms_n_m: self.residual_torque.value().unwrap_or(0.0),
             legs: totals.legs,
+            faults: Vec::new(),
             steps: totals.steps,
         }
     }
