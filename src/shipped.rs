@@ -11,8 +11,9 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 
 /// The embedded files, by path relative to `scenarios/`.
-const FILES: [(&str, &str); 8] = [
+const FILES: [(&str, &str); 9] = [
     ("ellipse.toml", include_str!("../scenarios/ellipse.toml")),
+    ("faults.toml", include_str!("../scenarios/faults.toml")),
     ("pool.toml", include_str!("../scenarios/pool.toml")),
     (
         "station-keep.toml",
