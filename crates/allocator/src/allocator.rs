@@ -386,9 +386,8 @@ impl Allocator {
     /// left out of the allocation (no thrust, its column out), a [`Health::Degraded`] one
     /// gets scaled limits. The warm start is kept where it is still valid (thrusts clamped
     /// into the new box, the active sets' consistent part), and `dynamic` mode's supervisor
-    /// re-prices its map for the thrusters left (one map rebuild, about as long as
-    /// [`Allocator::new`]'s) and re-chooses the configuration at the next step. Allocates
-    /// nothing.
+    /// re-prices its map for the thrusters left (one pass over the map, about 0.1 ms on
+    /// karst) and re-chooses the configuration at the next step. Allocates nothing.
     ///
     /// # Errors
     /// [`AllocError::ThrusterIndex`] for an index out of range,
