@@ -166,14 +166,25 @@ fn thrust_cost_paths_allocate_nothing() {
 
 /// Every fault state allocates nothing, nor do the calls that set it: a failed, a
 /// degraded and a repaired thruster, a stuck and a freed joint, measured angles; in every
-/// mode, with both dead-zone searches (the exact one branches within a degraded box).
+/// mode, with both dead-zone searches (the exact one branches within a degraded box), on
+/// karst and on a robot large enough for the low-rank paths (candidates only: the exact
+/// search of 64 thrusters is not a real-time path).
 #[test]
 fn fault_states_allocate_nothing() {
+    use rauv_allocator::corrector::LOW_RANK_MIN_THRUSTERS;
     use rauv_allocator::{DeadZoneSearch, Health};
     assert!(rauv_testkit::counter_works());
-    let robot = common::karst();
+    let n = 2 * LOW_RANK_MIN_THRUSTERS;
+    let modular = rauv_geometry::ModularSpec::new(n, 4)
+        .build(common::karst().thruster)
+        .expect("modular robot builds");
     let degraded = Health::Degraded { max_fraction: 0.3 };
-    for search in [DeadZoneSearch::Candidates, DeadZoneSearch::Exact] {
+    let variants = [
+        (common::karst(), 1.0, DeadZoneSearch::Candidates),
+        (common::karst(), 1.0, DeadZoneSearch::Exact),
+        (modular, n as f64 / 7.0, DeadZoneSearch::Candidates),
+    ];
+    for (robot, scale, search) in variants {
         for mode in Mode::ALL {
             let settings = Settings {
                 dead_zone_search: search,
@@ -184,7 +195,7 @@ fn fault_states_allocate_nothing() {
                 ..RunContext::default()
             };
             let mut allocator = Allocator::new(robot.clone(), run, settings).unwrap();
-            allocator.step(&wrenches()[0]).unwrap(); // warm-up
+            allocator.step(&(wrenches()[0] * scale)).unwrap(); // warm-up
             let ws = wrenches();
             let mut out_samples = 0;
             let (count, ()) = rauv_testkit::allocations_during(|| {
@@ -197,10 +208,11 @@ fn fault_states_allocate_nothing() {
                         200 => allocator.set_thruster_health(1, Health::Healthy).unwrap(),
                         _ => {}
                     }
-                    let w = ws[(k / 20) % ws.len()] * (1.0 + 0.01 * (k as f64).sin());
+                    let w = ws[(k / 20) % ws.len()] * scale * (1.0 + 0.01 * (k as f64).sin());
                     let out = if (120..180).contains(&k) {
-                        let measured = [0.9 + 0.002 * k as f64, 1.0];
-                        allocator.step_measured(&w, &measured).unwrap()
+                        let measured = [0.9 + 0.002 * k as f64, 1.0, 1.0, 1.0];
+                        let measured = &measured[..robot.joint_count()];
+                        allocator.step_measured(&w, measured).unwrap()
                     } else {
                         allocator.step(&w).unwrap()
                     };
@@ -208,8 +220,12 @@ fn fault_states_allocate_nothing() {
                     std::hint::black_box(out.energy);
                 }
             });
-            assert_eq!(count, 0, "mode {mode}, {search} search allocated");
-            assert_eq!(out_samples, 180, "mode {mode}: samples with a thruster out");
+            let label = format!(
+                "{} thrusters, mode {mode}, {search} search",
+                robot.thruster_count()
+            );
+            assert_eq!(count, 0, "{label} allocated");
+            assert_eq!(out_samples, 180, "{label}: samples with a thruster out");
         }
     }
 }
