@@ -459,9 +459,11 @@ impl Allocator {
         self.alpha_new[j] = angle_rad.unwrap_or(self.alpha[j]);
         self.robot.check_angles(&self.alpha_new)?;
         let previous = (self.faults.stuck[j], self.alpha[j]);
-        (self.faults.stuck[j], self.alpha[j]) = (angle_rad, self.alpha_new[j]);
+        self.faults.set_stuck(j, angle_rad);
+        self.alpha[j] = self.alpha_new[j];
         if let Err(error) = self.refit() {
-            (self.faults.stuck[j], self.alpha[j]) = previous;
+            self.faults.set_stuck(j, previous.0);
+            self.alpha[j] = previous.1;
             // The previous faults priced before: the map is restored.
             let _ = self.refit();
             return Err(error);
@@ -1094,7 +1096,7 @@ impl Allocator {
         out.unattainable = unmet;
         out.energy = out.forces_n.iter().map(|f| f * f).sum();
         out.status = status;
-        (out.status.thrusters_out, out.status.joints_stuck) = faults.counts();
+        (out.status.thrusters_out, out.status.joints_stuck) = faults.counts;
         Ok(())
     }
 }

@@ -56,6 +56,8 @@ pub(crate) struct Faults {
     pub(crate) thrust_hi: Vec<f64>,
     /// Per joint: the angle it is stuck at (rad).
     pub(crate) stuck: Vec<Option<f64>>,
+    /// Thrusters out and joints stuck, counted when set (the step reads them every sample).
+    pub(crate) counts: (usize, usize),
 }
 
 impl Faults {
@@ -69,6 +71,7 @@ impl Faults {
             thrust_lo: vec![lo; n],
             thrust_hi: vec![hi; n],
             stuck: vec![None; robot.joint_count()],
+            counts: (0, 0),
         }
     }
 
@@ -80,6 +83,7 @@ impl Faults {
         self.thrust_lo.copy_from_slice(&other.thrust_lo);
         self.thrust_hi.copy_from_slice(&other.thrust_hi);
         self.stuck.copy_from_slice(&other.stuck);
+        self.counts = other.counts;
     }
 
     /// Sets thruster `i`'s health (index and value checked by the caller).
@@ -88,6 +92,13 @@ impl Faults {
         self.health[i] = health;
         (self.thrust_lo[i], self.thrust_hi[i]) = (lo, hi);
         self.out[i] = lo == 0.0 && hi == 0.0;
+        self.counts.0 = self.out.iter().filter(|&&o| o).count();
+    }
+
+    /// Joint `j` stuck at `angle` (rad), or free (`None`).
+    pub(crate) fn set_stuck(&mut self, j: usize, angle: Option<f64>) {
+        self.stuck[j] = angle;
+        self.counts.1 = self.stuck.iter().flatten().count();
     }
 
     /// The angle box of joint `j` (rad): its limits, or its stuck angle.
@@ -113,16 +124,13 @@ impl Faults {
         columns: &mut [ColumnDerivatives],
     ) {
         robot.columns_into(alpha, columns);
+        if self.counts.0 == 0 {
+            return;
+        }
         for (c, _) in columns.iter_mut().zip(&self.out).filter(|(_, &o)| o) {
             c.column.fill(0.0);
             c.first.fill(0.0);
             c.second.fill(0.0);
         }
-    }
-
-    /// Thrusters out and joints stuck.
-    pub(crate) fn counts(&self) -> (usize, usize) {
-        let out = self.out.iter().filter(|&&o| o).count();
-        (out, self.stuck.iter().flatten().count())
     }
 }
