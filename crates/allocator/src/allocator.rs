@@ -393,7 +393,8 @@ impl Allocator {
     /// [`AllocError::ThrusterIndex`] for an index out of range,
     /// [`AllocError::DegradedFraction`] for a fraction outside `[0, 1]`,
     /// [`AllocError::ReducedMap`] when the supervisor's map cannot be priced for the
-    /// thrusters left; the state is then unchanged.
+    /// thrusters left; the faults are then unchanged (after `ReducedMap` the supervisor
+    /// restarts its sweep at the current angles).
     pub fn set_thruster_health(&mut self, i: usize, health: Health) -> Result<(), AllocError> {
         let count = self.robot.thruster_count();
         if i >= count {
@@ -432,7 +433,7 @@ impl Allocator {
     /// # Errors
     /// [`AllocError::JointIndex`] for an index out of range, [`AllocError::Angles`] for an
     /// angle that is not finite or outside the joint's limits, [`AllocError::ReducedMap`]
-    /// as for [`Allocator::set_thruster_health`]; the state is then unchanged.
+    /// as for [`Allocator::set_thruster_health`]; the faults are then unchanged.
     pub fn set_joint_stuck(&mut self, j: usize, angle_rad: f64) -> Result<(), AllocError> {
         self.set_stuck(j, Some(angle_rad))
     }

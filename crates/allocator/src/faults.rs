@@ -6,11 +6,9 @@
 //! search or supervisor price sees it.
 
 use rauv_geometry::{ColumnDerivatives, Joint, Robot, ThrusterModel};
-use serde::{Deserialize, Serialize};
 
 /// The state of one thruster, set by [`crate::Allocator::set_thruster_health`].
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub enum Health {
     /// The thruster model's whole thrust range.
     #[default]

@@ -22,6 +22,9 @@
 //! - the configuration supervisor of [`Mode::Dynamic`] (private): a map of the joint box
 //!   priced by the demand regime chooses the basin the predictor refines in
 //!   ([`SupervisorSettings`]).
+//! - faults at run time: [`Health`] per thruster ([`Allocator::set_thruster_health`]),
+//!   stuck joints ([`Allocator::set_joint_stuck`]) and measured angles
+//!   ([`Allocator::step_measured`]), through per-thruster thrust boxes.
 //! - [`Allocator`]: one sample per [`Allocator::step`] in the [`Mode`] chosen in
 //!   [`Settings`], returning an [`Allocation`]; see `docs/allocator.md`.
 //!
