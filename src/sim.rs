@@ -15,7 +15,7 @@ const PROGRESS_PERIOD: Duration = Duration::from_millis(200);
 /// Options of `rauv sim`.
 #[derive(clap::Args)]
 pub struct SimArgs {
-    /// A shipped scenario name (`ellipse`, `station-keep`, `pool`: scenarios/NAME.toml) or
+    /// A shipped scenario name (`ellipse`, `station-keep`, `pool`, `faults`: scenarios/NAME.toml) or
     /// a scenario file.
     pub scenario: String,
     /// Output directory. Default: out/NAME/.
