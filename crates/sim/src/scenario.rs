@@ -690,10 +690,20 @@ impl Scenario {
         Ok(())
     }
 
-    /// Replaces the duration (s), e.g. for a short check run.
+    /// Replaces the duration (s), e.g. for a short check run. A duration that would end the
+    /// run before one of its faults is refused (the fault would silently not happen).
     pub fn set_duration_s(&mut self, duration_s: f64) -> Result<(), SimError> {
         positive(duration_s)
             .and_then(|()| check_steps(duration_s, self.timing.dt_s))
+            .and_then(
+                |()| match self.faults.iter().find(|f| f.time_s >= duration_s) {
+                    Some(f) => Err(format!(
+                        "{duration_s} s ends the run before the fault `{}` at {} s",
+                        f.label, f.time_s
+                    )),
+                    None => Ok(()),
+                },
+            )
             .map_err(|reason| SimError::Invalid {
                 path: self.path.clone(),
                 key: "duration_s".into(),

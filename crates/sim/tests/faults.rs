@@ -136,9 +136,40 @@ fn bad_faults_are_errors_naming_the_key() {
         );
         assert!(message.contains("faults.toml"), "{message}");
     }
+    let mut shipped = Scenario::load(path()).unwrap();
+    let short = shipped.set_duration_s(70.0).unwrap_err().to_string();
+    assert!(short.contains("joint alpha_B stuck"), "{short}");
     let degraded = with_fault(
         "time_s = 5.0\nkind = \"thruster-degraded\"\nthruster = \"2\"\nmax_fraction = 0.5",
     )
     .expect("a degraded thruster loads");
     assert_eq!(degraded.faults[0].label, "thruster 2 degraded to 0.5");
+}
+
+/// A degraded thruster is flown within its scaled limits: from the fault on, its commanded
+/// thrust stays within `max_fraction` of the model's limits, in every case.
+#[test]
+fn a_degraded_thruster_stays_within_its_scaled_limits() {
+    let mut scenario = with_fault(
+        "time_s = 5.0\nkind = \"thruster-degraded\"\nthruster = \"7\"\nmax_fraction = 0.05",
+    )
+    .expect("loads");
+    scenario.set_duration_s(40.0).unwrap();
+    let i = scenario.robot.thruster_index("7").unwrap();
+    let model = &scenario.robot.thruster;
+    let (lo, hi) = (0.05 * model.min_thrust_n(), 0.05 * model.max_thrust_n());
+    let mut limited = 0;
+    for case in &scenario.cases {
+        let r = run_case(&scenario, case, &AtomicUsize::new(0)).expect("runs to the end");
+        for (k, s) in r.trace.samples().iter().enumerate() {
+            let f = r.trace.thrust_n(k)[i];
+            if s.t_s >= 5.0 {
+                assert!(lo <= f && f <= hi, "{} at {} s: {f} N", case.name, s.t_s);
+            } else {
+                limited += usize::from(f < lo || f > hi);
+            }
+        }
+    }
+    // Before the fault the thruster did use more than the degraded range.
+    assert!(limited > 0);
 }
