@@ -84,7 +84,9 @@ pub struct Allocation {
     pub residual: Vector6<f64>,
     /// The part of the demand the thrusters left cannot make within their limits at these
     /// angles: `wrench_desired - A F*` for the corrector's optimum `F*` before dead-zone
-    /// rounding (the residual adds the rounding). Near zero while the demand is attainable.
+    /// rounding (the residual adds the rounding). Near zero while the demand is attainable;
+    /// in a price-capped travel sample ([`Status::price_capped`]) it includes the part left
+    /// out on purpose.
     pub unattainable: Vector6<f64>,
     /// `||F||^2` of the commanded thrusts (N^2): the paper's energy-like criterion (their
     /// electrical power is `ThrusterModel::power_sum_w`, not computed here: it costs a
