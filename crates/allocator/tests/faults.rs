@@ -450,6 +450,7 @@ fn after_a_failure_the_supervisor_rechooses_the_configuration() {
     let grid = GridReference {
         step_deg: 5.0,
         refine_samples: 400,
+        plane_minima: None,
     };
     let mut rng = Rng(11);
     let (mut cases, mut within, mut unmet, mut worst, mut stay_worse) = (0, 0, 0, 1.0f64, 0);

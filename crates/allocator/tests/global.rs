@@ -4,7 +4,8 @@
 //! A demand `w` held long enough should settle where `min ||F||^2 s.t. A(alpha) F = w`
 //! over the thrust box *and the whole joint box* is least, whatever the start. The
 //! reference is [`common::global_optimum`]: eq. (15) solved exactly on a grid over the
-//! joint box, its local minima refined by `converged` mode, the best kept; it is checked
+//! joint box, its local minima (on tilt3 those within each grid plane too) refined by
+//! `converged` mode, the best kept; it is checked
 //! here against the construction point of every demand, against an independent pattern
 //! search and finer grids, and against the issue's numbers.
 //!
@@ -126,6 +127,7 @@ fn karst_yardstick() -> Yardstick {
         grid: GridReference {
             step_deg: 1.0,
             refine_samples: 60,
+            plane_minima: None,
         },
         demands: 600,
         random_starts: 2,
@@ -161,10 +163,16 @@ fn tilt3_yardstick() -> Yardstick {
         // 1 deg would be 181^3 = 5.9e6 solves per demand. At 6 deg (31^3 = 29791) with
         // every local minimum refined, `tilt3_reference_does_not_depend_on_the_grid` finds
         // the same optima from 4 and 3 deg grids; 10 deg missed the best basin of one
-        // demand in 200 (measured against 7.5, 6 and 5 deg).
+        // demand in 200 (measured against 7.5, 6 and 5 deg, with the box's minima only).
+        // The box's minima alone also missed a basin the mode found (the last regression
+        // case: 56.96 N^2 at 58.6/-1.7/-3.7 deg, its nearest grid points 1e8, none a
+        // minimum of the box), which the plane minima find (about 400 seeds per demand
+        // instead of 25); with 4 samples they find it, with 2 not (measured), and the
+        // regression case's optimum is the same as with 60.
         grid: GridReference {
             step_deg: 6.0,
             refine_samples: 60,
+            plane_minima: Some(4),
         },
         demands: 150,
         random_starts: 2,
@@ -616,6 +624,40 @@ fn tilt3_reference_does_not_depend_on_the_grid() {
     assert_eq!(compared, demands + finest);
 }
 
+/// The regression case that showed the box's minima alone miss a basin on tilt3: its
+/// demand is attained near 58.6/-1.7/-3.7 deg at 56.96 N^2, where no grid point is a
+/// minimum of the box (each is 1e8 off the curve), so those alone give 65.90 at
+/// 70.9/90/-3.5; the plane minima find the basin.
+#[test]
+fn tilt3_plane_minima_find_a_basin_between_grid_points() {
+    let y = tilt3_yardstick();
+    let demand = attainable_demand(
+        &y.robot,
+        &[0.894_153_046_756_431_5, 0.0, 0.480_569_460_432_420_9],
+        &[
+            0.432_637_082_558_772_8,
+            0.0,
+            0.456_669_443_560_125_6,
+            -0.058_308_455_089_995_38,
+        ],
+    );
+    let reference = |grid| global_optimum(&y.robot, &y.settings, &demand.w, grid).best;
+    let box_only = reference(GridReference {
+        plane_minima: None,
+        ..y.grid
+    });
+    let planes = reference(y.grid);
+    assert!(
+        (box_only.energy - 65.897).abs() < 1e-3,
+        "{}",
+        box_only.energy
+    );
+    assert!((planes.energy - 56.960).abs() < 1e-3, "{}", planes.energy);
+    for (a, b) in degrees(&planes.alpha_rad).iter().zip([58.6, -1.7, -3.7]) {
+        assert!((a - b).abs() < 0.05, "{a} vs {b}");
+    }
+}
+
 /// The issue's reported failures of today's scheme on karst, each held from 45/45.
 struct IssueCase {
     name: &'static str,
@@ -765,8 +807,8 @@ fn the_robots_have_no_dead_zone() {
     }
 }
 
-/// Cases of each proptest: a held demand costs a reference (6 ms on karst, 60 ms on tilt3
-/// in a debug build) and 400 samples; 32 keep each proptest near a second on karst.
+/// Cases of each proptest: a held demand costs a reference (6 ms on karst, about 120 ms on
+/// tilt3 in a debug build) and 400 samples; 32 keep each proptest near a second on karst.
 const PROPTEST_CASES: u32 = 32;
 
 /// A random attainable demand of a yardstick (joint and thrust fractions, see

@@ -392,6 +392,14 @@ pub struct GridReference {
     /// Samples of `converged` mode from each seed. A joint moves at most its rate limit
     /// per sample (3 deg on both robots), so this bounds how far a seed can travel too.
     pub refine_samples: usize,
+    /// With `Some(samples)`, also seed from the local minima within each grid plane of each
+    /// joint, refined for that many samples. Where the demand is attained only on curves of
+    /// angles (tilt3) the grid's objective is the residual's penalty, so its minima of the
+    /// box mark where a curve passes near a grid point, not where its energy is least: a
+    /// curve crossing a plane leaves a minimum in that plane, and the refinement slides
+    /// along the curve from there. The crossings come every step along the curve, so a
+    /// few samples from the nearest one reach a minimum of its energy.
+    pub plane_minima: Option<usize>,
 }
 
 /// The reference optimum of a held demand and how it was found.
@@ -401,7 +409,7 @@ pub struct GlobalOptimum {
     pub best: FixedAngleOptimum,
     /// The best grid point (a candidate too, so `best` is never worse).
     pub grid_best: FixedAngleOptimum,
-    /// The grid's local minima, each refined.
+    /// The grid's local minima (see [`GridReference::plane_minima`]), each refined.
     pub seeds: usize,
     /// Corrector solves spent on the grid and the candidates.
     pub solves: usize,
@@ -452,11 +460,13 @@ fn joint_grid(min: f64, max: f64, step_deg: f64) -> Vec<f64> {
 
 /// The reference optimum of holding `w` anywhere in the joint box: eq. (15) solved exactly
 /// ([`FixedAngleProblem`]) on a grid over the box, then every local minimum of the grid
-/// (no point of its 3^J - 1 neighbourhood lower) refined by `converged` mode held from
-/// there ([`refinement_settings`]: the exact-Hessian SQP iterated to convergence, within the
-/// box), and the candidate with the least objective kept, the best grid point included.
-/// The grid makes it global, up to basins that no grid point's neighbourhood sees; the
-/// refinement makes it exact (to the SQP's tolerance).
+/// (no point of its 3^J - 1 neighbourhood lower; with [`GridReference::plane_minima`] also
+/// those within a grid plane) refined by `converged` mode held from there
+/// ([`refinement_settings`]: the exact-Hessian SQP iterated to convergence, within the
+/// box), and the candidate with the least objective kept, the best grid point included,
+/// then refined for `refine_samples` once more. The grid makes it global, up to basins that
+/// no grid point's neighbourhood sees; the refinement makes it exact (to the SQP's
+/// tolerance).
 ///
 /// `robot` must have no dead zone (e.g. [`without_dead_zone`]), so that the refinement's
 /// corrector solves the continuous problem; the weights are `settings`'.
@@ -498,14 +508,21 @@ pub fn global_optimum(
     let values: Vec<f64> = (0..total)
         .map(|k| problem.objective(&alpha_at(k)))
         .collect();
-    let is_local_min = |k: usize| -> bool {
+    // No neighbour lower: of all 3^J - 1, or with `plane = Some(j)` of those with k's
+    // angle of joint j.
+    let is_local_min = |k: usize, plane: Option<usize>| -> bool {
         let at = coords(k);
         (0..3usize.pow(dims.len() as u32)).all(|code| {
             let mut code = code;
             let mut other = 0;
             for j in 0..dims.len() {
-                let c = (at[j] + code % 3).checked_sub(1);
+                let offset = code % 3;
                 code /= 3;
+                if plane == Some(j) && offset != 1 {
+                    // Off the plane: not a neighbour.
+                    return true;
+                }
+                let c = (at[j] + offset).checked_sub(1);
                 match c {
                     Some(c) if c < dims[j] => other += c * strides[j],
                     // Outside the grid: no neighbour there.
@@ -515,7 +532,17 @@ pub fn global_optimum(
             values[other] >= values[k]
         })
     };
-    let minima: Vec<usize> = (0..total).filter(|&k| is_local_min(k)).collect();
+    // Each seed with its samples; a minimum of the box is one in every plane through it.
+    let minima: Vec<(usize, usize)> = (0..total)
+        .filter_map(|k| {
+            if is_local_min(k, None) {
+                Some((k, how.refine_samples))
+            } else {
+                let in_a_plane = (0..dims.len()).any(|j| is_local_min(k, Some(j)));
+                how.plane_minima.filter(|_| in_a_plane).map(|n| (k, n))
+            }
+        })
+        .collect();
     let best_k = (0..total)
         .min_by(|&a, &b| values[a].total_cmp(&values[b]))
         .expect("a non-empty grid");
@@ -527,12 +554,10 @@ pub fn global_optimum(
     };
     let mut refiner = Allocator::new(robot.clone(), converged, refinement_settings(settings))
         .expect("valid refinement settings");
-    for &k in &minima {
-        refiner
-            .reset(&alpha_at(k))
-            .expect("grid points are in the box");
+    let mut refine = |start: &[f64], samples: usize| -> Vec<f64> {
+        refiner.reset(start).expect("the seeds are in the box");
         let mut last = refiner.alpha_rad().to_vec();
-        for _ in 0..how.refine_samples {
+        for _ in 0..samples {
             let moved = refiner
                 .step(w)
                 .expect("a finite demand")
@@ -546,10 +571,19 @@ pub fn global_optimum(
             }
             last.copy_from_slice(refiner.alpha_rad());
         }
-        let candidate = problem.optimum(refiner.alpha_rad());
+        last
+    };
+    for &(k, samples) in &minima {
+        let candidate = problem.optimum(&refine(&alpha_at(k), samples));
         if candidate.objective < best.objective {
             best = candidate;
         }
+    }
+    // A plane seed's few samples may stop short of the curve (a residual of 1e-7 N makes
+    // multipliers of 2e3 N, not the optimum's): the best is refined to the end.
+    let polished = problem.optimum(&refine(&best.alpha_rad, how.refine_samples));
+    if polished.objective < best.objective {
+        best = polished;
     }
     GlobalOptimum {
         best,
