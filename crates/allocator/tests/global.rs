@@ -463,7 +463,7 @@ fn tilt3_reference_bounds_every_settled_point() {
 }
 
 #[test]
-#[ignore = "issue 7's target, not reached on tilt3 (about 30 % within 1 %, a fifth unmet)"]
+#[ignore = "issue 7's target, not reached on tilt3 (28 % within 1 %, a quarter unmet)"]
 fn tilt3_held_demands_settle_at_the_global_optimum() {
     check_global(&tilt3_yardstick(), tilt3_run(), TARGET);
 }
