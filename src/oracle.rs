@@ -382,6 +382,18 @@ pub fn oracle(args: OracleArgs) -> Result<()> {
     let dir = args.csv.parent().map(Path::to_path_buf).unwrap_or_default();
     let scenario_path = scenario_file(args.scenario.as_deref(), &dir)?;
     let scenario = Scenario::load(&scenario_path)?;
+    // The oracle's problem has every thruster and joint healthy for the whole horizon: with
+    // faults its schedule would use a failed thruster or move a stuck joint, and its value
+    // would not bound the cases.
+    if let Some(first) = scenario.faults.first() {
+        bail!(
+            "{}: the scenario has {} [[faults]] (the first at {} s); the oracle does not \
+             model faults, so its optimum would use what has failed",
+            scenario_path.display(),
+            scenario.faults.len(),
+            first.time_s
+        );
+    }
     let case = CaseLog::read(&args.csv)?;
     let dt = scenario.timing.dt_s;
     let demands = case.demands(dt, args.demand)?;

@@ -152,6 +152,22 @@ fn scenario_from_the_run_metadata_or_a_clear_error() {
         .ends_with("ellipse.toml"));
 }
 
+/// A scenario with faults is refused before anything is solved: the oracle's problem has
+/// every thruster and joint healthy, so its value would not bound the faulty cases.
+#[test]
+fn a_scenario_with_faults_is_refused() {
+    let dir = TempDir::new("cli-oracle-faults");
+    let run = short_run(&dir);
+    let csv = format!("{run}/dynamic.csv");
+    let message = fails(&["oracle", &csv, "--scenario", "faults"]);
+    assert!(
+        message.contains("faults.toml")
+            && message.contains("2 [[faults]]")
+            && message.contains("does not model faults"),
+        "{message}"
+    );
+}
+
 /// A CSV that is not a case log of this scenario is refused with the file, the column
 /// and the value.
 #[test]
