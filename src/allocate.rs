@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Context, Result};
+use anyhow::{bail, Context, Result};
 use clap::Args;
 use nalgebra::Vector6;
 use rauv_allocator::{Allocator, DeadZoneSearch, Health, Mode, Objective, RunContext, Settings};
@@ -85,10 +85,13 @@ fn names(text: Option<&str>) -> Vec<String> {
     })
 }
 
-/// Runs `rauv allocate`.
 /// Most samples `allocate` holds a wrench for: 1e5 s at 0.1 s, far past any settling.
 const MAX_STEPS: usize = 1_000_000;
+/// A stuck joint's angle and its `--alpha-deg` start count as the same below this (rad):
+/// both are parsed from degrees, so equal text gives equal radians.
+const STUCK_START_TOLERANCE_RAD: f64 = 1e-9;
 
+/// Runs `rauv allocate`.
 pub fn allocate(args: AllocateArgs) -> Result<()> {
     let robot = load_robot(args.robot)?;
     let mode: Mode = args
@@ -128,19 +131,20 @@ pub fn allocate(args: AllocateArgs) -> Result<()> {
         ..RunContext::default()
     };
     let mut allocator = Allocator::new(robot, run, settings)?;
-    if let Some(text) = args.alpha_deg.as_deref() {
-        let (_, alpha) = parse_angles(allocator.robot(), Some(text))?;
-        allocator.reset(&alpha)?;
-    }
     let failed = names(args.failed_thrusters.as_deref());
+    let mut failed_indices = Vec::with_capacity(failed.len());
     for name in &failed {
         let i = allocator
             .robot()
             .thruster_index(name)
             .context("--failed-thrusters")?;
-        allocator.set_thruster_health(i, Health::Failed)?;
+        if failed_indices.contains(&i) {
+            bail!("--failed-thrusters: thruster `{name}` is given twice");
+        }
+        failed_indices.push(i);
     }
     let stuck = names(args.stuck_joint.as_deref());
+    let mut stuck_joints: Vec<(usize, f64)> = Vec::with_capacity(stuck.len());
     for entry in &stuck {
         let (name, degrees) = entry
             .split_once('=')
@@ -152,8 +156,41 @@ pub fn allocate(args: AllocateArgs) -> Result<()> {
             .robot()
             .joint_index(name)
             .context("--stuck-joint")?;
+        if stuck_joints.iter().any(|&(k, _)| k == j) {
+            bail!("--stuck-joint: joint `{name}` is given twice");
+        }
+        stuck_joints.push((j, degrees.to_radians()));
+    }
+    // The start: --alpha-deg, else the reference angles; a stuck joint starts where it is
+    // stuck (it cannot get anywhere else), and --alpha-deg may not say otherwise.
+    let given = match args.alpha_deg.as_deref() {
+        Some(text) => Some(parse_angles(allocator.robot(), Some(text))?.1),
+        None => None,
+    };
+    let mut start = given
+        .clone()
+        .unwrap_or_else(|| allocator.alpha_rad().to_vec());
+    for &(j, angle) in &stuck_joints {
+        if let Some(given) = &given {
+            if (given[j] - angle).abs() > STUCK_START_TOLERANCE_RAD {
+                bail!(
+                    "--stuck-joint {}={}: --alpha-deg starts that joint at {} deg; a stuck \
+                     joint stays where it is",
+                    allocator.robot().joints[j].name,
+                    angle.to_degrees(),
+                    given[j].to_degrees()
+                );
+            }
+        }
+        start[j] = angle;
+    }
+    allocator.reset(&start).context("--stuck-joint")?;
+    for &i in &failed_indices {
+        allocator.set_thruster_health(i, Health::Failed)?;
+    }
+    for &(j, angle) in &stuck_joints {
         allocator
-            .set_joint_stuck(j, degrees.to_radians())
+            .set_joint_stuck(j, angle)
             .context("--stuck-joint")?;
     }
     for _ in 1..steps {

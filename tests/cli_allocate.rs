@@ -311,4 +311,44 @@ fn faults_from_the_command_line() {
             "{value}: {message}"
         );
     }
+    // The same thruster or joint twice, and a start that contradicts a stuck joint.
+    let twice = fails(&["allocate", "--wrench", w, "--failed-thrusters", "2,2"]);
+    assert!(twice.contains("thruster `2` is given twice"), "{twice}");
+    let twice = fails(&[
+        "allocate",
+        "--wrench",
+        w,
+        "--stuck-joint",
+        "alpha_B=60,alpha_B=70",
+    ]);
+    assert!(twice.contains("joint `alpha_B` is given twice"), "{twice}");
+    let stuck = ["--stuck-joint", "alpha_B=60", "--steps", "1"];
+    let moved = fails(
+        &[
+            &["allocate", "--wrench", w, "--alpha-deg", "80,80"],
+            &stuck[..],
+        ]
+        .concat(),
+    );
+    assert!(
+        moved.contains("starts that joint at 80 deg") && moved.contains("stays where it is"),
+        "{moved}"
+    );
+    // Without --alpha-deg the stuck joint starts where it is stuck, from the first sample.
+    let first = json(&[&["allocate", "--wrench", w], &stuck[..]].concat());
+    assert!(
+        (numbers(&first["alpha_deg"])[1] - 60.0).abs() < 1e-9,
+        "{first}"
+    );
+    let agreed = json(
+        &[
+            &["allocate", "--wrench", w, "--alpha-deg", "70,60"],
+            &stuck[..],
+        ]
+        .concat(),
+    );
+    assert!(
+        (numbers(&agreed["alpha_deg"])[1] - 60.0).abs() < 1e-9,
+        "{agreed}"
+    );
 }
