@@ -14,7 +14,7 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use anyhow::{Context, Result};
+use anyhow::{bail, Context, Result};
 use clap::Args;
 use nalgebra::Vector6;
 use rauv_allocator::{
@@ -233,6 +233,10 @@ pub fn bench(args: BenchArgs) -> Result<()> {
     let robot = load_robot(args.robot)?;
     if args.scale {
         let max = args.max_thrusters.unwrap_or(usize::MAX);
+        let smallest = SCALE_THRUSTERS[0];
+        if max < smallest {
+            bail!("--max-thrusters {max}: the smallest robot of --scale has {smallest} thrusters");
+        }
         return scale(&robot, count, max, args.json);
     }
     let cases = cases(&robot, count);

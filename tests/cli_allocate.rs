@@ -190,6 +190,12 @@ fn bench_json_shape() {
 /// thrusters is the same code, only longer.
 #[test]
 fn bench_scale_json_shape() {
+    // A limit below the smallest robot is an error, not an empty table.
+    let none = fails(&["bench", "--scale", "--max-thrusters", "2"]);
+    assert!(
+        none.contains("--max-thrusters 2") && none.contains("4 thrusters"),
+        "{none}"
+    );
     let v = json(&[
         "bench",
         "--scale",
