@@ -208,7 +208,13 @@ fn scenario_file(given: Option<&str>, dir: &Path) -> Result<PathBuf> {
             summary.display()
         )
     };
-    let text = std::fs::read_to_string(&summary).with_context(missing)?;
+    let text = std::fs::read_to_string(&summary).with_context(|| {
+        format!(
+            "no scenario: give --scenario FILE (no readable {} beside the CSV: `rauv sim` \
+             writes a case CSV into its run's folder with one)",
+            summary.display()
+        )
+    })?;
     let json: serde_json::Value = serde_json::from_str(&text)
         .with_context(|| format!("{}: not valid JSON", summary.display()))?;
     let name = json["run"]["scenario_file"]

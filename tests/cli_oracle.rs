@@ -143,6 +143,15 @@ fn scenario_from_the_run_metadata_or_a_clear_error() {
         "{message}"
     );
 
+    // A CSV without its run's summary.json beside it.
+    let alone = dir.path("alone.csv");
+    std::fs::copy(&csv, &alone).unwrap();
+    let message = fails(&["oracle", &alone]);
+    assert!(
+        message.contains("--scenario") && message.contains("no readable"),
+        "{message}"
+    );
+
     summary["run"] = serde_json::json!({ "scenario_file": "scenarios/ellipse.toml" });
     std::fs::write(&summary_path, summary.to_string()).unwrap();
     let report = json(&["oracle", &csv, "--json", "--out", &dir.path("s.csv")]);
