@@ -145,17 +145,23 @@ impl LowRankQp {
         project_start(&mut self.state, x, p.lo, p.hi);
         let mut iterations = 0;
         let mut converged = false;
+        let mut gradient_current = false;
         while iterations < max_iterations {
             iterations += 1;
-            self.gradient(p, x);
+            // After a release `x` has not moved: the gradient of the multiplier test holds.
+            if !gradient_current {
+                self.gradient(p, x);
+            }
             if self.direction(p).is_none() {
                 break;
             }
             if step_free_variables(&mut self.state, &self.dir, x, p.lo, p.hi).is_some() {
+                gradient_current = false;
                 continue;
             }
             // At the subproblem's minimiser: release the most violated bound, if any.
             self.gradient(p, x);
+            gradient_current = true;
             let mut worst = None;
             let mut worst_violation = 0.0;
             for k in 0..dim {
