@@ -76,7 +76,9 @@ pub struct Allocation {
     pub forces_n: Vec<f64>,
     /// PWM of each thruster (us).
     pub pwm_us: Vec<f64>,
-    /// The desired wrench of this step.
+    /// The desired wrench of this step. The rows of the degrees of freedom not controlled
+    /// ([`Settings::controlled_dofs`]) are no part of the allocation: they read 0 here and
+    /// in every wrench below.
     pub wrench_desired: Vector6<f64>,
     /// `A(alpha) F` with the commanded thrusts.
     pub wrench_achieved: Vector6<f64>,
@@ -309,7 +311,7 @@ impl Allocator {
             predictor: Predictor::new(&robot),
             pinned: corrector.clone(),
             corrector,
-            faults: Faults::new(&robot),
+            faults: Faults::new(&robot, settings.controlled_dofs),
             target: alpha.clone(),
             alpha_new: alpha.clone(),
             out: Allocation {
@@ -598,6 +600,9 @@ impl Allocator {
         thrusts_at: ThrustsAt,
     ) -> Result<&Allocation, AllocError> {
         check_wrench(wrench)?;
+        // The rows not controlled are no part of the problem: left out of the demand here
+        // as they are of every column of A.
+        let wrench = &self.faults.controlled_part(wrench);
         if let Err(error) = self.sample(wrench, solver, thrusts_at) {
             // The supervisor took this sample's demand in: restart it where the joints are,
             // so that a failed sample leaves no trace in its statistics.
@@ -763,7 +768,11 @@ impl Allocator {
             if iteration == 0 {
                 self.predictor.build_with_columns(&self.columns, &at);
             } else {
-                self.predictor.build(&self.robot, &at);
+                // Through the faults, as every column the step sees (thrusters out, rows
+                // not controlled); `columns_new` is scratch until the step's end.
+                self.faults
+                    .columns_into(&self.robot, &self.alpha_new, &mut self.columns_new);
+                self.predictor.build_with_columns(&self.columns_new, &at);
             }
             status.convexified |= self.predictor.convexified();
             match solver {

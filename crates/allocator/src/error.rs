@@ -16,6 +16,12 @@ pub enum ConfigError {
         /// What a valid value is.
         reason: &'static str,
     },
+    /// `controlled_dofs` is empty or names a degree of freedom twice.
+    #[error("setting `controlled_dofs`: {reason}")]
+    ControlledDofs {
+        /// What is wrong with the list.
+        reason: String,
+    },
     /// The robot's thruster model gives an empty or inverted thrust range.
     #[error("the thruster model's thrust range [{min_n}, {max_n}] N does not contain 0 N")]
     ThrustRange {

@@ -3,9 +3,14 @@
 //! Everything the step needs is derived here when a fault is set, so that the step itself
 //! only reads per-thruster thrust boxes, per-joint angle boxes and which columns of A are
 //! out. A failed thruster's box is `[0, 0]` and its column is zero: no solver, dead-zone
-//! search or supervisor price sees it.
+//! search or supervisor price sees it. The rows of the degrees of freedom not controlled
+//! ([`crate::Settings::controlled_dofs`]) are left out the same way: zero in every column
+//! and in the demand.
 
+use nalgebra::Vector6;
 use rauv_geometry::{ColumnDerivatives, Joint, Robot, ThrusterModel};
+
+use crate::settings::ControlledDofs;
 
 /// The state of one thruster, set by [`crate::Allocator::set_thruster_health`].
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -56,11 +61,13 @@ pub(crate) struct Faults {
     pub(crate) stuck: Vec<Option<f64>>,
     /// Thrusters out and joints stuck, counted when set (the step reads them every sample).
     pub(crate) counts: (usize, usize),
+    /// The wrench rows allocated (fixed for the allocator's life).
+    pub(crate) controlled: ControlledDofs,
 }
 
 impl Faults {
-    /// Every thruster healthy, every joint free.
-    pub(crate) fn new(robot: &Robot) -> Self {
+    /// Every thruster healthy, every joint free, the rows of `controlled` allocated.
+    pub(crate) fn new(robot: &Robot, controlled: ControlledDofs) -> Self {
         let n = robot.thruster_count();
         let [lo, hi] = Health::Healthy.thrust_box_n(&robot.thruster);
         Self {
@@ -70,6 +77,7 @@ impl Faults {
             thrust_hi: vec![hi; n],
             stuck: vec![None; robot.joint_count()],
             counts: (0, 0),
+            controlled,
         }
     }
 
@@ -82,6 +90,7 @@ impl Faults {
         self.thrust_hi.copy_from_slice(&other.thrust_hi);
         self.stuck.copy_from_slice(&other.stuck);
         self.counts = other.counts;
+        self.controlled = other.controlled;
     }
 
     /// Sets thruster `i`'s health (index and value checked by the caller).
@@ -114,7 +123,7 @@ impl Faults {
     }
 
     /// [`Robot::columns_into`] with the columns (and derivatives) of the thrusters out
-    /// zeroed. Allocates nothing.
+    /// zeroed, and the rows not controlled zeroed in every column. Allocates nothing.
     pub(crate) fn columns_into(
         &self,
         robot: &Robot,
@@ -122,6 +131,13 @@ impl Faults {
         columns: &mut [ColumnDerivatives],
     ) {
         robot.columns_into(alpha, columns);
+        if self.controlled != ControlledDofs::ALL {
+            for c in columns.iter_mut() {
+                for v in [&mut c.column, &mut c.first, &mut c.second] {
+                    *v = self.controlled_part(v);
+                }
+            }
+        }
         if self.counts.0 == 0 {
             return;
         }
@@ -130,5 +146,11 @@ impl Faults {
             c.first.fill(0.0);
             c.second.fill(0.0);
         }
+    }
+
+    /// `w` with the rows not controlled set to zero.
+    pub(crate) fn controlled_part(&self, w: &Vector6<f64>) -> Vector6<f64> {
+        let rows = self.controlled.rows();
+        Vector6::from_fn(|k, _| if rows[k] { w[k] } else { 0.0 })
     }
 }

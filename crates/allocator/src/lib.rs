@@ -77,4 +77,6 @@ pub use rauv_geometry;
 pub use allocator::{Allocation, Allocator, Status};
 pub use error::{AllocError, ConfigError};
 pub use faults::Health;
-pub use settings::{DeadZoneSearch, Mode, Objective, RunContext, Settings, SupervisorSettings};
+pub use settings::{
+    ControlledDofs, DeadZoneSearch, Dof, Mode, Objective, RunContext, Settings, SupervisorSettings,
+};

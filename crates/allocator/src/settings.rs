@@ -103,6 +103,118 @@ pub enum DeadZoneSearch {
     Exact,
 }
 
+/// One degree of freedom of the body wrench `(Fx, Fy, Fz, Tx, Ty, Tz)`, in the order of its
+/// rows.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Dof {
+    /// Force along body x (`Fx`).
+    Surge,
+    /// Force along body y (`Fy`).
+    Sway,
+    /// Force along body z (`Fz`).
+    Heave,
+    /// Torque about body x (`Tx`).
+    Roll,
+    /// Torque about body y (`Ty`).
+    Pitch,
+    /// Torque about body z (`Tz`).
+    Yaw,
+}
+
+impl Dof {
+    /// Every degree of freedom, in the order of the wrench's rows.
+    pub const ALL: [Dof; 6] = [
+        Dof::Surge,
+        Dof::Sway,
+        Dof::Heave,
+        Dof::Roll,
+        Dof::Pitch,
+        Dof::Yaw,
+    ];
+
+    /// The wrench row of this degree of freedom.
+    pub fn row(self) -> usize {
+        self as usize
+    }
+}
+
+/// The degrees of freedom the allocator controls: a non-empty set, each at most once (a
+/// surface vessel controls surge, sway and yaw). The rows of the others are left out of
+/// the allocation altogether: no solver, angle step or supervisor price sees them, so the
+/// thrusts and angles are those of the reduced problem.
+///
+/// In files, a list of names: `controlled_dofs = ["surge", "sway", "yaw"]`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(try_from = "Vec<Dof>", into = "Vec<Dof>")]
+pub struct ControlledDofs([bool; 6]);
+
+impl ControlledDofs {
+    /// All six: the full wrench.
+    pub const ALL: Self = Self([true; 6]);
+
+    /// The set of `dofs`.
+    ///
+    /// # Errors
+    /// [`ConfigError::ControlledDofs`] for an empty list or one naming a degree of
+    /// freedom twice.
+    pub fn new(dofs: &[Dof]) -> Result<Self, ConfigError> {
+        let mut rows = [false; 6];
+        for &dof in dofs {
+            if std::mem::replace(&mut rows[dof.row()], true) {
+                return Err(ConfigError::ControlledDofs {
+                    reason: format!("`{}` is listed twice", dof.name()),
+                });
+            }
+        }
+        if dofs.is_empty() {
+            return Err(ConfigError::ControlledDofs {
+                reason: "the list is empty: at least one degree of freedom must be controlled"
+                    .into(),
+            });
+        }
+        Ok(Self(rows))
+    }
+
+    /// Whether wrench row `row` (0..6) is controlled.
+    pub fn controls_row(&self, row: usize) -> bool {
+        self.0[row]
+    }
+
+    /// Per wrench row, whether it is controlled.
+    pub fn rows(&self) -> [bool; 6] {
+        self.0
+    }
+
+    /// Number of controlled degrees of freedom.
+    pub fn count(&self) -> usize {
+        self.0.iter().filter(|&&c| c).count()
+    }
+}
+
+impl Default for ControlledDofs {
+    fn default() -> Self {
+        Self::ALL
+    }
+}
+
+impl TryFrom<Vec<Dof>> for ControlledDofs {
+    type Error = ConfigError;
+
+    fn try_from(dofs: Vec<Dof>) -> Result<Self, ConfigError> {
+        Self::new(&dofs)
+    }
+}
+
+impl From<ControlledDofs> for Vec<Dof> {
+    fn from(set: ControlledDofs) -> Self {
+        Dof::ALL
+            .into_iter()
+            .filter(|d| set.controls_row(d.row()))
+            .collect()
+    }
+}
+
 /// A name list of a kebab-case enum for error messages and `FromStr`.
 macro_rules! named_enum {
     ($ty:ty, $($variant:path => $name:literal),+ $(,)?) => {
@@ -139,6 +251,15 @@ macro_rules! named_enum {
 
 named_enum!(Objective, Objective::Effort => "effort", Objective::Electrical => "electrical");
 named_enum!(
+    Dof,
+    Dof::Surge => "surge",
+    Dof::Sway => "sway",
+    Dof::Heave => "heave",
+    Dof::Roll => "roll",
+    Dof::Pitch => "pitch",
+    Dof::Yaw => "yaw",
+);
+named_enum!(
     DeadZoneSearch,
     DeadZoneSearch::Candidates => "candidates",
     DeadZoneSearch::Exact => "exact",
@@ -171,6 +292,8 @@ pub struct Settings {
     pub multiplier_limit: Option<f64>,
     /// Corrector thrust weight W_F (same for every thruster, 1/N scale). Default 1.
     pub thrust_weight: f64,
+    /// The degrees of freedom allocated. Default: all six.
+    pub controlled_dofs: ControlledDofs,
     /// Corrector wrench weights W_B for (Fx, Fy, Fz, Tx, Ty, Tz). Large values make
     /// `A F = w` hold to about `|lambda| / (2 W_B^2)` when attainable. Default 1e5 each.
     pub wrench_weights: [f64; 6],
@@ -268,6 +391,7 @@ impl Default for Settings {
             hessian_min_eigenvalue: 1e-3,
             multiplier_limit: None,
             thrust_weight: 1.0,
+            controlled_dofs: ControlledDofs::ALL,
             wrench_weights: [1e5; 6],
             predictor_max_iterations: 50,
             corrector_max_iterations: 50,

@@ -43,6 +43,12 @@ const PACKED: usize = 21;
 const WINDOW_FILLED: f64 = 1.0 - 1.0 / std::f64::consts::E;
 /// Positions of the diagonal entries in the packed order.
 const DIAGONAL: [usize; WRENCH] = [0, 6, 11, 15, 18, 20];
+/// `W_B^-2` the map gives a row not controlled (`Settings::controlled_dofs`): its entry of
+/// `P = (A W_F^-2 A^T + W_B^-2)^-1` is then 1e-200, so neither its demand (zero) nor the
+/// direction floor on it (which keeps `Sigma` positive definite) costs anything: the
+/// residual of a row not allocated costs nothing. (With the row's own `W_B^-2`, 1e-10 by
+/// default, the floor alone would cost 1e10 per unit at every configuration.)
+const UNCONTROLLED_INV_WRENCH_SQ: f64 = 1e200;
 /// Fractions of the travel time at which the cost along the way is sampled (with both ends,
 /// five samples of a path that takes at most a few seconds).
 const PATH_FRACTIONS: [f64; 3] = [0.25, 0.5, 0.75];
@@ -373,10 +379,14 @@ impl Supervisor {
             .collect();
         let count: usize = axes.iter().map(Vec::len).product();
         let inv_thrust_sq = settings.thrust_weight.powi(-2);
-        let inv_wrench_sq = settings.wrench_weights.map(|w| w.powi(-2));
+        let rows = settings.controlled_dofs.rows();
+        let mut inv_wrench_sq = settings.wrench_weights.map(|w| w.powi(-2));
+        for (inv, _) in inv_wrench_sq.iter_mut().zip(rows).filter(|(_, c)| !c) {
+            *inv = UNCONTROLLED_INV_WRENCH_SQ;
+        }
         let columns: Vec<ColumnDerivatives> = (0..n).map(|i| robot.column(i, alpha)).collect();
         let probe = vec![0.0; nj];
-        let faults = Faults::new(robot);
+        let faults = Faults::new(robot, settings.controlled_dofs);
         let mut supervisor = Self {
             window: DemandWindow {
                 decay: (-dt_s / s.demand_window_s).exp(),
@@ -605,9 +615,11 @@ impl Supervisor {
         // which cannot make some direction at all is priced for the demands the window has
         // not seen lately (singularity avoidance in the units of the cost). Like any demand
         // while the joints travel, that share is priced at most `multiplier_limit` per unit.
+        // (The rows not controlled have no demand and their floor costs nothing.)
         let trace: f64 = DIAGONAL.iter().map(|&k| self.sigma[k]).sum();
-        self.floor_power = self.settings.direction_floor * trace / WRENCH as f64;
-        self.floor_cap = WRENCH as f64 * self.multiplier_limit * self.floor_power.sqrt();
+        let directions = self.faults.controlled.count() as f64;
+        self.floor_power = self.settings.direction_floor * trace / directions;
+        self.floor_cap = directions * self.multiplier_limit * self.floor_power.sqrt();
         for k in DIAGONAL {
             self.sigma[k] += self.floor_power;
         }
@@ -721,7 +733,13 @@ impl Supervisor {
         };
         let stay = self.factor_cost(&here);
         let there = self.grid_cost(index);
-        let diagonal_trace: f64 = DIAGONAL.iter().map(|&k| self.sigma[k]).sum();
+        let rows = self.faults.controlled.rows();
+        let diagonal_trace: f64 = DIAGONAL
+            .iter()
+            .zip(rows)
+            .filter(|(_, controlled)| *controlled)
+            .map(|(&k, _)| self.sigma[k])
+            .sum();
         let capped = self.multiplier_limit * diagonal_trace.sqrt();
         let mut along = stay.min(capped) + there.min(capped);
         for fraction in PATH_FRACTIONS {

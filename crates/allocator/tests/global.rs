@@ -32,13 +32,13 @@ use std::time::{Duration, Instant};
 
 use common::{
     angles_from_fractions, attainable_demand, global_optimum, hold, karst, random_angles,
-    random_attainable_demand, tilt3, without_dead_zone, AttainableDemand, FixedAngleProblem,
-    GlobalOptimum, GridReference, Rng, REFINEMENT_MULTIPLIER_LIMIT,
+    random_attainable_demand, shipped_robot, tilt3, without_dead_zone, AttainableDemand,
+    FixedAngleProblem, GlobalOptimum, GridReference, Rng, REFINEMENT_MULTIPLIER_LIMIT,
 };
 use nalgebra::Vector6;
 use proptest::prelude::*;
 use proptest::test_runner::{FileFailurePersistence, TestRunner};
-use rauv_allocator::{Allocator, Mode, RunContext, Settings};
+use rauv_allocator::{Allocator, ControlledDofs, Dof, Mode, RunContext, Settings};
 use rauv_geometry::Robot;
 
 /// The mode under test: the supervised configuration (the paper's scheme alone is
@@ -289,6 +289,34 @@ fn run(y: &Yardstick) -> Run {
 }
 
 /// The run of each yardstick, shared by its tests.
+/// The supply vessel (`scenarios/robots/supply-vessel.toml`: two azimuths limited to
+/// +-90 deg and a bow tunnel thruster, below the body origin) allocating surge, sway and yaw
+/// only, as a surface vessel does: another vehicle, another kind of joint (azimuths about
+/// z) and the reduced problem of `controlled_dofs`. The reference weighs the rows not
+/// controlled by zero, independently of the allocator's masking of them.
+fn supply_vessel_yardstick() -> Yardstick {
+    Yardstick {
+        name: "supply-vessel",
+        robot: without_dead_zone(&shipped_robot("supply-vessel")),
+        settings: Settings {
+            controlled_dofs: ControlledDofs::new(&[Dof::Surge, Dof::Sway, Dof::Yaw])
+                .expect("three distinct degrees of freedom"),
+            ..Settings::default()
+        },
+        nominal_start: vec![0.0; 2],
+        // 91 x 91 points of a three-thruster problem.
+        grid: GridReference {
+            step_deg: 2.0,
+            refine_samples: 60,
+            plane_minima: None,
+        },
+        demands: 200,
+        random_starts: 2,
+        seed: 0x0076_6573_7365,
+        baseline: None,
+    }
+}
+
 fn karst_run() -> &'static Run {
     static RUN: OnceLock<Run> = OnceLock::new();
     RUN.get_or_init(|| report(&karst_yardstick(), run(&karst_yardstick())))
@@ -297,6 +325,11 @@ fn karst_run() -> &'static Run {
 fn tilt3_run() -> &'static Run {
     static RUN: OnceLock<Run> = OnceLock::new();
     RUN.get_or_init(|| report(&tilt3_yardstick(), run(&tilt3_yardstick())))
+}
+
+fn supply_vessel_run() -> &'static Run {
+    static RUN: OnceLock<Run> = OnceLock::new();
+    RUN.get_or_init(|| report(&supply_vessel_yardstick(), run(&supply_vessel_yardstick())))
 }
 
 /// Fraction within 1 %, worst ratio among the met cases, cases left unmet.
@@ -466,6 +499,40 @@ fn tilt3_reference_bounds_every_settled_point() {
 #[ignore = "issue 7's target, not reached on tilt3 (28 % within 1 %, a quarter unmet)"]
 fn tilt3_held_demands_settle_at_the_global_optimum() {
     check_global(&tilt3_yardstick(), tilt3_run(), TARGET);
+}
+
+#[test]
+fn supply_vessel_reference_bounds_every_settled_point() {
+    check_reference(&supply_vessel_yardstick(), supply_vessel_run());
+}
+
+/// Issue 9's target for the supply vessel: held demands settle within 1 % of the best
+/// configuration on at least 95 %. Not reached (85.2 %, worst 2.27): the vessel's 3 x 3
+/// matrix is singular on the curve `0.85 sin(a_S - a_P) + 0.2 cos a_P cos a_S = 0`, which
+/// splits the joint box in two, and the misses are demands whose best configuration lies
+/// on the other side. Crossing costs what the supervisor prices it at (sampling the path
+/// at 15 exact points instead of 3 on the map gave 81 %, not better), more than a 10 s
+/// `horizon_s` saves: a 20 or 30 s horizon gives 90 and 91 % (measured).
+#[test]
+#[ignore = "issue 9's target, not reached on the supply vessel (85 % within 1 %)"]
+fn supply_vessel_held_demands_settle_at_the_global_optimum() {
+    check_global(&supply_vessel_yardstick(), supply_vessel_run(), TARGET);
+}
+
+/// What the supervisor reaches on the supply vessel with the default settings (seen:
+/// 85.2 % within 1 %, worst 2.27, none unmet).
+const SUPPLY_VESSEL_REACHED: Bounds = Bounds {
+    settled_fraction: 0.84,
+    worst_ratio: 2.3,
+};
+
+#[test]
+fn supply_vessel_held_demands_settle_near_the_global_optimum() {
+    check_global(
+        &supply_vessel_yardstick(),
+        supply_vessel_run(),
+        SUPPLY_VESSEL_REACHED,
+    );
 }
 
 /// Every reference optimum's multipliers are below the refinement's `multiplier_limit`

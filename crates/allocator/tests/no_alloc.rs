@@ -229,3 +229,37 @@ fn fault_states_allocate_nothing() {
         }
     }
 }
+
+/// With fewer degrees of freedom (the supply vessel allocating surge, sway and yaw), in
+/// every mode: the rows left out cost no allocation either.
+#[test]
+fn reduced_dofs_allocate_nothing() {
+    let robot = common::shipped_robot("supply-vessel");
+    let settings = Settings {
+        controlled_dofs: rauv_allocator::ControlledDofs::new(&[
+            rauv_allocator::Dof::Surge,
+            rauv_allocator::Dof::Sway,
+            rauv_allocator::Dof::Yaw,
+        ])
+        .unwrap(),
+        ..Settings::default()
+    };
+    let mut moves = 0;
+    for mode in Mode::ALL {
+        let run = RunContext {
+            mode,
+            ..RunContext::default()
+        };
+        let mut allocator = Allocator::new(robot.clone(), run, settings.clone()).unwrap();
+        allocator.step(&wrenches()[0]).unwrap();
+        let ws = wrenches();
+        let (count, ()) = rauv_testkit::allocations_during(|| {
+            for k in 0..300 {
+                let out = allocator.step(&ws[(k / 30) % ws.len()]).unwrap();
+                moves += usize::from(out.status.target_moved);
+            }
+        });
+        assert_eq!(count, 0, "mode {mode} allocated");
+    }
+    assert!(moves > 0, "the supervisor moved the target");
+}

@@ -333,13 +333,23 @@ impl<'a> FixedAngleProblem<'a> {
             "the multipliers assume W_F = 1"
         );
         let n = robot.thruster_count();
+        // A row not controlled is no part of the problem: here its weight is zero (the
+        // allocator instead zeroes its row of A and of the demand).
+        let controlled = settings.controlled_dofs;
+        let wrench_weights = Vector6::from_fn(|k, _| {
+            if controlled.controls_row(k) {
+                settings.wrench_weights[k]
+            } else {
+                0.0
+            }
+        });
         Self {
             robot,
             w: *w,
-            wrench_weights: Vector6::from(settings.wrench_weights),
+            wrench_weights,
             lo: vec![robot.thruster.min_thrust_n(); n],
             hi: vec![robot.thruster.max_thrust_n(); n],
-            corrector: Corrector::new(n, &vec![1.0; n], &settings.wrench_weights),
+            corrector: Corrector::new(n, &vec![1.0; n], wrench_weights.as_slice()),
             forces: vec![0.0; n],
             solves: 0,
         }
@@ -366,8 +376,10 @@ impl<'a> FixedAngleProblem<'a> {
     /// The optimum at `alpha`, with its energy, residual and multipliers.
     pub fn optimum(&mut self, alpha: &[f64]) -> FixedAngleOptimum {
         let objective = self.objective(alpha);
-        let residual = wrench_of(self.robot, alpha, &self.forces) - self.w;
         let w2 = self.wrench_weights.component_mul(&self.wrench_weights);
+        // On the rows allocated (those of a non-zero weight).
+        let residual = (wrench_of(self.robot, alpha, &self.forces) - self.w)
+            .zip_map(&w2, |r, w| if w > 0.0 { r } else { 0.0 });
         FixedAngleOptimum {
             alpha_rad: alpha.to_vec(),
             forces_n: self.forces.clone(),

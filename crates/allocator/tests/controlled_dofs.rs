@@ -1,0 +1,203 @@
+//! Fewer degrees of freedom (`Settings::controlled_dofs`): the rows not controlled are no
+//! part of the problem, in every mode and in the angle step.
+//!
+//! The vehicle is the shipped supply vessel (two azimuths and a bow tunnel thruster, all
+//! below the body origin, so that they make roll and pitch moments) allocating surge,
+//! sway and yaw. Three independent checks:
+//! - the same vessel with its thrusters moved up to the origin's plane has those rows of
+//!   A zero by geometry: with all six rows controlled it must allocate bit for bit as the
+//!   original does with three (every mode but `dynamic`, whose supervisor prices a row it
+//!   is asked to control even where no thruster acts on it);
+//! - at fixed angles the thrusts equal eq. (15) with the other rows weighted zero (the
+//!   test's reference, through the corrector with zero weights instead of zeroed rows);
+//! - whatever the demand asks of the rows not controlled changes nothing, in every mode.
+
+mod common;
+
+use std::path::Path;
+
+use common::{hold, random_attainable_demand, shipped_robot, FixedAngleProblem, Rng};
+use nalgebra::Vector6;
+use rauv_allocator::{Allocator, ControlledDofs, Dof, Mode, RunContext, Settings};
+use rauv_geometry::Robot;
+
+/// Samples a demand is held: long enough for the joints to cross their range (180 deg at
+/// 3 deg per sample) and settle.
+const HOLD_SAMPLES: usize = 120;
+/// Demands per check.
+const DEMANDS: usize = 40;
+
+fn three_dof() -> Settings {
+    Settings {
+        controlled_dofs: ControlledDofs::new(&[Dof::Surge, Dof::Sway, Dof::Yaw])
+            .expect("three distinct degrees of freedom"),
+        ..Settings::default()
+    }
+}
+
+fn run(mode: Mode) -> RunContext {
+    RunContext {
+        mode,
+        ..RunContext::default()
+    }
+}
+
+/// The supply vessel with every thruster's z (position and hinge point) set to 0: the
+/// same surge, sway and yaw rows of A, and zero heave, roll and pitch rows.
+fn vessel_in_plane() -> Robot {
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/robots");
+    let text = std::fs::read_to_string(Path::new(dir).join("supply-vessel.toml"))
+        .expect("the shipped vessel is readable");
+    let flat = text.replace("0.06]", "0.0]").replace("0.04]", "0.0]");
+    assert_ne!(flat, text, "the vessel's thrusters sit below the origin");
+    Robot::from_toml_str(&flat, Path::new(dir)).expect("the flattened vessel loads")
+}
+
+/// The demand with its heave, roll and pitch replaced.
+fn with_other_rows(w: &Vector6<f64>, other: [f64; 3]) -> Vector6<f64> {
+    Vector6::new(w[0], w[1], other[0], other[1], other[2], w[5])
+}
+
+#[test]
+fn rows_not_controlled_are_as_if_no_thruster_acted_on_them() {
+    let vessel = shipped_robot("supply-vessel");
+    let flat = vessel_in_plane();
+    let mut rng = Rng(0x646f_6673);
+    let mut compared = 0;
+    for mode in [Mode::Local, Mode::Converged, Mode::Fixed, Mode::Pinv] {
+        for _ in 0..DEMANDS {
+            let demand = random_attainable_demand(&vessel, &mut rng);
+            let start: Vec<f64> = vec![rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0)];
+            let reduced = hold(
+                &vessel,
+                run(mode),
+                &three_dof(),
+                &start,
+                &demand.w,
+                HOLD_SAMPLES,
+            );
+            let planar = with_other_rows(&demand.w, [0.0; 3]);
+            let full = hold(
+                &flat,
+                run(mode),
+                &Settings::default(),
+                &start,
+                &planar,
+                HOLD_SAMPLES,
+            );
+            assert_eq!(reduced.alpha_rad, full.alpha_rad, "{mode}: angles");
+            assert_eq!(reduced.forces_n, full.forces_n, "{mode}: thrusts");
+            assert_eq!(reduced.residual, full.residual, "{mode}: residual");
+            compared += 1;
+        }
+    }
+    assert_eq!(compared, 4 * DEMANDS);
+}
+
+#[test]
+fn fixed_angle_thrusts_are_the_reduced_optimum() {
+    let vessel = shipped_robot("supply-vessel");
+    let settings = three_dof();
+    let mut rng = Rng(0x7265_6475);
+    let (mut checked, mut at_a_limit) = (0, 0);
+    for _ in 0..DEMANDS {
+        // Some demands beyond reach, so that thrust limits are active too.
+        let demand = random_attainable_demand(&vessel, &mut rng);
+        let w = demand.w * rng.uniform(0.5, 6.0);
+        let alpha = vec![rng.uniform(-1.5, 1.5), rng.uniform(-1.5, 1.5)];
+        let mut allocator = Allocator::new(vessel.clone(), run(Mode::Fixed), settings.clone())
+            .expect("valid settings");
+        allocator.reset(&alpha).expect("angles in the box");
+        let out = allocator.step(&w).expect("a finite demand").clone();
+        let optimum = FixedAngleProblem::new(&vessel, &settings, &w).optimum(&alpha);
+        // The T200's dead zone rounds small thrusts: compare where none is inside it.
+        let [reverse, forward] = vessel.thruster.smallest_thrust_n();
+        if optimum
+            .forces_n
+            .iter()
+            .any(|&f| f != 0.0 && f > reverse && f < forward)
+        {
+            continue;
+        }
+        for (f, g) in out.forces_n.iter().zip(&optimum.forces_n) {
+            assert!(
+                (f - g).abs() <= 1e-9 * (1.0 + g.abs()),
+                "{f} vs {g} at {alpha:?}"
+            );
+        }
+        for k in [2, 3, 4] {
+            assert_eq!(out.residual[k], 0.0, "row {k} is not allocated");
+        }
+        at_a_limit += usize::from(out.saturated.iter().any(|&s| s));
+        checked += 1;
+    }
+    assert!(checked >= DEMANDS / 2, "{checked} demands compared");
+    assert!(
+        at_a_limit >= 5,
+        "{at_a_limit} demands with a thrust at a limit"
+    );
+}
+
+#[test]
+fn what_the_demand_asks_of_other_rows_changes_nothing() {
+    let vessel = shipped_robot("supply-vessel");
+    let mut rng = Rng(0x6f74_6865);
+    let mut compared = 0;
+    for mode in Mode::ALL {
+        for _ in 0..DEMANDS / 2 {
+            let demand = random_attainable_demand(&vessel, &mut rng);
+            let start: Vec<f64> = vec![rng.uniform(-1.5, 1.5), rng.uniform(-1.5, 1.5)];
+            let other = [
+                rng.uniform(-50.0, 50.0),
+                rng.uniform(-5.0, 5.0),
+                rng.uniform(-5.0, 5.0),
+            ];
+            let asked = with_other_rows(&demand.w, other);
+            let zeroed = with_other_rows(&demand.w, [0.0; 3]);
+            let a = hold(
+                &vessel,
+                run(mode),
+                &three_dof(),
+                &start,
+                &asked,
+                HOLD_SAMPLES,
+            );
+            let b = hold(
+                &vessel,
+                run(mode),
+                &three_dof(),
+                &start,
+                &zeroed,
+                HOLD_SAMPLES,
+            );
+            assert_eq!(a.alpha_rad, b.alpha_rad, "{mode}: angles");
+            assert_eq!(a.forces_n, b.forces_n, "{mode}: thrusts");
+            assert_eq!(
+                a.wrench_desired, zeroed,
+                "{mode}: the rows not allocated read 0"
+            );
+            compared += 1;
+        }
+    }
+    assert_eq!(compared, Mode::ALL.len() * DEMANDS / 2);
+}
+
+#[test]
+fn the_set_is_parsed_from_names() {
+    let parse = |text: &str| toml::from_str::<Settings>(text).map(|s| s.controlled_dofs);
+    let set = parse(r#"controlled_dofs = ["surge", "yaw", "sway"]"#).expect("three names");
+    assert_eq!(set.rows(), [true, true, false, false, false, true]);
+    assert_eq!(set.count(), 3);
+    assert_eq!(parse("").expect("the default"), ControlledDofs::ALL);
+    for (text, says) in [
+        ("controlled_dofs = []", "empty"),
+        (
+            r#"controlled_dofs = ["yaw", "yaw"]"#,
+            "`yaw` is listed twice",
+        ),
+        (r#"controlled_dofs = ["drift"]"#, "drift"),
+    ] {
+        let error = parse(text).expect_err(text).to_string();
+        assert!(error.contains(says), "{text}: {error}");
+    }
+}
