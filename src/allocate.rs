@@ -5,7 +5,9 @@ use std::path::PathBuf;
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use nalgebra::Vector6;
-use rauv_allocator::{Allocator, DeadZoneSearch, Health, Mode, Objective, RunContext, Settings};
+use rauv_allocator::{
+    Allocator, ControlledDofs, DeadZoneSearch, Dof, Health, Mode, Objective, RunContext, Settings,
+};
 use serde::Serialize;
 
 use crate::{load_robot, parse_angles, parse_numbers};
@@ -20,8 +22,8 @@ pub struct AllocateArgs {
     /// Desired body wrench FX,FY,FZ,TX,TY,TZ (N, N m), e.g. 20,0,3,0,0,0.5.
     #[arg(long, allow_hyphen_values = true)]
     wrench: String,
-    /// Starting joint angles in degrees (e.g. 60,80). Default: each joint's lower limit
-    /// (45,45 on karst) with zero thrust, the paper's initial guess.
+    /// Starting joint angles in degrees (e.g. 60,80). Default: each joint's reference angle
+    /// (45,45 on karst, the paper's initial guess) with zero thrust.
     #[arg(long, allow_hyphen_values = true)]
     alpha_deg: Option<String>,
     /// Number of samples the wrench is held for. Default 1.
@@ -39,6 +41,11 @@ pub struct AllocateArgs {
     /// bound). Default candidates.
     #[arg(long, allow_hyphen_values = true, default_value = "candidates")]
     dead_zone_search: String,
+    /// The degrees of freedom allocated, comma-separated names from surge, sway, heave,
+    /// roll, pitch, yaw (e.g. surge,sway,yaw for a surface vessel); the others' rows are
+    /// left out of the problem. Default: all six.
+    #[arg(long, allow_hyphen_values = true)]
+    controlled_dofs: Option<String>,
     /// Thrusters that have failed (no thrust), by name, comma-separated, e.g. 2,5.
     #[arg(long, allow_hyphen_values = true)]
     failed_thrusters: Option<String>,
@@ -52,6 +59,8 @@ struct AllocateReport {
     mode: String,
     objective: String,
     dead_zone_search: String,
+    /// The degrees of freedom allocated; the others read 0 in `wrench_achieved`.
+    controlled_dofs: Vec<Dof>,
     alpha_deg: Vec<f64>,
     /// The robot's thruster names, in the order of `forces_n` and `pwm_us`.
     thrusters: Vec<String>,
@@ -119,9 +128,21 @@ pub fn allocate(args: AllocateArgs) -> Result<()> {
             )
         })?;
     let wrench = Vector6::from_column_slice(&parse_numbers("wrench", &args.wrench, 6)?);
+    let controlled_dofs = match args.controlled_dofs.as_deref() {
+        None => ControlledDofs::ALL,
+        Some(text) => {
+            let dofs = names(Some(text))
+                .iter()
+                .map(|name| name.parse::<Dof>())
+                .collect::<Result<Vec<_>, String>>()
+                .map_err(|e| anyhow::anyhow!("--controlled-dofs: {e}"))?;
+            ControlledDofs::new(&dofs).context("--controlled-dofs")?
+        }
+    };
     let settings = Settings {
         objective,
         dead_zone_search,
+        controlled_dofs,
         ..Settings::default()
     };
     let thruster = robot.thruster.clone();
@@ -201,6 +222,7 @@ pub fn allocate(args: AllocateArgs) -> Result<()> {
         mode: mode.name().to_string(),
         objective: objective.name().to_string(),
         dead_zone_search: dead_zone_search.name().to_string(),
+        controlled_dofs: controlled_dofs.into(),
         alpha_deg: out.alpha_rad.iter().map(|a| a.to_degrees()).collect(),
         thrusters,
         forces_n: out.forces_n.clone(),

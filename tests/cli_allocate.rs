@@ -358,3 +358,56 @@ fn faults_from_the_command_line() {
         "{agreed}"
     );
 }
+
+/// `--controlled-dofs` on the shipped supply vessel: surge, sway and yaw met exactly,
+/// heave, roll and pitch not allocated (they read 0), and a hand check of pure surge (both
+/// azimuths forward, half each; the tunnel idle); bad lists are one-line errors.
+#[test]
+fn controlled_dofs_from_the_command_line() {
+    let vessel = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/scenarios/robots/supply-vessel.toml"
+    );
+    let reduced = ["--robot", vessel, "--controlled-dofs", "surge,sway,yaw"];
+    let allocate = |wrench: &str, extra: &[&str]| {
+        json(
+            &[
+                &["allocate", "--wrench", wrench, "--steps", "200"],
+                &reduced[..],
+                extra,
+            ]
+            .concat(),
+        )
+    };
+    let v = allocate("5,3,7,1,1,0.5", &[]);
+    assert_eq!(
+        v["controlled_dofs"],
+        serde_json::json!(["surge", "sway", "yaw"])
+    );
+    let made = numbers(&v["wrench_achieved"]);
+    for (k, want) in [(0, 5.0), (1, 3.0), (5, 0.5)] {
+        assert!((made[k] - want).abs() < 1e-6, "row {k}: {made:?}");
+    }
+    assert_eq!(&made[2..5], &[0.0; 3], "{made:?}");
+    let surge = allocate("10,0,0,0,0,0", &["--mode", "fixed", "--alpha-deg", "0,0"]);
+    let forces = numbers(&surge["forces_n"]);
+    for (f, want) in forces.iter().zip([5.0, 5.0, 0.0]) {
+        assert!((f - want).abs() < 1e-6, "{forces:?}");
+    }
+    for (list, needle) in [
+        ("surge,drift", "`drift`"),
+        ("yaw,yaw", "`yaw` is listed twice"),
+    ] {
+        let message = fails(&[
+            "allocate",
+            "--wrench",
+            "1,0,0,0,0,0",
+            "--controlled-dofs",
+            list,
+        ]);
+        assert!(
+            message.contains("--controlled-dofs") && message.contains(needle),
+            "{list}: {message}"
+        );
+    }
+}
