@@ -136,7 +136,10 @@ fn cases(robot: &Robot, count: usize) -> Vec<Case> {
             let alpha_rad = robot
                 .joints
                 .iter()
-                .map(|j| j.min_rad + 0.5 * (rng.symmetric() + 1.0) * (j.max_rad - j.min_rad))
+                .map(|j| {
+                    let [lo, hi] = j.span_rad();
+                    lo + 0.5 * (rng.symmetric() + 1.0) * (hi - lo)
+                })
                 .collect();
             let mut w = Vector6::from_fn(|k, _| scale[k] * rng.symmetric());
             let wrenches = (0..STEPS_PER_CASE)

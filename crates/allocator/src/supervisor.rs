@@ -28,7 +28,7 @@
 //! [`Supervisor::new`] allocates the map and every buffer; the rest allocates nothing.
 
 use nalgebra::{Matrix6, Vector6};
-use rauv_geometry::{ColumnDerivatives, Robot};
+use rauv_geometry::{ColumnDerivatives, Joint, Robot};
 
 use crate::corrector::Corrector;
 use crate::error::ConfigError;
@@ -65,6 +65,9 @@ struct ConfigurationMap {
     prices: Vec<[f64; PACKED]>,
     /// `tr(P_g)` of every point: the price of the direction floor.
     traces: Vec<f64>,
+    /// Per joint: it has no limits, so its axis spans one turn and angles a whole turn
+    /// apart are the same point.
+    continuous: Vec<bool>,
 }
 
 /// The `(row, column)` of each entry of a packed symmetric 6 x 6 matrix: its upper
@@ -134,6 +137,21 @@ fn joint_axis(min: f64, max: f64, step: f64, count: usize) -> Vec<f64> {
             }
         })
         .collect()
+}
+
+/// The grid values of a joint without limits over the turn from `start` (rad): `step`
+/// apart, at most `count` of them, evenly spread over the turn with `start + 2 pi` left
+/// out (it is `start` again).
+fn periodic_axis(start: f64, step: f64, count: usize) -> Vec<f64> {
+    let turn = std::f64::consts::TAU;
+    let n = ((turn / step).ceil().min(count as f64) as usize).clamp(1, count.max(1));
+    (0..n).map(|k| start + turn * k as f64 / n as f64).collect()
+}
+
+/// `angle` moved by whole turns to the copy nearest `near` (rad).
+fn nearest_turn(angle: f64, near: f64) -> f64 {
+    let turn = std::f64::consts::TAU;
+    angle + turn * ((near - angle) / turn).round()
 }
 
 /// The largest `k` with `k^joints <= cap` (at least 1): grid points per joint.
@@ -375,8 +393,15 @@ impl Supervisor {
         let axes: Vec<Vec<f64>> = robot
             .joints
             .iter()
-            .map(|j| joint_axis(j.min_rad, j.max_rad, step, per_joint))
+            .map(|j| {
+                if j.is_continuous() {
+                    periodic_axis(j.span_rad()[0], step, per_joint)
+                } else {
+                    joint_axis(j.min_rad, j.max_rad, step, per_joint)
+                }
+            })
             .collect();
+        let continuous = robot.joints.iter().map(Joint::is_continuous).collect();
         let count: usize = axes.iter().map(Vec::len).product();
         let inv_thrust_sq = settings.thrust_weight.powi(-2);
         let rows = settings.controlled_dofs.rows();
@@ -400,6 +425,7 @@ impl Supervisor {
                 points: vec![0.0; count * nj],
                 prices: vec![[0.0; PACKED]; count],
                 traces: vec![0.0; count],
+                continuous,
             },
             sigma: [0.0; PACKED],
             sigma_factor: Matrix6::zeros(),
@@ -717,6 +743,17 @@ impl Supervisor {
         let nj = alpha.len();
         self.candidate
             .copy_from_slice(&self.map.points[index * nj..(index + 1) * nj]);
+        // A joint without limits goes the short way: to the turn of the grid point
+        // nearest where it is.
+        for ((c, a), _) in self
+            .candidate
+            .iter_mut()
+            .zip(alpha)
+            .zip(&self.map.continuous)
+            .filter(|(_, &continuous)| continuous)
+        {
+            *c = nearest_turn(*c, *a);
+        }
         let travel_s = alpha
             .iter()
             .zip(&self.candidate)
@@ -753,7 +790,7 @@ impl Supervisor {
                 let reach = rate * travel_s * fraction;
                 *p = a + (c - a).clamp(-reach, reach);
             }
-            let k = nearest(&self.map.axes, &self.probe);
+            let k = nearest(&self.map, &self.probe);
             along += self.grid_cost(k).min(capped);
         }
         along /= (PATH_FRACTIONS.len() + 2) as f64;
@@ -823,14 +860,22 @@ pub(crate) fn fill_matrix(columns: &[ColumnDerivatives], a: &mut [f64]) {
     }
 }
 
-/// Index of the grid point nearest to `alpha`.
-fn nearest(axes: &[Vec<f64>], alpha: &[f64]) -> usize {
+/// Index of the grid point of `map` nearest to `alpha` (a whole turn apart counting as
+/// the same angle on a joint without limits).
+fn nearest(map: &ConfigurationMap, alpha: &[f64]) -> usize {
     let mut index = 0;
-    for (axis, a) in axes.iter().zip(alpha) {
+    for ((axis, &a), &continuous) in map.axes.iter().zip(alpha).zip(&map.continuous) {
+        let distance = |x: f64| {
+            if continuous {
+                (nearest_turn(x, a) - a).abs()
+            } else {
+                (x - a).abs()
+            }
+        };
         let k = axis
             .iter()
             .enumerate()
-            .min_by(|(_, x), (_, y)| (*x - a).abs().total_cmp(&(*y - a).abs()))
+            .min_by(|(_, &x), (_, &y)| distance(x).total_cmp(&distance(y)))
             .map_or(0, |(k, _)| k);
         index = index * axis.len() + k;
     }
@@ -881,6 +926,25 @@ mod tests {
                 (a.eigenvalues, a.eigenvectors),
                 (b.eigenvalues, b.eigenvectors)
             );
+        }
+    }
+
+    /// A joint without limits: its axis covers one turn without repeating its start, and a
+    /// grid angle is taken to the turn nearest the joint, never more than half a turn away.
+    #[test]
+    fn a_turn_is_one_axis_and_the_short_way() {
+        let step = 5f64.to_radians();
+        let axis = periodic_axis(-std::f64::consts::PI, step, 400);
+        assert_eq!(axis.len(), 72);
+        assert!((axis[71] + step - std::f64::consts::PI).abs() < 1e-12);
+        assert_eq!(periodic_axis(0.0, step, 10).len(), 10);
+        let mut rng = Rng::new(3);
+        for _ in 0..1000 {
+            let (angle, near) = (rng.uniform(-20.0, 20.0), rng.uniform(-20.0, 20.0));
+            let moved = nearest_turn(angle, near);
+            let turns = (moved - angle) / std::f64::consts::TAU;
+            assert!((turns - turns.round()).abs() < 1e-9, "whole turns: {turns}");
+            assert!((moved - near).abs() <= std::f64::consts::PI + 1e-9);
         }
     }
 

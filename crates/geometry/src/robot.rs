@@ -10,13 +10,18 @@ use crate::thruster::{ThrusterModel, ThrusterModelFile};
 use crate::toml_text::parse_toml;
 
 /// A revolute joint whose angle moves one or more thrusters.
+///
+/// A joint without limits (a slip-ring azimuth, [`Joint::continuous`]) has
+/// `min_rad = -inf` and `max_rad = +inf`: its angle is not wrapped but counts turns, as a
+/// multi-turn encoder does, so that it moves the short way through +-180 deg and a command
+/// is never a jump of a full turn.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Joint {
     /// Name used in files and messages (e.g. `alpha_F`).
     pub name: String,
-    /// Lower joint limit (rad).
+    /// Lower joint limit (rad); `-inf` for a joint without limits.
     pub min_rad: f64,
-    /// Upper joint limit (rad).
+    /// Upper joint limit (rad); `+inf` for a joint without limits.
     pub max_rad: f64,
     /// Largest joint speed (rad/s): the joint moves at most `rate_max_rad_s * dt` per sample.
     pub rate_max_rad_s: f64,
@@ -103,24 +108,59 @@ impl Joint {
         Ok(joint)
     }
 
+    /// A checked joint without limits (it turns freely, e.g. an azimuth thruster on a slip
+    /// ring): a positive rate limit (rad/s) and the reference angle (rad, finite).
+    pub fn continuous(
+        name: impl Into<String>,
+        rate_max_rad_s: f64,
+        reference_rad: f64,
+    ) -> Result<Self, GeometryError> {
+        Self::new(
+            name,
+            [f64::NEG_INFINITY, f64::INFINITY],
+            rate_max_rad_s,
+            reference_rad,
+        )
+    }
+
+    /// Whether the joint turns without limits.
+    pub fn is_continuous(&self) -> bool {
+        self.min_rad == f64::NEG_INFINITY && self.max_rad == f64::INFINITY
+    }
+
+    /// The angles whose configurations the joint spans (rad): its limits, or the turn
+    /// `[reference - pi, reference + pi]` of a joint without limits (every other angle
+    /// repeats one of these).
+    pub fn span_rad(&self) -> [f64; 2] {
+        if self.is_continuous() {
+            let half_turn = std::f64::consts::PI;
+            [
+                self.reference_rad - half_turn,
+                self.reference_rad + half_turn,
+            ]
+        } else {
+            [self.min_rad, self.max_rad]
+        }
+    }
+
     /// What [`Joint::new`] and [`Robot::new`] require of a joint.
     fn check(&self) -> Result<(), GeometryError> {
-        let finite = [
-            self.min_rad,
-            self.max_rad,
-            self.rate_max_rad_s,
-            self.reference_rad,
-        ]
-        .iter()
-        .all(|v| v.is_finite());
+        // Limits are finite, or both infinite (a joint without limits).
+        let limits_ok =
+            self.is_continuous() || [self.min_rad, self.max_rad].iter().all(|v| v.is_finite());
+        let finite = limits_ok
+            && [self.rate_max_rad_s, self.reference_rad]
+                .iter()
+                .all(|v| v.is_finite());
         // A subnormal rate (1e-320 deg/s) is positive but no joint speed: it would freeze
         // the joint and overflow every travel time computed from it.
         let rate_ok = self.rate_max_rad_s.is_normal() && self.rate_max_rad_s > 0.0;
         if !finite || self.min_rad > self.max_rad || !rate_ok {
             return Err(GeometryError::InvalidJoint {
                 joint: self.name.clone(),
-                reason: "limits must be finite with min <= max and a positive rate limit \
-                         (a normal number, not subnormal)"
+                reason: "limits must be finite with min <= max (or -inf and +inf for a joint \
+                         without limits) and a positive rate limit (a normal number, not \
+                         subnormal)"
                     .into(),
             });
         }
@@ -472,10 +512,34 @@ struct RobotFile {
 #[serde(deny_unknown_fields)]
 struct JointFile {
     name: String,
-    min_deg: f64,
-    max_deg: f64,
+    /// Limits, or `continuous = true` for a joint without limits (exactly one of the two).
+    min_deg: Option<f64>,
+    max_deg: Option<f64>,
+    #[serde(default)]
+    continuous: bool,
     rate_max_deg_s: f64,
     reference_deg: f64,
+}
+
+impl JointFile {
+    /// The limits (rad): the two keys, or infinite with `continuous = true`.
+    fn limits_rad(&self) -> Result<[f64; 2], GeometryError> {
+        let invalid = |reason: &str| GeometryError::InvalidJoint {
+            joint: self.name.clone(),
+            reason: reason.into(),
+        };
+        match (self.continuous, self.min_deg, self.max_deg) {
+            (false, Some(min), Some(max)) => Ok([min.to_radians(), max.to_radians()]),
+            (true, None, None) => Ok([f64::NEG_INFINITY, f64::INFINITY]),
+            (true, _, _) => Err(invalid(
+                "`continuous = true` is a joint without limits: remove min_deg and max_deg",
+            )),
+            (false, _, _) => Err(invalid(
+                "give both min_deg and max_deg, or `continuous = true` for a joint without \
+                 limits",
+            )),
+        }
+    }
 }
 
 #[derive(Debug, Deserialize, Serialize)]
@@ -534,17 +598,20 @@ fn unit(thruster: &str, key: &str, v: Vector3<f64>) -> Result<Unit<Vector3<f64>>
 
 impl RobotFile {
     fn build(self, base_dir: &Path) -> Result<Robot, GeometryError> {
-        let joints: Vec<Joint> = self
+        let joints = self
             .joints
             .into_iter()
-            .map(|j| Joint {
-                name: j.name,
-                min_rad: j.min_deg.to_radians(),
-                max_rad: j.max_deg.to_radians(),
-                rate_max_rad_s: j.rate_max_deg_s.to_radians(),
-                reference_rad: j.reference_deg.to_radians(),
+            .map(|j| {
+                let [min_rad, max_rad] = j.limits_rad()?;
+                Ok(Joint {
+                    name: j.name,
+                    min_rad,
+                    max_rad,
+                    rate_max_rad_s: j.rate_max_deg_s.to_radians(),
+                    reference_rad: j.reference_deg.to_radians(),
+                })
             })
-            .collect();
+            .collect::<Result<Vec<Joint>, GeometryError>>()?;
         // Before the thrusters name their joints: with a joint name used twice, a thruster
         // would otherwise report the other name as unknown.
         if let Some(name) = first_duplicate(joints.iter().map(|j| j.name.as_str())) {

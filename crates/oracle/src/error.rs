@@ -40,6 +40,13 @@ pub enum OracleError {
         /// What is wrong.
         reason: String,
     },
+    /// The allocator settings leave wrench rows out (`controlled_dofs`), which the
+    /// oracle's sample problem does not.
+    #[error(
+        "allocator setting `controlled_dofs` leaves degrees of freedom out: the oracle \
+         allocates all six"
+    )]
+    ReducedDofs,
     /// The thrust solve at fixed angles did not reach its optimum.
     #[error("the thrust solve at sample {sample} did not converge in {iterations} iterations")]
     ThrustSolve {

@@ -2,7 +2,7 @@
 
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use rauv_allocator::Settings;
+use rauv_allocator::{ControlledDofs, Settings};
 use rauv_geometry::Robot;
 
 use crate::error::OracleError;
@@ -95,6 +95,11 @@ impl Oracle {
     ) -> Result<Self, OracleError> {
         allocator.validate(dt_s)?;
         settings.validate()?;
+        // Its sample problem weighs every wrench row (an allocator's rows left out would
+        // need the same masking here); refused rather than priced differently.
+        if allocator.controlled_dofs != ControlledDofs::ALL {
+            return Err(OracleError::ReducedDofs);
+        }
         let rate_step = robot
             .joints
             .iter()
@@ -129,7 +134,8 @@ impl Oracle {
                     .map(|j| {
                         let t = ((rest % points) as f64 + 0.5) / points as f64;
                         rest /= points;
-                        j.min_rad + t * (j.max_rad - j.min_rad)
+                        let [lo, hi] = j.span_rad();
+                        lo + t * (hi - lo)
                     })
                     .collect();
                 let degrees: Vec<String> = angles

@@ -22,11 +22,21 @@ impl JointLimits {
                 reason,
             })
         };
-        if !self.min_rad.is_finite() {
-            return bad("min_rad", self.min_rad, "must be finite");
+        // Finite limits, or none at all (-inf and +inf: a joint that turns freely).
+        let unlimited = self.min_rad == f64::NEG_INFINITY && self.max_rad == f64::INFINITY;
+        if !(self.min_rad.is_finite() || unlimited) {
+            return bad(
+                "min_rad",
+                self.min_rad,
+                "must be finite (or -inf with max +inf)",
+            );
         }
-        if !(self.max_rad.is_finite() && self.max_rad >= self.min_rad) {
-            return bad("max_rad", self.max_rad, "must be finite and >= min_rad");
+        if !((self.max_rad.is_finite() || unlimited) && self.max_rad >= self.min_rad) {
+            return bad(
+                "max_rad",
+                self.max_rad,
+                "must be finite and >= min_rad (or +inf with min -inf)",
+            );
         }
         if !(self.rate_max_rad_s.is_finite() && self.rate_max_rad_s > 0.0) {
             return bad(

@@ -250,10 +250,8 @@ pub fn figures(scenario: &Scenario, results: &[CaseResult]) -> Vec<Figure> {
         .joints
         .iter()
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), j| {
-            (
-                lo.min(j.min_rad.to_degrees()),
-                hi.max(j.max_rad.to_degrees()),
-            )
+            let [min, max] = j.span_rad();
+            (lo.min(min.to_degrees()), hi.max(max.to_degrees()))
         });
     let angles: Vec<Chart> = robot
         .joints

@@ -161,10 +161,8 @@ impl Grid {
             .joints
             .iter()
             .map(|j| {
-                (
-                    round_deg(j.min_rad.to_degrees()),
-                    round_deg(j.max_rad.to_degrees()),
-                )
+                let [lo, hi] = j.span_rad();
+                (round_deg(lo.to_degrees()), round_deg(hi.to_degrees()))
             })
             .collect();
         let points: f64 = limits
@@ -203,7 +201,10 @@ impl Grid {
         let spans: Vec<f64> = robot
             .joints
             .iter()
-            .map(|j| (j.max_rad - j.min_rad).to_degrees())
+            .map(|j| {
+                let [lo, hi] = j.span_rad();
+                (hi - lo).to_degrees()
+            })
             .collect();
         let mut step = DEFAULT_STEP_DEG;
         // Every joint has at most two values once the step exceeds the widest span.
