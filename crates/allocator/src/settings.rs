@@ -357,6 +357,11 @@ pub struct SupervisorSettings {
     /// The predictor refines within this distance (deg) of the supervisor's target, per
     /// joint. Default 10.
     pub basin_radius_deg: f64,
+    /// A demand within this fraction of the window's RMS from its mean keeps the regime
+    /// steady; a move is weighed over `horizon_s` or, when longer, the time the regime has
+    /// been steady (a demand held for a minute is expected to hold for another). Default
+    /// 0.1.
+    pub steady_tolerance: f64,
 }
 
 /// The finest map spacing (deg): finer tells no basins apart and only costs memory.
@@ -380,6 +385,7 @@ impl Default for SupervisorSettings {
             max_map_points: 400,
             scan_points_per_step: 25,
             basin_radius_deg: 10.0,
+            steady_tolerance: 0.1,
         }
     }
 }
@@ -549,6 +555,13 @@ impl Settings {
             dt_s * MAX_WINDOW_SAMPLES,
             "must span 1 to 1e9 samples of dt_s",
         )?;
+        within(
+            "supervisor.steady_tolerance",
+            sup.steady_tolerance,
+            0.0,
+            f64::INFINITY,
+            "must be finite and at least 0",
+        )?;
         at_least_one("supervisor.max_map_points", sup.max_map_points)?;
         if sup.max_map_points > MAX_MAP_POINTS {
             return Err(ConfigError::InvalidSetting {
@@ -585,7 +598,9 @@ mod tests {
 
     #[test]
     fn bad_values_are_rejected() {
-        let cases: [fn(&mut Settings); 15] = [
+        let cases: [fn(&mut Settings); 17] = [
+            |s| s.supervisor.steady_tolerance = -0.1,
+            |s| s.supervisor.steady_tolerance = f64::NAN,
             |s| s.dead_zone_max_nodes = 0,
             // Regression: 1e-15 passed and made ordinary demands overflow.
             |s| s.hessian_min_eigenvalue = 1e-15,

@@ -53,6 +53,10 @@ const UNCONTROLLED_INV_WRENCH_SQ: f64 = 1e200;
 /// five samples of a path that takes at most a few seconds).
 const PATH_FRACTIONS: [f64; 3] = [0.25, 0.5, 0.75];
 
+/// Map prices this close (relative) are the same configuration's: rounding of the Gram
+/// sums leaves twins about 1e-15 apart, real differences are far above it.
+const TIE: f64 = 1e-9;
+
 /// A grid over the joint box and `P_g` at every point.
 #[derive(Clone, Debug)]
 struct ConfigurationMap {
@@ -68,6 +72,24 @@ struct ConfigurationMap {
     /// Per joint: it has no limits, so its axis spans one turn and angles a whole turn
     /// apart are the same point.
     continuous: Vec<bool>,
+}
+
+impl ConfigurationMap {
+    /// The time (s) joints at `alpha` moving at `rate_rad_s` take to reach point `k` (the
+    /// turn nearest them on a joint without limits).
+    fn travel_s(&self, k: usize, alpha: &[f64], rate_rad_s: &[f64]) -> f64 {
+        let nj = alpha.len();
+        self.points[k * nj..(k + 1) * nj]
+            .iter()
+            .zip(alpha)
+            .zip(rate_rad_s)
+            .zip(&self.continuous)
+            .map(|(((&p, &a), rate), &continuous)| {
+                let p = if continuous { nearest_turn(p, a) } else { p };
+                (p - a).abs() / rate
+            })
+            .fold(0.0, f64::max)
+    }
 }
 
 /// The `(row, column)` of each entry of a packed symmetric 6 x 6 matrix: its upper
@@ -260,6 +282,11 @@ struct DemandWindow {
     weight: f64,
     mean: Vector6<f64>,
     second: Matrix6<f64>,
+    /// The sample time (s), and how long the demand has stayed within `steady_tolerance`
+    /// of the window's RMS from its mean (s): the age of the regime.
+    dt_s: f64,
+    steady_tolerance: f64,
+    steady_s: f64,
 }
 
 impl DemandWindow {
@@ -267,6 +294,7 @@ impl DemandWindow {
         self.weight = 0.0;
         self.mean = Vector6::zeros();
         self.second = Matrix6::zeros();
+        self.steady_s = 0.0;
     }
 
     fn observe(&mut self, w: &Vector6<f64>) {
@@ -279,6 +307,12 @@ impl DemandWindow {
             0.0
         };
         let norm = w.norm();
+        let steady = (w - self.mean()).norm() <= self.steady_tolerance * rms;
+        self.steady_s = if steady {
+            self.steady_s + self.dt_s
+        } else {
+            0.0
+        };
         if self.weight >= WINDOW_FILLED && rms > 0.0 && norm > self.gate * rms {
             w *= self.gate * rms / norm;
         }
@@ -419,6 +453,9 @@ impl Supervisor {
                 weight: 0.0,
                 mean: Vector6::zeros(),
                 second: Matrix6::zeros(),
+                dt_s,
+                steady_tolerance: s.steady_tolerance,
+                steady_s: 0.0,
             },
             map: ConfigurationMap {
                 axes,
@@ -598,7 +635,18 @@ impl Supervisor {
                 .zip(&self.map.traces[self.cursor..end]);
             for (k, (price, trace)) in (self.cursor..end).zip(points) {
                 let cost = capped_floor(dot(price, &self.sigma), *trace, floor, cap);
-                if self.best.is_none_or(|(_, c)| cost < c) {
+                let better = match self.best {
+                    None => true,
+                    // Configurations that differ by a reversible thruster turned half a
+                    // turn have the same price (its column only changes sign): of such
+                    // twins, the one the joints reach sooner.
+                    Some((b, c)) if (cost - c).abs() <= TIE * c => {
+                        self.map.travel_s(k, alpha, &self.rate_rad_s)
+                            < self.map.travel_s(b, alpha, &self.rate_rad_s)
+                    }
+                    Some((_, c)) => cost < c,
+                };
+                if better {
                     self.best = Some((k, cost));
                 }
             }
@@ -760,7 +808,8 @@ impl Supervisor {
             .zip(&self.rate_rad_s)
             .map(|((a, c), rate)| (c - a).abs() / rate)
             .fold(0.0, f64::max);
-        let horizon = self.settings.horizon_s;
+        // A regime that has held longer than the horizon is expected to hold as long again.
+        let horizon = self.settings.horizon_s.max(self.window.steady_s);
         if travel_s == 0.0 || travel_s >= horizon {
             return false;
         }

@@ -31,17 +31,17 @@ fn three_dof() -> Settings {
 /// Thrust (N) each azimuth gives the demand below, well inside its limits.
 const AZIMUTH_THRUST_N: f64 = 10.0;
 /// The direction both azimuths push in for the demand, and where they start (deg): 10 deg
-/// apart through 180 deg, 350 deg the other way. (A start 180 deg from the heading would
-/// do with reversed thrust at the same cost: the configuration is the same.)
+/// apart through 180 deg, 350 deg the other way.
 const DEMAND_HEADING_DEG: f64 = 175.0;
 const START_DEG: f64 = -175.0;
 
 /// Started at -175 deg, with a demand both azimuths make best pushing towards 175 deg,
-/// the angle step turns them through -180 deg (a limit there would stop them) to near
-/// -185 deg (which is 175 deg), under 30 deg of travel against 350 the other way, and the
-/// demand is met. In `local` mode: `dynamic`'s supervisor prices a configuration and the one with a thruster turned
-/// half a turn (the same with reversed thrust) alike, and may travel to either (see
-/// docs/allocator.md).
+/// they turn through -180 deg (a limit there would stop them) to near -185 deg (which is
+/// 175 deg), under 60 deg of travel against 350 the other way (the supervisor's target is
+/// a map point, 18 deg apart on this map, and the predictor refines from there), and the
+/// demand is met. The configuration with both azimuths turned half a turn is the same
+/// with reversed thrust and priced alike: the supervisor takes the twin the joints reach
+/// sooner (without that it travelled 169 deg here).
 #[test]
 fn azimuths_go_the_short_way_through_180_degrees() {
     // Without the T200's dead zone, whose rounding of the idle tunnel thruster would leave
@@ -56,7 +56,7 @@ fn azimuths_go_the_short_way_through_180_degrees() {
     let f = AZIMUTH_THRUST_N;
     let w = Vector6::new(2.0 * f * c, 2.0 * f * s, 0.0, 0.0, 0.0, -0.9 * s * f);
     let run = RunContext {
-        mode: Mode::Local,
+        mode: Mode::Dynamic,
         ..RunContext::default()
     };
     let mut allocator = Allocator::new(robot, run, three_dof()).expect("valid settings");
@@ -82,7 +82,7 @@ fn azimuths_go_the_short_way_through_180_degrees() {
             "azimuth {j} ended at {degrees} deg"
         );
         assert!(
-            travel[j].to_degrees() < 30.0,
+            travel[j].to_degrees() < 60.0,
             "azimuth {j} travelled {} deg",
             travel[j].to_degrees()
         );

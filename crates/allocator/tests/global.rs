@@ -507,23 +507,24 @@ fn supply_vessel_reference_bounds_every_settled_point() {
 }
 
 /// Issue 9's target for the supply vessel: held demands settle within 1 % of the best
-/// configuration on at least 95 %. Not reached (85.2 %, worst 2.27): the vessel's 3 x 3
+/// configuration on at least 95 %. Not reached (90.0 %, worst 1.73): the vessel's 3 x 3
 /// matrix is singular on the curve `0.85 sin(a_S - a_P) + 0.2 cos a_P cos a_S = 0`, which
 /// splits the joint box in two, and the misses are demands whose best configuration lies
 /// on the other side. Crossing costs what the supervisor prices it at (sampling the path
-/// at 15 exact points instead of 3 on the map gave 81 %, not better), more than a 10 s
-/// `horizon_s` saves: a 20 or 30 s horizon gives 90 and 91 % (measured).
+/// at 15 exact points instead of 3 on the map gave 81 %, not better), more than the
+/// horizon saves even once it has grown with the steady demand (`steady_tolerance`: 85.2 %
+/// without; a fixed 30 s horizon gives 91 %).
 #[test]
-#[ignore = "issue 9's target, not reached on the supply vessel (85 % within 1 %)"]
+#[ignore = "issue 9's target, not reached on the supply vessel (90 % within 1 %)"]
 fn supply_vessel_held_demands_settle_at_the_global_optimum() {
     check_global(&supply_vessel_yardstick(), supply_vessel_run(), TARGET);
 }
 
 /// What the supervisor reaches on the supply vessel with the default settings (seen:
-/// 85.2 % within 1 %, worst 2.27, none unmet).
+/// 90.0 % within 1 %, worst 1.73, none unmet).
 const SUPPLY_VESSEL_REACHED: Bounds = Bounds {
-    settled_fraction: 0.84,
-    worst_ratio: 2.3,
+    settled_fraction: 0.89,
+    worst_ratio: 1.75,
 };
 
 #[test]
