@@ -1,0 +1,196 @@
+//! The three vehicles, built from the allocator's public API only.
+
+use std::path::Path;
+
+use rauv_allocator::nalgebra::Vector3;
+use rauv_allocator::rauv_geometry::thruster::TableRow;
+use rauv_allocator::rauv_geometry::{DeadZone, GeometryError, Joint, Mount, Robot, ThrusterModel};
+
+/// A symmetric thruster without a dead zone: two table rows, full reverse and full forward,
+/// through zero at a neutral pulse with a zero-width dead band, so thrust is linear in PWM
+/// and every thrust of the range is producible. The dead zone of a real table makes the
+/// allocation mixed-integer (a thrust is 0 or beyond the smallest tabulated one), which no
+/// box QP reference checks; the PWM and power are placeholders the effort objective never
+/// reads.
+pub fn linear_thruster(max_thrust_n: f64, power_at_max_w: f64) -> ThrusterModel {
+    let row = |pwm_us, thrust_n| TableRow {
+        pwm_us,
+        thrust_n,
+        power_w: power_at_max_w,
+    };
+    ThrusterModel::new(
+        vec![
+            row(PWM_MIN_US, -max_thrust_n),
+            row(PWM_MAX_US, max_thrust_n),
+        ],
+        [PWM_NEUTRAL_US, PWM_NEUTRAL_US],
+        PWM_NEUTRAL_US,
+        DeadZone::RoundToZero,
+    )
+    .expect("a two-row table through zero is a valid thruster model")
+}
+
+/// The usual hobby-ESC pulse range (us) and its centre.
+const PWM_MIN_US: f64 = 1100.0;
+const PWM_MAX_US: f64 = 1900.0;
+const PWM_NEUTRAL_US: f64 = 1500.0;
+
+/// The small vehicles' thruster: 40 N each way, about the T200's reverse limit at 16 V
+/// (39.9 N; its forward limit is 51.5 N), and its power there (about 300 W).
+pub const SMALL_MAX_THRUST_N: f64 = 40.0;
+const SMALL_POWER_AT_MAX_W: f64 = 300.0;
+
+/// The BlueROV2-Heavy-style layout as a user's robot file, read with
+/// [`Robot::from_toml_str`]: four horizontal thrusters in the corners yawed +-45 deg,
+/// 0.085 m below the centre, and four vertical ones pushing up (body z is down). The
+/// dimensions are the rauv project's plausible values for a 0.46 m x 0.58 m frame, not
+/// measurements. The table is this crate's `tests/data/no-dead-zone.csv`: 4 kgf
+/// (39.2 N) each way, linear, no dead zone.
+pub const BLUEROV2_TOML: &str = r#"
+name = "bluerov2-style"
+
+[thruster_model]
+table = "no-dead-zone.csv"
+dead_band_us = [1500.0, 1500.0]
+neutral_us = 1500.0
+dead_zone = "round-to-zero"
+
+[[thrusters]]
+name = "front-starboard"
+position_m = [0.156, 0.111, 0.085]
+direction = [1.0, -1.0, 0.0]
+
+[[thrusters]]
+name = "front-port"
+position_m = [0.156, -0.111, 0.085]
+direction = [1.0, 1.0, 0.0]
+
+[[thrusters]]
+name = "aft-starboard"
+position_m = [-0.156, 0.111, 0.085]
+direction = [1.0, 1.0, 0.0]
+
+[[thrusters]]
+name = "aft-port"
+position_m = [-0.156, -0.111, 0.085]
+direction = [1.0, -1.0, 0.0]
+
+[[thrusters]]
+name = "vertical-front-starboard"
+position_m = [0.120, 0.218, 0.0]
+direction = [0.0, 0.0, -1.0]
+
+[[thrusters]]
+name = "vertical-front-port"
+position_m = [0.120, -0.218, 0.0]
+direction = [0.0, 0.0, -1.0]
+
+[[thrusters]]
+name = "vertical-aft-starboard"
+position_m = [-0.120, 0.218, 0.0]
+direction = [0.0, 0.0, -1.0]
+
+[[thrusters]]
+name = "vertical-aft-port"
+position_m = [-0.120, -0.218, 0.0]
+direction = [0.0, 0.0, -1.0]
+"#;
+
+/// The BlueROV2-style ROV from [`BLUEROV2_TOML`]; `table_dir` holds its thruster table.
+pub fn bluerov2(table_dir: &Path) -> Result<Robot, GeometryError> {
+    Robot::from_toml_str(BLUEROV2_TOML, table_dir)
+}
+
+/// tilt3 (the rauv project's three-joint test vehicle, not a real one): two front pods
+/// 0.30 m ahead, 0.20 m to each side and 0.05 m up, each on its own joint tilting about
+/// the body y axis; a rear pair 0.30 m aft, 0.15 m to each side and 0.08 m down on one
+/// joint, each pod turning about an axis leaning 20 deg outboard from the body z axis.
+/// Every pod pivots about its own centre and pushes along +x at angle 0.
+const TILT3_FRONT_M: [f64; 3] = [0.30, 0.20, -0.05];
+const TILT3_REAR_M: [f64; 3] = [-0.30, 0.15, 0.08];
+const TILT3_REAR_LEAN_DEG: f64 = 20.0;
+/// Joint limits (deg): straight up to straight down, port to starboard; beyond, a pod only
+/// repeats a direction with reversed thrust.
+const TILT3_LIMIT_DEG: f64 = 90.0;
+/// Joint rate (deg/s), as the paper's karst robot.
+const TILT3_RATE_DEG_S: f64 = 30.0;
+
+/// tilt3 with [`linear_thruster`]s of [`SMALL_MAX_THRUST_N`].
+pub fn tilt3() -> Result<Robot, GeometryError> {
+    let limit = TILT3_LIMIT_DEG.to_radians();
+    let joint = |name: &str| Joint::new(name, [-limit, limit], TILT3_RATE_DEG_S.to_radians(), 0.0);
+    let joints = vec![joint("tilt_FP")?, joint("tilt_FS")?, joint("tilt_R")?];
+    let [fx, fy, fz] = TILT3_FRONT_M;
+    let [rx, ry, rz] = TILT3_REAR_M;
+    let (lean_sin, lean_cos) = TILT3_REAR_LEAN_DEG.to_radians().sin_cos();
+    let pod = |name: &str, joint, at: Vector3<f64>, axis| {
+        Mount::on_joint(name, joint, at, axis, at, Vector3::x())
+    };
+    let mounts = vec![
+        pod("front-port", 0, Vector3::new(fx, -fy, fz), Vector3::y())?,
+        pod("front-starboard", 1, Vector3::new(fx, fy, fz), Vector3::y())?,
+        pod(
+            "rear-port",
+            2,
+            Vector3::new(rx, -ry, rz),
+            Vector3::new(0.0, -lean_sin, lean_cos),
+        )?,
+        pod(
+            "rear-starboard",
+            2,
+            Vector3::new(rx, ry, rz),
+            Vector3::new(0.0, lean_sin, lean_cos),
+        )?,
+    ];
+    let thruster = linear_thruster(SMALL_MAX_THRUST_N, SMALL_POWER_AT_MAX_W);
+    Robot::new("tilt3", joints, mounts, thruster)
+}
+
+/// The supply vessel of Fossen's MSS toolbox (`supply.m`, `SIMsupply.m`: L = 76.2 m,
+/// 6000 t; a bow tunnel thruster at x = 30 m rated 200 kN, main propellers at x = -L/2,
+/// y = +-8 m), with the mains made azimuths. Body x forward, y starboard, z down; every
+/// thruster on the x-y plane through the origin (z = 0), so A's heave, roll and pitch rows
+/// are zero and the 6-DOF allocator solves surge, sway and yaw.
+pub const VESSEL_LENGTH_M: f64 = 76.2;
+/// The azimuths' position: aft perpendicular, 8 m to each side (MSS).
+pub const AZIMUTH_X_M: f64 = -VESSEL_LENGTH_M / 2.0;
+pub const AZIMUTH_Y_M: f64 = 8.0;
+/// The bow tunnel thruster's position on the centre line (MSS).
+pub const TUNNEL_X_M: f64 = 30.0;
+/// Every thruster's limit (N): one thruster model serves a whole `Robot`, so the azimuths
+/// get the tunnel thruster's 200 kN (MSS rates its mains at 799 kN).
+pub const VESSEL_MAX_THRUST_N: f64 = 200e3;
+/// A placeholder power at full thrust (W): the model needs one; the effort objective
+/// never reads it.
+const VESSEL_POWER_AT_MAX_W: f64 = 1e6;
+/// The azimuths turn +-90 deg from pointing forward.
+pub const AZIMUTH_LIMIT_DEG: f64 = 90.0;
+/// Slew rate (deg/s): 2 rpm, a common azimuth thruster figure (chosen, not from MSS).
+pub const AZIMUTH_RATE_DEG_S: f64 = 12.0;
+
+/// The supply vessel: port azimuth (joint 0), starboard azimuth (joint 1), both pushing
+/// forward at angle 0 and turning about their own vertical axis (a positive angle turns
+/// the thrust towards starboard), and the bow tunnel thruster pushing to starboard.
+pub fn supply_vessel() -> Result<Robot, GeometryError> {
+    let limit = AZIMUTH_LIMIT_DEG.to_radians();
+    let rate = AZIMUTH_RATE_DEG_S.to_radians();
+    let joints = vec![
+        Joint::new("azimuth-port", [-limit, limit], rate, 0.0)?,
+        Joint::new("azimuth-starboard", [-limit, limit], rate, 0.0)?,
+    ];
+    let azimuth = |name: &str, joint, y: f64| {
+        let at = Vector3::new(AZIMUTH_X_M, y, 0.0);
+        Mount::on_joint(name, joint, at, Vector3::z(), at, Vector3::x())
+    };
+    let mounts = vec![
+        azimuth("azimuth-port", 0, -AZIMUTH_Y_M)?,
+        azimuth("azimuth-starboard", 1, AZIMUTH_Y_M)?,
+        Mount::fixed(
+            "bow-tunnel",
+            Vector3::new(TUNNEL_X_M, 0.0, 0.0),
+            Vector3::y(),
+        )?,
+    ];
+    let thruster = linear_thruster(VESSEL_MAX_THRUST_N, VESSEL_POWER_AT_MAX_W);
+    Robot::new("supply-vessel", joints, mounts, thruster)
+}
