@@ -15,7 +15,9 @@ const PLAN: HeldPlan = HeldPlan {
     fractions: &[0.25, 0.25, 0.25, 1.5],
     // 40 s: time for the 30 deg/s joints to cross the box 6 times.
     hold_samples: 400,
-    // 6 deg: 31^3 = 29 791 grid points, each an exact box QP.
+    // 6 deg: 31^3 = 29 791 grid points, each an exact box QP. 5 deg (1.4 times the
+    // run time) gave 3 % and 30 % within 1 % instead of 2 % and 30 %, and 3 demands
+    // instead of 5 where the allocator beats the reference.
     grid: GridSearch {
         step_deg: 6.0,
         seeds: 40,
