@@ -16,11 +16,18 @@ pub struct Weights {
 }
 
 impl Weights {
-    /// The weights the allocator uses with `settings`.
+    /// The weights the allocator uses with `settings`; a wrench row it does not control
+    /// (`controlled_dofs`) weighs nothing.
     pub fn of(settings: &Settings) -> Self {
+        let mut wrench = settings.wrench_weights;
+        for (k, w) in wrench.iter_mut().enumerate() {
+            if !settings.controlled_dofs.controls_row(k) {
+                *w = 0.0;
+            }
+        }
         Self {
             thrust: settings.thrust_weight,
-            wrench: settings.wrench_weights,
+            wrench,
         }
     }
 }

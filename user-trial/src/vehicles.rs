@@ -5,6 +5,7 @@ use std::path::Path;
 use rauv_allocator::nalgebra::Vector3;
 use rauv_allocator::rauv_geometry::thruster::TableRow;
 use rauv_allocator::rauv_geometry::{DeadZone, GeometryError, Joint, Mount, Robot, ThrusterModel};
+use rauv_allocator::{ControlledDofs, Dof, Settings};
 
 /// A symmetric thruster without a dead zone: two table rows, full reverse and full forward,
 /// through zero at a neutral pulse with a zero-width dead band, so thrust is linear in PWM
@@ -148,9 +149,10 @@ pub fn tilt3() -> Result<Robot, GeometryError> {
 
 /// The supply vessel of Fossen's MSS toolbox (`supply.m`, `SIMsupply.m`: L = 76.2 m,
 /// 6000 t; a bow tunnel thruster at x = 30 m rated 200 kN, main propellers at x = -L/2,
-/// y = +-8 m), with the mains made azimuths. Body x forward, y starboard, z down; every
-/// thruster on the x-y plane through the origin (z = 0), so A's heave, roll and pitch rows
-/// are zero and the 6-DOF allocator solves surge, sway and yaw.
+/// y = +-8 m), with the mains made azimuths. Body x forward, y starboard, z down; the
+/// thrusters sit [`THRUSTER_DEPTH_M`] below the origin, so they also make roll and pitch
+/// moments (the hull's hydrostatics take them): allocate surge, sway and yaw only
+/// ([`three_dof`]).
 pub const VESSEL_LENGTH_M: f64 = 76.2;
 /// The azimuths' position: aft perpendicular, 8 m to each side (MSS).
 pub const AZIMUTH_X_M: f64 = -VESSEL_LENGTH_M / 2.0;
@@ -163,6 +165,9 @@ pub const VESSEL_MAX_THRUST_N: f64 = 200e3;
 /// A placeholder power at full thrust (W): the model needs one; the effort objective
 /// never reads it.
 const VESSEL_POWER_AT_MAX_W: f64 = 1e6;
+/// Depth of every thruster below the origin (m): chosen (MSS gives none), about the keel
+/// of a vessel of 6 m draught with its centre of gravity near the waterline.
+pub const THRUSTER_DEPTH_M: f64 = 4.0;
 /// The azimuths turn +-90 deg from pointing forward.
 pub const AZIMUTH_LIMIT_DEG: f64 = 90.0;
 /// Slew rate (deg/s): 2 rpm, a common azimuth thruster figure (chosen, not from MSS).
@@ -179,7 +184,7 @@ pub fn supply_vessel() -> Result<Robot, GeometryError> {
         Joint::new("azimuth-starboard", [-limit, limit], rate, 0.0)?,
     ];
     let azimuth = |name: &str, joint, y: f64| {
-        let at = Vector3::new(AZIMUTH_X_M, y, 0.0);
+        let at = Vector3::new(AZIMUTH_X_M, y, THRUSTER_DEPTH_M);
         Mount::on_joint(name, joint, at, Vector3::z(), at, Vector3::x())
     };
     let mounts = vec![
@@ -187,10 +192,19 @@ pub fn supply_vessel() -> Result<Robot, GeometryError> {
         azimuth("azimuth-starboard", 1, AZIMUTH_Y_M)?,
         Mount::fixed(
             "bow-tunnel",
-            Vector3::new(TUNNEL_X_M, 0.0, 0.0),
+            Vector3::new(TUNNEL_X_M, 0.0, THRUSTER_DEPTH_M),
             Vector3::y(),
         )?,
     ];
     let thruster = linear_thruster(VESSEL_MAX_THRUST_N, VESSEL_POWER_AT_MAX_W);
     Robot::new("supply-vessel", joints, mounts, thruster)
+}
+
+/// The settings of a surface vessel: the defaults, allocating surge, sway and yaw only.
+pub fn three_dof() -> Settings {
+    Settings {
+        controlled_dofs: ControlledDofs::new(&[Dof::Surge, Dof::Sway, Dof::Yaw])
+            .expect("three distinct degrees of freedom"),
+        ..Settings::default()
+    }
 }

@@ -2,8 +2,9 @@
 //! tunnel thruster, the thruster layout of the supply vessel of Fossen's MSS toolbox
 //! (`supply.m`: L = 76.2 m, 6000 t; tunnel thruster at x = 30 m, main propellers at
 //! x = -L/2, y = +-8 m), with the mains made azimuths turning +-90 deg from forward.
-//! Every thruster sits at z = 0, so A's heave, roll and pitch rows are zero and the 6-DOF
-//! allocator solves surge, sway and yaw.
+//! The thrusters sit 4 m below the origin, so they also make roll and pitch moments (the
+//! hull's hydrostatics take them); the allocator controls surge, sway and yaw only
+//! (`Settings::controlled_dofs`), which leaves those rows out of the problem.
 //!
 //! It holds a pure surge and a pure sway and prints the settled azimuth angles and
 //! thrusts beside the values worked out by hand:
@@ -23,11 +24,14 @@
 use rauv_allocator::nalgebra::{Vector3, Vector6};
 use rauv_allocator::rauv_geometry::thruster::TableRow;
 use rauv_allocator::rauv_geometry::{DeadZone, GeometryError, Joint, Mount, Robot, ThrusterModel};
-use rauv_allocator::{Allocator, RunContext, Settings};
+use rauv_allocator::{Allocator, ControlledDofs, Dof, RunContext, Settings};
 
 /// The azimuths (m): aft perpendicular (-L/2 of 76.2 m), 8 m to each side (MSS).
 const AZIMUTH_X_M: f64 = -38.1;
 const AZIMUTH_Y_M: f64 = 8.0;
+/// Depth of every thruster below the origin (m): chosen (MSS gives none), about the keel
+/// of a vessel of 6 m draught with its centre of gravity near the waterline.
+const THRUSTER_DEPTH_M: f64 = 4.0;
 /// The bow tunnel thruster on the centre line (m, MSS).
 const TUNNEL_X_M: f64 = 30.0;
 /// Every thruster's limit (N): the MSS tunnel thruster's 200 kN. One thruster model
@@ -75,7 +79,7 @@ fn vessel(thruster: ThrusterModel) -> Result<Robot, GeometryError> {
         .enumerate()
     {
         joints.push(Joint::new(name, [-limit, limit], rate, 0.0)?);
-        let at = Vector3::new(AZIMUTH_X_M, y, 0.0);
+        let at = Vector3::new(AZIMUTH_X_M, y, THRUSTER_DEPTH_M);
         mounts.push(Mount::on_joint(
             name,
             j,
@@ -85,7 +89,7 @@ fn vessel(thruster: ThrusterModel) -> Result<Robot, GeometryError> {
             Vector3::x(),
         )?);
     }
-    let tunnel = Vector3::new(TUNNEL_X_M, 0.0, 0.0);
+    let tunnel = Vector3::new(TUNNEL_X_M, 0.0, THRUSTER_DEPTH_M);
     mounts.push(Mount::fixed("tunnel", tunnel, Vector3::y())?);
     Robot::new("supply-vessel", joints, mounts, thruster)
 }
@@ -99,7 +103,11 @@ fn hold_and_print(
     angles_deg: [f64; 2],
     thrusts_n: [f64; 3],
 ) -> Result<(), Box<dyn std::error::Error>> {
-    let mut allocator = Allocator::new(robot.clone(), RunContext::default(), Settings::default())?;
+    let settings = Settings {
+        controlled_dofs: ControlledDofs::new(&[Dof::Surge, Dof::Sway, Dof::Yaw])?,
+        ..Settings::default()
+    };
+    let mut allocator = Allocator::new(robot.clone(), RunContext::default(), settings)?;
     for _ in 1..HOLD_SAMPLES {
         allocator.step(&w)?;
     }
