@@ -143,26 +143,55 @@ impl Joint {
         }
     }
 
-    /// What [`Joint::new`] and [`Robot::new`] require of a joint.
+    /// The largest angle (rad, either sign) of a joint without limits: about 160 000 turns,
+    /// where a 0.1 deg step is still far above the rounding of the angle (1e-10 rad); at
+    /// 1e15 rad a whole sample's move would round away and the joint never move.
+    pub const MAX_CONTINUOUS_RAD: f64 = 1e6;
+
+    /// The range an angle of this joint must lie in (rad): its limits, or
+    /// +-[`Joint::MAX_CONTINUOUS_RAD`] for a joint without limits.
+    pub fn angle_range_rad(&self) -> [f64; 2] {
+        if self.is_continuous() {
+            [-Self::MAX_CONTINUOUS_RAD, Self::MAX_CONTINUOUS_RAD]
+        } else {
+            [self.min_rad, self.max_rad]
+        }
+    }
+
+    /// What [`Joint::new`] and [`Robot::new`] require of a joint; the error names the
+    /// value that is wrong (as the robot file's key, in degrees).
     fn check(&self) -> Result<(), GeometryError> {
+        let invalid = |reason: String| {
+            Err(GeometryError::InvalidJoint {
+                joint: self.name.clone(),
+                reason,
+            })
+        };
         // Limits are finite, or both infinite (a joint without limits).
-        let limits_ok =
-            self.is_continuous() || [self.min_rad, self.max_rad].iter().all(|v| v.is_finite());
-        let finite = limits_ok
-            && [self.rate_max_rad_s, self.reference_rad]
-                .iter()
-                .all(|v| v.is_finite());
+        let limits_finite = [self.min_rad, self.max_rad].iter().all(|v| v.is_finite());
+        if !(self.is_continuous() || limits_finite && self.min_rad <= self.max_rad) {
+            return invalid(format!(
+                "min_deg = {}, max_deg = {}: the limits must be finite with min_deg <= \
+                 max_deg (or the joint `continuous`, without limits)",
+                self.min_rad.to_degrees(),
+                self.max_rad.to_degrees()
+            ));
+        }
         // A subnormal rate (1e-320 deg/s) is positive but no joint speed: it would freeze
         // the joint and overflow every travel time computed from it.
-        let rate_ok = self.rate_max_rad_s.is_normal() && self.rate_max_rad_s > 0.0;
-        if !finite || self.min_rad > self.max_rad || !rate_ok {
-            return Err(GeometryError::InvalidJoint {
-                joint: self.name.clone(),
-                reason: "limits must be finite with min <= max (or -inf and +inf for a joint \
-                         without limits) and a positive rate limit (a normal number, not \
-                         subnormal)"
-                    .into(),
-            });
+        if !(self.rate_max_rad_s.is_normal() && self.rate_max_rad_s > 0.0) {
+            return invalid(format!(
+                "rate_max_deg_s = {}: must be positive (a normal number, not subnormal)",
+                self.rate_max_rad_s.to_degrees()
+            ));
+        }
+        let [lo, hi] = self.angle_range_rad();
+        if self.is_continuous() && !(lo..=hi).contains(&self.reference_rad) {
+            return invalid(format!(
+                "reference_deg = {}: must be finite and within +-{} deg",
+                self.reference_rad.to_degrees(),
+                hi.to_degrees()
+            ));
         }
         if !(self.min_rad..=self.max_rad).contains(&self.reference_rad) {
             return Err(GeometryError::ReferenceOutOfRange {
@@ -377,12 +406,13 @@ impl Robot {
             });
         }
         for (joint, &a) in self.joints.iter().zip(alpha) {
-            if !a.is_finite() || a < joint.min_rad || a > joint.max_rad {
+            let [lo, hi] = joint.angle_range_rad();
+            if !(lo..=hi).contains(&a) {
                 return Err(GeometryError::AngleOutOfRange {
                     joint: joint.name.clone(),
                     value_deg: a.to_degrees(),
-                    min_deg: joint.min_rad.to_degrees(),
-                    max_deg: joint.max_rad.to_degrees(),
+                    min_deg: lo.to_degrees(),
+                    max_deg: hi.to_degrees(),
                 });
             }
         }

@@ -163,3 +163,57 @@ fn regression_robot_new_refuses_what_the_constructors_refuse() {
         "{e:?}"
     );
 }
+
+/// A bad joint value is named in its error, as the robot file's key; a joint without
+/// limits takes angles within +-1e6 rad and refuses absurd ones (at 1e300 rad a sample's
+/// move rounds away and the joint would never move).
+#[test]
+fn joint_errors_name_the_value() {
+    let rate = 0.5;
+    let cases = [
+        (Joint::new("a", [1.0, 0.0], rate, 0.5), "min_deg = 57.29"),
+        (Joint::new("a", [f64::NAN, 1.0], rate, 0.5), "min_deg = NaN"),
+        (
+            Joint::new("a", [0.0, 1.0], -rate, 0.5),
+            "rate_max_deg_s = -28.6",
+        ),
+        (
+            Joint::continuous("a", rate, f64::NAN),
+            "reference_deg = NaN",
+        ),
+        (Joint::continuous("a", rate, 1e300), "reference_deg = "),
+    ];
+    for (result, says) in cases {
+        let error = result.expect_err(says).to_string();
+        assert!(
+            error.contains(says) && error.contains("`a`"),
+            "{says}: {error}"
+        );
+    }
+    let free = Joint::continuous("free", rate, 0.0).expect("a valid joint");
+    assert!(free.is_continuous());
+    let turn = std::f64::consts::TAU;
+    assert_eq!(free.span_rad(), [-turn / 2.0, turn / 2.0]);
+    let mount = Mount::on_joint(
+        "t",
+        0,
+        Vector3::zeros(),
+        Vector3::z(),
+        Vector3::zeros(),
+        Vector3::x(),
+    )
+    .expect("a valid mount");
+    let robot = Robot::new(
+        "r",
+        vec![free],
+        vec![mount],
+        ThrusterModel::t200_16v(DeadZone::RoundToZero),
+    )
+    .expect("a valid robot");
+    robot.check_angles(&[5.0 * turn]).expect("five turns");
+    let error = robot
+        .check_angles(&[1e300])
+        .expect_err("absurd")
+        .to_string();
+    assert!(error.contains("free"), "{error}");
+}
