@@ -124,8 +124,12 @@ pub fn allocate(args: AllocateArgs) -> Result<()> {
         dead_zone_search,
         ..Settings::default()
     };
-    let thruster = robot.thruster.clone();
-    let thrusters = robot.mounts.iter().map(|m| m.name.clone()).collect();
+    let thruster = robot.thruster_model(0).clone();
+    let thrusters = robot
+        .mounts()
+        .iter()
+        .map(|m| m.name().to_string())
+        .collect();
     let run = RunContext {
         mode,
         ..RunContext::default()
@@ -176,7 +180,7 @@ pub fn allocate(args: AllocateArgs) -> Result<()> {
                 bail!(
                     "--stuck-joint {}={}: --alpha-deg starts that joint at {} deg; a stuck \
                      joint stays where it is",
-                    allocator.robot().joints[j].name,
+                    allocator.robot().joints()[j].name,
                     angle.to_degrees(),
                     given[j].to_degrees()
                 );

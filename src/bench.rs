@@ -134,7 +134,7 @@ fn cases(robot: &Robot, count: usize) -> Vec<Case> {
     (0..count)
         .map(|_| {
             let alpha_rad = robot
-                .joints
+                .joints()
                 .iter()
                 .map(|j| j.min_rad + 0.5 * (rng.symmetric() + 1.0) * (j.max_rad - j.min_rad))
                 .collect();
@@ -283,7 +283,7 @@ pub fn bench(args: BenchArgs) -> Result<()> {
     } else {
         let mut text = format!(
             "{} cases x {STEPS_PER_CASE} samples on `{}`, time of one step:\n{:<21} {:>12} {:>12}\n",
-            count, robot.name, "method", "median (ns)", "p99 (ns)"
+            count, robot.name(), "method", "median (ns)", "p99 (ns)"
         );
         for m in &report.methods {
             text += &format!("{:<21} {:>12} {:>12}\n", m.name, m.median_ns, m.p99_ns);
@@ -301,7 +301,8 @@ fn scale(model: &Robot, count: usize, max_thrusters: usize, json: bool) -> Resul
     };
     for &thrusters in SCALE_THRUSTERS.iter().filter(|&&n| n <= max_thrusters) {
         for &joints in SCALE_JOINTS.iter().filter(|&&j| j <= thrusters) {
-            let robot = ModularSpec::new(thrusters, joints).build(model.thruster.clone())?;
+            let robot =
+                ModularSpec::new(thrusters, joints).build(model.thruster_model(0).clone())?;
             let cases = cases(&robot, count);
             let time = |mode| {
                 let method = method(mode, DeadZoneSearch::Candidates, Objective::Effort);

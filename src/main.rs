@@ -137,10 +137,10 @@ fn parse_numbers(name: &str, text: &str, count: usize) -> Result<Vec<f64>> {
 /// `None` is allowed only for a robot without joints.
 fn parse_angles(robot: &Robot, text: Option<&str>) -> Result<(Vec<f64>, Vec<f64>)> {
     let Some(text) = text.or((robot.joint_count() == 0).then_some("")) else {
-        let names: Vec<&str> = robot.joints.iter().map(|j| j.name.as_str()).collect();
+        let names: Vec<&str> = robot.joints().iter().map(|j| j.name.as_str()).collect();
         bail!(
             "--alpha-deg is required: robot `{}` has {} joints ({})",
-            robot.name,
+            robot.name(),
             names.len(),
             names.join(", ")
         );
@@ -173,7 +173,11 @@ fn matrix(robot: Option<PathBuf>, alpha_deg: Option<&str>) -> Result<()> {
     let report = MatrixReport {
         alpha_deg: degrees,
         rows: ["fx_n", "fy_n", "fz_n", "tx_n_m", "ty_n_m", "tz_n_m"],
-        thrusters: robot.mounts.iter().map(|m| m.name.clone()).collect(),
+        thrusters: robot
+            .mounts()
+            .iter()
+            .map(|m| m.name().to_string())
+            .collect(),
         a: a.row_iter()
             .map(|row| row.iter().copied().collect())
             .collect(),

@@ -269,7 +269,7 @@ fn exact_and_electrical_meet_a_small_demand() {
             .unwrap();
     let table: f64 = numbers(&exact["forces_n"])
         .iter()
-        .map(|&f| robot.thruster.power_w(f))
+        .map(|&f| robot.thruster_model(0).power_w(f))
         .sum();
     assert!((power(&exact) - table).abs() <= 1e-9 * table);
 }

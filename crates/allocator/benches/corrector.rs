@@ -43,7 +43,7 @@ fn trajectory(robot: &Robot, lo: f64, hi: f64) -> Vec<Sample> {
         .map(|k| {
             let t = k as f64 / SAMPLES as f64;
             let alpha: Vec<f64> = robot
-                .joints
+                .joints()
                 .iter()
                 .enumerate()
                 .map(|(j, joint)| {
@@ -106,7 +106,10 @@ fn bench(c: &mut Criterion) {
     );
     let robot = Robot::from_file(path).expect("karst robot loads");
     assert_eq!(robot.thruster_count(), NU);
-    let (lo, hi) = (robot.thruster.min_thrust_n(), robot.thruster.max_thrust_n());
+    let (lo, hi) = (
+        robot.thruster_model(0).min_thrust_n(),
+        robot.thruster_model(0).max_thrust_n(),
+    );
     let samples = trajectory(&robot, lo, hi);
     let (lo_v, hi_v) = (vec![lo; NU], vec![hi; NU]);
     let umin = VecN::<NU>::from_element(lo as f32);

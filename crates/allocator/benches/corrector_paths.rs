@@ -33,11 +33,11 @@ fn problems(n: usize) -> (Vec<f64>, Vec<[f64; 6]>, f64) {
     );
     let karst = Robot::from_file(path).expect("karst robot loads");
     let robot = ModularSpec::new(n, 2.min(n))
-        .build(karst.thruster.clone())
+        .build(karst.thruster_model(0).clone())
         .expect("modular robot builds");
     let alpha = vec![ANGLE_RAD; robot.joint_count()];
     let a = robot.configuration_matrix(&alpha).as_slice().to_vec();
-    let hi = robot.thruster.max_thrust_n();
+    let hi = robot.thruster_model(0).max_thrust_n();
     let mut state = 0x9e37_79b9_7f4a_7c15;
     let wrenches = (0..SAMPLES)
         .map(|k| {

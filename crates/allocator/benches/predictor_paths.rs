@@ -43,12 +43,12 @@ struct Point {
 
 fn points(robot: &Robot) -> Vec<Point> {
     let n = robot.thruster_count() as f64;
-    let hi = robot.thruster.max_thrust_n();
+    let hi = robot.thruster_model(0).max_thrust_n();
     let mut state = 0x9e37_79b9_7f4a_7c15;
     (0..POINTS)
         .map(|_| Point {
             alpha: robot
-                .joints
+                .joints()
                 .iter()
                 .map(|j| j.min_rad + 0.5 * (1.0 + uniform(&mut state)) * (j.max_rad - j.min_rad))
                 .collect(),
@@ -71,13 +71,13 @@ fn main() {
     for joints in JOINTS {
         for n in SIZES.into_iter().filter(|&n| n >= joints) {
             let robot = ModularSpec::new(n, joints)
-                .build(karst.thruster.clone())
+                .build(karst.thruster_model(0).clone())
                 .expect("modular robot builds");
             let points = points(&robot);
             let (lo, hi) = (vec![-RATE_RAD; joints], vec![RATE_RAD; joints]);
             let n = robot.thruster_count();
-            let thrust_lo = vec![robot.thruster.min_thrust_n(); n];
-            let thrust_hi = vec![robot.thruster.max_thrust_n(); n];
+            let thrust_lo = vec![robot.thruster_model(0).min_thrust_n(); n];
+            let thrust_hi = vec![robot.thruster_model(0).max_thrust_n(); n];
             for (name, path) in [
                 ("dense", PredictorPath::Dense),
                 ("low-rank", PredictorPath::LowRank),

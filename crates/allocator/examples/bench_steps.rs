@@ -71,7 +71,7 @@ fn main() {
     let (mut travelling, mut capped, mut moved) = (0, 0, 0);
     for _ in 0..count {
         let alpha: Vec<f64> = robot
-            .joints
+            .joints()
             .iter()
             .map(|j| j.min_rad + 0.5 * (rng.symmetric() + 1.0) * (j.max_rad - j.min_rad))
             .collect();

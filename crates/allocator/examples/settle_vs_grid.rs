@@ -48,7 +48,7 @@ fn main() {
         "/../../scenarios/robots/karst.toml"
     ))
     .expect("the shipped robot loads");
-    let (lo, hi) = (robot.joints[0].min_rad, robot.joints[0].max_rad);
+    let (lo, hi) = (robot.joints()[0].min_rad, robot.joints()[0].max_rad);
     let grid: Vec<f64> = (0..)
         .map(|k| lo + (k as f64 * GRID_STEP_DEG).to_radians())
         .take_while(|a| *a <= hi + 1e-12)

@@ -288,12 +288,15 @@ impl Allocator {
     /// not contain zero.
     pub fn new(robot: Robot, run: RunContext, settings: Settings) -> Result<Self, ConfigError> {
         settings.validate(run.dt_s)?;
-        let (min_n, max_n) = (robot.thruster.min_thrust_n(), robot.thruster.max_thrust_n());
+        let (min_n, max_n) = (
+            robot.thruster_model(0).min_thrust_n(),
+            robot.thruster_model(0).max_thrust_n(),
+        );
         if !(min_n <= 0.0 && 0.0 <= max_n) {
             return Err(ConfigError::ThrustRange { min_n, max_n });
         }
         let (nj, n) = (robot.joint_count(), robot.thruster_count());
-        let alpha: Vec<f64> = robot.joints.iter().map(|j| j.reference_rad).collect();
+        let alpha: Vec<f64> = robot.joints().iter().map(|j| j.reference_rad).collect();
         let thrust_weights = vec![settings.thrust_weight; n];
         let corrector = Corrector::new(n, &thrust_weights, &settings.wrench_weights);
         let columns: Vec<ColumnDerivatives> = (0..n).map(|i| robot.column(i, &alpha)).collect();
@@ -315,7 +318,7 @@ impl Allocator {
             out: Allocation {
                 alpha_rad: alpha.clone(),
                 forces_n: vec![0.0; n],
-                pwm_us: vec![robot.thruster.pwm_us(0.0); n],
+                pwm_us: vec![robot.thruster_model(0).pwm_us(0.0); n],
                 wrench_desired: Vector6::zeros(),
                 wrench_achieved: Vector6::zeros(),
                 residual: Vector6::zeros(),
@@ -336,8 +339,8 @@ impl Allocator {
             pin_hi: vec![max_n; n],
             corrected: vec![0.0; n],
             candidate: vec![0.0; n],
-            search: BranchAndBound::new(n, &robot.thruster),
-            power: PowerModel::new(&robot.thruster),
+            search: BranchAndBound::new(n, robot.thruster_model(0)),
+            power: PowerModel::new(robot.thruster_model(0)),
             weights: thrust_weights,
             base_lo: vec![min_n; n],
             base_hi: vec![max_n; n],
@@ -405,15 +408,17 @@ impl Allocator {
         if let Health::Degraded { max_fraction } = health {
             if !(0.0..=1.0).contains(&max_fraction) {
                 return Err(AllocError::DegradedFraction {
-                    thruster: self.robot.mounts[i].name.clone(),
+                    thruster: self.robot.mounts()[i].name().to_string(),
                     value: max_fraction,
                 });
             }
         }
         let previous = self.faults.health[i];
-        self.faults.set_health(i, health, &self.robot.thruster);
+        self.faults
+            .set_health(i, health, self.robot.thruster_model(0));
         if let Err(error) = self.refit() {
-            self.faults.set_health(i, previous, &self.robot.thruster);
+            self.faults
+                .set_health(i, previous, self.robot.thruster_model(0));
             // The previous faults priced before: the map is restored.
             let _ = self.refit();
             return Err(error);
@@ -690,7 +695,7 @@ impl Allocator {
             (Target::Supervisor, Some(supervisor)) => supervisor.target(),
             _ => &self.target,
         };
-        for (j, joint) in self.robot.joints.iter().enumerate() {
+        for (j, joint) in self.robot.joints().iter().enumerate() {
             let limit = joint.rate_max_rad_s * self.run.dt_s;
             let joint_box = self.faults.joint_box(j, joint);
             self.alpha_new[j] = travel_step(self.alpha[j], target[j], limit, joint_box);
@@ -735,7 +740,7 @@ impl Allocator {
         let (mut rho, mut limit) = (s.slack_weight, self.multiplier_limit);
         for iteration in 0..cap {
             // The angle box intersected with the rate box around this sample's start angle.
-            for (j, joint) in self.robot.joints.iter().enumerate() {
+            for (j, joint) in self.robot.joints().iter().enumerate() {
                 let limit = joint.rate_max_rad_s * self.run.dt_s;
                 let [joint_lo, joint_hi] = self.faults.joint_box(j, joint);
                 let mut lo = joint_lo.max(self.alpha[j] - limit);
@@ -782,7 +787,7 @@ impl Allocator {
                     .map_err(|message| AllocError::ReferenceSolver { message })?,
             }
             let (nj, step) = (self.robot.joint_count(), self.predictor.step());
-            for (j, joint) in self.robot.joints.iter().enumerate() {
+            for (j, joint) in self.robot.joints().iter().enumerate() {
                 let limit = joint.rate_max_rad_s * self.run.dt_s;
                 // Clamp away rounding: the rate and angle bounds hold exactly.
                 let [lo, hi] = self.faults.joint_box(j, joint);
@@ -868,7 +873,7 @@ impl Allocator {
     /// with `round-to-min` also with them pinned at zero; and no thrust at all. The
     /// cheapest candidate is kept.
     fn dead_zone(&mut self, w: &[f64; WRENCH], status: &mut Status) {
-        let thruster = &self.robot.thruster;
+        let thruster = self.robot.thruster_model(0);
         // Without a thrust inside the dead zone, the continuous optimum is the exact one.
         if self.continuous.iter().all(|&f| thruster.compensate(f) == f) {
             self.dead_zone_best.copy_from_slice(&self.continuous);
@@ -909,7 +914,7 @@ impl Allocator {
         }
         self.resolve_pinned(w, status);
         std::mem::swap(&mut self.dead_zone_best, &mut self.candidate);
-        if self.robot.thruster.dead_zone == DeadZone::RoundToMin {
+        if self.robot.thruster_model(0).dead_zone == DeadZone::RoundToMin {
             // Rounding every small thrust up can overshoot a small demand by more than the
             // demand itself (seven thrusters at their smallest thrust for a 0.5 N surge), so
             // the same thrusts pinned at zero are tried too; of the candidates, the one with
@@ -995,7 +1000,7 @@ impl Allocator {
 
     /// Table power of `forces` (W) plus the wrench error `||W_B (A F - w)||^2`.
     fn electrical_value(&self, forces: &[f64], w: &[f64; WRENCH]) -> f64 {
-        let power = self.robot.thruster.power_sum_w(forces);
+        let power = self.robot.thruster_model(0).power_sum_w(forces);
         let made = wrench_made(&self.a, forces);
         let error: f64 = (0..WRENCH)
             .map(|k| (self.settings.wrench_weights[k] * (made[k] - w[k])).powi(2))
@@ -1038,7 +1043,7 @@ impl Allocator {
         );
         status.count_corrector(outcome);
         for f in &mut self.candidate {
-            *f = self.robot.thruster.compensate(*f);
+            *f = self.robot.thruster_model(0).compensate(*f);
         }
     }
 
@@ -1057,7 +1062,7 @@ impl Allocator {
         for i in 0..self.robot.thruster_count() {
             let col = Vector6::from_column_slice(&self.a[i * WRENCH..(i + 1) * WRENCH]);
             self.corrected[i] = col.dot(&y).clamp(lo[i], hi[i]);
-            self.out.forces_n[i] = self.robot.thruster.compensate(self.corrected[i]);
+            self.out.forces_n[i] = self.robot.thruster_model(0).compensate(self.corrected[i]);
         }
     }
 
@@ -1089,7 +1094,7 @@ impl Allocator {
         out.alpha_rad.copy_from_slice(&self.alpha);
         let achieved = wrench_made(&self.a, &out.forces_n);
         for (i, &f) in out.forces_n.iter().enumerate() {
-            out.pwm_us[i] = self.robot.thruster.pwm_us(f);
+            out.pwm_us[i] = self.robot.thruster_model(0).pwm_us(f);
             out.saturated[i] =
                 !faults.out[i] && (f <= faults.thrust_lo[i] || f >= faults.thrust_hi[i]);
         }

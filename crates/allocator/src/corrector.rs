@@ -265,7 +265,7 @@ mod tests {
     /// Random joint angles within the limits and `A` there (column-major 6 x n).
     fn random_matrix(robot: &Robot, rng: &mut Rng) -> Vec<f64> {
         let alpha: Vec<f64> = robot
-            .joints
+            .joints()
             .iter()
             .map(|j| rng.uniform(j.min_rad, j.max_rad))
             .collect();
@@ -341,8 +341,8 @@ mod tests {
     fn karst_attainable_wrenches_are_met() {
         let robot = karst();
         let n = robot.thruster_count();
-        let lo = vec![robot.thruster.min_thrust_n(); n];
-        let hi = vec![robot.thruster.max_thrust_n(); n];
+        let lo = vec![robot.thruster_model(0).min_thrust_n(); n];
+        let hi = vec![robot.thruster_model(0).max_thrust_n(); n];
         let mut warm = Corrector::new(n, &vec![THRUST_WEIGHT; n], &[WRENCH_WEIGHT; 6]);
         let mut forces = vec![0.0; n];
         let mut rng = Rng::new(7);
@@ -387,8 +387,8 @@ mod tests {
     fn karst_unattainable_wrench_is_best_effort() {
         let robot = karst();
         let n = robot.thruster_count();
-        let lo = vec![robot.thruster.min_thrust_n(); n];
-        let hi = vec![robot.thruster.max_thrust_n(); n];
+        let lo = vec![robot.thruster_model(0).min_thrust_n(); n];
+        let hi = vec![robot.thruster_model(0).max_thrust_n(); n];
         let mut corrector = Corrector::new(n, &vec![THRUST_WEIGHT; n], &[WRENCH_WEIGHT; 6]);
         let mut rng = Rng::new(11);
         let mut forces = vec![0.0; n];
@@ -422,10 +422,10 @@ mod tests {
     /// A modular robot of `n` thrusters on `j` joints at random angles: `A`, bounds.
     fn modular(n: usize, j: usize, rng: &mut Rng) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
         let robot = rauv_geometry::ModularSpec::new(n, j)
-            .build(karst().thruster)
+            .build(karst().thruster_model(0).clone())
             .expect("modular robot builds");
-        let lo = vec![robot.thruster.min_thrust_n(); n];
-        let hi = vec![robot.thruster.max_thrust_n(); n];
+        let lo = vec![robot.thruster_model(0).min_thrust_n(); n];
+        let hi = vec![robot.thruster_model(0).max_thrust_n(); n];
         (random_matrix(&robot, rng), lo, hi)
     }
 
@@ -533,8 +533,8 @@ mod tests {
     fn zero_thrust_weights_still_meet_the_wrench() {
         let robot = karst();
         let n = robot.thruster_count();
-        let lo = vec![robot.thruster.min_thrust_n(); n];
-        let hi = vec![robot.thruster.max_thrust_n(); n];
+        let lo = vec![robot.thruster_model(0).min_thrust_n(); n];
+        let hi = vec![robot.thruster_model(0).max_thrust_n(); n];
         let mut corrector = Corrector::new(n, &vec![0.0; n], &[WRENCH_WEIGHT; 6]);
         let mut rng = Rng::new(3);
         let mut forces = vec![0.0; n];

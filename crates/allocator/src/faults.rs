@@ -62,7 +62,7 @@ impl Faults {
     /// Every thruster healthy, every joint free.
     pub(crate) fn new(robot: &Robot) -> Self {
         let n = robot.thruster_count();
-        let [lo, hi] = Health::Healthy.thrust_box_n(&robot.thruster);
+        let [lo, hi] = Health::Healthy.thrust_box_n(robot.thruster_model(0));
         Self {
             health: vec![Health::Healthy; n],
             out: vec![false; n],

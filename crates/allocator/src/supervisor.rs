@@ -367,7 +367,7 @@ impl Supervisor {
         let per_joint = points_per_joint(s.max_map_points, nj);
         let step = s.map_step_deg.to_radians();
         let axes: Vec<Vec<f64>> = robot
-            .joints
+            .joints()
             .iter()
             .map(|j| joint_axis(j.min_rad, j.max_rad, step, per_joint))
             .collect();
@@ -402,14 +402,14 @@ impl Supervisor {
             target: alpha.to_vec(),
             travelling: false,
             here: None,
-            rate_rad_s: robot.joints.iter().map(|j| j.rate_max_rad_s).collect(),
+            rate_rad_s: robot.joints().iter().map(|j| j.rate_max_rad_s).collect(),
             step_limit_rad: robot
-                .joints
+                .joints()
                 .iter()
                 .map(|j| j.rate_max_rad_s * dt_s)
                 .collect(),
             joint_box_rad: robot
-                .joints
+                .joints()
                 .iter()
                 .map(|j| [j.min_rad, j.max_rad])
                 .collect(),
@@ -879,7 +879,7 @@ mod tests {
         .expect("karst robot");
         let settings = Settings::default();
         let dt_s = 0.1;
-        let start: Vec<f64> = robot.joints.iter().map(|j| j.min_rad).collect();
+        let start: Vec<f64> = robot.joints().iter().map(|j| j.min_rad).collect();
         let mut skipping = Supervisor::new(&robot, &settings, dt_s, 103.0, &start).unwrap();
         let mut pricing = skipping.clone();
         pricing.price_every_sweep = true;
@@ -893,7 +893,7 @@ mod tests {
         let (mut skipped, mut moves, mut arrivals) = (0, 0, 0);
         for sample in 0..4000 {
             if sample % 400 == 0 {
-                for (a, j) in alpha.iter_mut().zip(&robot.joints) {
+                for (a, j) in alpha.iter_mut().zip(robot.joints()) {
                     *a = rng.uniform(j.min_rad, j.max_rad);
                 }
                 robot.columns_into(&alpha, &mut columns);
@@ -914,7 +914,7 @@ mod tests {
             skipped += usize::from(skipping.best.is_none() && pricing.best.is_some());
             moves += usize::from(planned.1);
             arrivals += usize::from(was_travelling && planned.0 == Plan::Refine);
-            for (j, joint) in robot.joints.iter().enumerate() {
+            for (j, joint) in robot.joints().iter().enumerate() {
                 let step = joint.rate_max_rad_s * dt_s;
                 let next = match planned.0 {
                     Plan::Travel => {

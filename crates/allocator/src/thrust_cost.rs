@@ -334,7 +334,8 @@ mod tests {
         );
         rauv_geometry::Robot::from_file(path)
             .expect("karst robot loads")
-            .thruster
+            .thruster_model(0)
+            .clone()
     }
 
     /// The envelope is convex, below every table point of its side, and touches the ends.

@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{allocator, corrector_objective, jalpha_fd, karst, wrench_of};
+use common::{allocator, corrector_objective, jalpha_fd, karst, with_thruster_model, wrench_of};
 use nalgebra::{DMatrix, DVector, Vector6};
 use proptest::prelude::*;
 use proptest::test_runner::FileFailurePersistence;
@@ -18,7 +18,7 @@ fn mode_strategy() -> impl Strategy<Value = Mode> {
 /// A point of the joint box from fractions in [0, 1] (the bounds themselves included).
 fn angles(robot: &Robot, fractions: &[f64]) -> Vec<f64> {
     robot
-        .joints
+        .joints()
         .iter()
         .zip(fractions)
         .map(|(j, t)| j.min_rad + t * (j.max_rad - j.min_rad))
@@ -75,16 +75,16 @@ proptest! {
         }
         let before = alloc.alpha_rad().to_vec();
         let out = alloc.step(&w).unwrap().clone();
-        let (f_min, f_max) = (robot.thruster.min_thrust_n(), robot.thruster.max_thrust_n());
-        let [pwm_lo, pwm_hi] = robot.thruster.pwm_range_us();
+        let (f_min, f_max) = (robot.thruster_model(0).min_thrust_n(), robot.thruster_model(0).max_thrust_n());
+        let [pwm_lo, pwm_hi] = robot.thruster_model(0).pwm_range_us();
         for (i, &f) in out.forces_n.iter().enumerate() {
             prop_assert!(f.is_finite() && f >= f_min && f <= f_max, "thrust {i} = {f}");
             prop_assert_eq!(out.saturated[i], f <= f_min || f >= f_max);
             prop_assert!(out.pwm_us[i] >= pwm_lo && out.pwm_us[i] <= pwm_hi);
             // A commanded thrust is one the thruster can produce (dead-zone compensated).
-            prop_assert_eq!(robot.thruster.compensate(f), f);
+            prop_assert_eq!(robot.thruster_model(0).compensate(f), f);
         }
-        for (j, joint) in robot.joints.iter().enumerate() {
+        for (j, joint) in robot.joints().iter().enumerate() {
             let a = out.alpha_rad[j];
             prop_assert!(a.is_finite() && a >= joint.min_rad && a <= joint.max_rad);
             let limit = joint.rate_max_rad_s * alloc.run().dt_s;
@@ -163,7 +163,7 @@ proptest! {
         let mut alloc = allocator(&robot, mode);
         alloc.reset(&alpha).unwrap();
         let out = alloc.step(&w).unwrap();
-        let [reverse, forward] = robot.thruster.smallest_thrust_n();
+        let [reverse, forward] = robot.thruster_model(0).smallest_thrust_n();
         let rounded = out
             .forces_n
             .iter()
@@ -180,7 +180,10 @@ proptest! {
 /// The KKT conditions of min ||F||^2 s.t. A(alpha) F = w, box, at (alpha, F): returns the
 /// stationarity residuals in F and in alpha (sign-corrected at active bounds), relative.
 fn kkt_residuals(robot: &Robot, alpha: &[f64], forces: &[f64], w: &Vector6<f64>) -> (f64, f64) {
-    let (f_min, f_max) = (robot.thruster.min_thrust_n(), robot.thruster.max_thrust_n());
+    let (f_min, f_max) = (
+        robot.thruster_model(0).min_thrust_n(),
+        robot.thruster_model(0).max_thrust_n(),
+    );
     let a = robot.configuration_matrix(alpha);
     let free: Vec<usize> = (0..forces.len())
         .filter(|&i| forces[i] > f_min && forces[i] < f_max)
@@ -196,7 +199,7 @@ fn kkt_residuals(robot: &Robot, alpha: &[f64], forces: &[f64], w: &Vector6<f64>)
     let grad = -(jalpha.transpose() * &lambda);
     let scale = 1.0 + lambda.norm() * jalpha.norm();
     let mut a_residual: f64 = 0.0;
-    for (j, joint) in robot.joints.iter().enumerate() {
+    for (j, joint) in robot.joints().iter().enumerate() {
         let g = grad[j];
         let violation = if alpha[j] <= joint.min_rad {
             (-g).max(0.0)
@@ -305,18 +308,18 @@ fn dynamic_beats_fixed_90_90_on_surge() {
 fn a_new_allocator_starts_at_the_reference_angles() {
     // On tilt3 the reference is not the lower limit, so the test tells them apart.
     assert!(common::tilt3()
-        .joints
+        .joints()
         .iter()
         .all(|j| j.reference_rad > j.min_rad));
     for robot in [karst(), common::tilt3()] {
-        let reference: Vec<f64> = robot.joints.iter().map(|j| j.reference_rad).collect();
+        let reference: Vec<f64> = robot.joints().iter().map(|j| j.reference_rad).collect();
         for mode in Mode::ALL {
             let alloc = allocator(&robot, mode);
             assert_eq!(
                 alloc.alpha_rad(),
                 reference.as_slice(),
                 "{} {mode}",
-                robot.name
+                robot.name()
             );
         }
         let mut fixed = allocator(&robot, Mode::Fixed);
@@ -325,7 +328,7 @@ fn a_new_allocator_starts_at_the_reference_angles() {
             fixed.step(&w).unwrap().alpha_rad,
             reference,
             "{}",
-            robot.name
+            robot.name()
         );
     }
 }
@@ -335,7 +338,7 @@ fn a_new_allocator_starts_at_the_reference_angles() {
 fn fixed_mode_follows_its_target_at_the_rate_limit() {
     let robot = karst();
     let mut alloc = allocator(&robot, Mode::Fixed);
-    let limit = robot.joints[0].rate_max_rad_s * alloc.run().dt_s;
+    let limit = robot.joints()[0].rate_max_rad_s * alloc.run().dt_s;
     let target = [70f64.to_radians(), 50f64.to_radians()];
     alloc.set_target_angles(&target).unwrap();
     let w = Vector6::new(10.0, 0.0, 0.0, 0.0, 0.0, 0.0);
@@ -376,12 +379,13 @@ proptest! {
         scale in 0.0f64..3.0,
         round_to_min in any::<bool>(),
     ) {
-        let mut robot = karst();
-        robot.thruster.dead_zone = if round_to_min {
+        let mut model = karst().thruster_model(0).clone();
+        model.dead_zone = if round_to_min {
             DeadZone::RoundToMin
         } else {
             DeadZone::RoundToZero
         };
+        let robot = with_thruster_model(&karst(), model);
         let alpha = angles(&robot, &start);
         let w = Vector6::from(u) * scale;
         let mut alloc = allocator(&robot, Mode::Fixed);

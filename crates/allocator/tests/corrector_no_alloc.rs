@@ -17,8 +17,8 @@ fn solves_do_not_allocate() {
     let robot = Robot::from_file(path).expect("karst robot loads");
     let n = robot.thruster_count();
     let (lo, hi) = (
-        vec![robot.thruster.min_thrust_n(); n],
-        vec![robot.thruster.max_thrust_n(); n],
+        vec![robot.thruster_model(0).min_thrust_n(); n],
+        vec![robot.thruster_model(0).max_thrust_n(); n],
     );
     // Matrices at a few angles, and wrenches from small to far beyond the attainable set,
     // so that bounds are added and released during the counted solves.
@@ -38,7 +38,7 @@ fn solves_do_not_allocate() {
     let mut forces = vec![0.0; n];
     // A modular robot on the low-rank path, with the same demands (scaled to its size).
     let big = ModularSpec::new(2 * LOW_RANK_MIN_THRUSTERS, 4)
-        .build(robot.thruster.clone())
+        .build(robot.thruster_model(0).clone())
         .expect("modular robot builds");
     let nb = big.thruster_count();
     let (lo_b, hi_b) = (vec![lo[0]; nb], vec![hi[0]; nb]);

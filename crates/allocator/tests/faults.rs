@@ -126,16 +126,19 @@ fn reduced_optimum(
 /// The largest thrust of the robot's model (N): the scale of the tolerances.
 fn thrust_scale(robot: &Robot) -> f64 {
     robot
-        .thruster
+        .thruster_model(0)
         .max_thrust_n()
-        .max(-robot.thruster.min_thrust_n())
+        .max(-robot.thruster_model(0).min_thrust_n())
 }
 
 /// The thrust box of `health` written out from the definition: the limits scaled,
 /// a side that then cannot leave the dead zone closed.
 fn expected_box(robot: &Robot, health: Health) -> [f64; 2] {
-    let (min_n, max_n) = (robot.thruster.min_thrust_n(), robot.thruster.max_thrust_n());
-    let [reverse, forward] = robot.thruster.smallest_thrust_n();
+    let (min_n, max_n) = (
+        robot.thruster_model(0).min_thrust_n(),
+        robot.thruster_model(0).max_thrust_n(),
+    );
+    let [reverse, forward] = robot.thruster_model(0).smallest_thrust_n();
     match health {
         Health::Healthy => [min_n, max_n],
         Health::Failed => [0.0, 0.0],
@@ -253,7 +256,7 @@ fn a_stuck_joint_never_moves() {
             let robot = karst();
             let mut alloc = allocator(&robot, mode);
             alloc.reset(&angles(&robot, &start)).unwrap();
-            let j = &robot.joints[joint];
+            let j = &robot.joints()[joint];
             let angle = j.min_rad + stuck * (j.max_rad - j.min_rad);
             alloc.set_joint_stuck(joint, angle).unwrap();
             prop_assert_eq!(alloc.joint_stuck(joint), Some(angle));
@@ -271,7 +274,7 @@ fn a_stuck_joint_never_moves() {
                 };
                 prop_assert_eq!(out.alpha_rad[joint], angle);
                 prop_assert_eq!(out.status.joints_stuck, 1);
-                for (a, jt) in out.alpha_rad.iter().zip(&robot.joints) {
+                for (a, jt) in out.alpha_rad.iter().zip(robot.joints()) {
                     prop_assert!(jt.min_rad <= *a && *a <= jt.max_rad);
                 }
             }
@@ -455,8 +458,10 @@ fn after_a_failure_the_supervisor_rechooses_the_configuration() {
     let mut rng = Rng(11);
     let (mut cases, mut within, mut unmet, mut worst, mut stay_worse) = (0, 0, 0, 1.0f64, 0);
     for failed in 0..full.thruster_count() {
-        let mut reduced = full.clone();
-        reduced.mounts.remove(failed);
+        let mut mounts = full.mounts().to_vec();
+        mounts.remove(failed);
+        let (joints, model) = (full.joints().to_vec(), full.thruster_model(0).clone());
+        let reduced = Robot::new(full.name(), joints, mounts, model).unwrap();
         for _ in 0..6 {
             let demand = random_attainable_demand(&reduced, &mut rng);
             let reference = global_optimum(&reduced, &settings, &demand.w, grid);

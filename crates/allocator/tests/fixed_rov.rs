@@ -65,7 +65,7 @@ fn regression_a_limits_only_thruster_allocates() {
     let model =
         ThrusterModel::new(limits, [1500.0, 1500.0], 1500.0, DeadZone::RoundToZero).unwrap();
     let shipped = common::shipped_robot("bluerov2-heavy");
-    let robot = Robot::new("limits-only", vec![], shipped.mounts, model).unwrap();
+    let robot = Robot::new("limits-only", vec![], shipped.mounts().to_vec(), model).unwrap();
     assert_minimum_norm(robot);
 }
 

@@ -517,7 +517,7 @@ fn compass_search(
     let mut step = step_deg.to_radians();
     while step > 1e-6f64.to_radians() {
         let mut improved = false;
-        for (j, joint) in robot.joints.iter().enumerate() {
+        for (j, joint) in robot.joints().iter().enumerate() {
             for sign in [1.0, -1.0] {
                 let mut y = x.clone();
                 y[j] = (x[j] + sign * step).clamp(joint.min_rad, joint.max_rad);
@@ -779,8 +779,9 @@ fn issue_cases_settle_at_the_global_optimum() {
 /// rounds every thrust between zero and 0.39 N; the thrust range is the same.
 #[test]
 fn the_robots_have_no_dead_zone() {
-    let shipped = karst().thruster;
-    let continuous = without_dead_zone(&karst()).thruster;
+    let (shipped_robot, variant) = (karst(), without_dead_zone(&karst()));
+    let shipped = shipped_robot.thruster_model(0);
+    let continuous = variant.thruster_model(0);
     let (mut kept, mut rounded) = (0, 0);
     for k in 1..=4000 {
         // 1e-8 N to 40 N, logarithmically, both signs.
@@ -801,9 +802,9 @@ fn the_robots_have_no_dead_zone() {
         let variant = without_dead_zone(&robot);
         // Its zero row lies at the zero-width dead band, not beyond it: no stall is
         // tabulated, so no thrust is too small to produce (the ramp rows are 1e-9 N).
-        assert_eq!(variant.thruster.smallest_thrust_n(), [0.0, 0.0]);
-        assert_eq!(variant.joints, robot.joints);
-        assert_eq!(variant.mounts, robot.mounts);
+        assert_eq!(variant.thruster_model(0).smallest_thrust_n(), [0.0, 0.0]);
+        assert_eq!(variant.joints(), robot.joints());
+        assert_eq!(variant.mounts(), robot.mounts());
     }
 }
 

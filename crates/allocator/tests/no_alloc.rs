@@ -90,7 +90,7 @@ fn low_rank_steps_allocate_nothing_in_any_mode() {
     assert_eq!(CorrectorPath::for_size(n), CorrectorPath::LowRank);
     assert_eq!(PredictorPath::for_size(n, 4), PredictorPath::LowRank);
     let robot = rauv_geometry::ModularSpec::new(n, 4)
-        .build(common::karst().thruster)
+        .build(common::karst().thruster_model(0).clone())
         .expect("modular robot builds");
     // Karst's demands scaled to the robot's size, so that thrusters still saturate.
     let scale = n as f64 / 7.0;
@@ -176,7 +176,7 @@ fn fault_states_allocate_nothing() {
     assert!(rauv_testkit::counter_works());
     let n = 2 * LOW_RANK_MIN_THRUSTERS;
     let modular = rauv_geometry::ModularSpec::new(n, 4)
-        .build(common::karst().thruster)
+        .build(common::karst().thruster_model(0).clone())
         .expect("modular robot builds");
     let degraded = Health::Degraded { max_fraction: 0.3 };
     let variants = [

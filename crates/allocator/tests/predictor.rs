@@ -23,19 +23,22 @@ struct Point {
 }
 
 fn thrust_box(robot: &Robot) -> [f64; 2] {
-    [robot.thruster.min_thrust_n(), robot.thruster.max_thrust_n()]
+    [
+        robot.thruster_model(0).min_thrust_n(),
+        robot.thruster_model(0).max_thrust_n(),
+    ]
 }
 
 /// The angle-step box: the joint box, intersected with `+-rate` when given.
 fn step_box(robot: &Robot, alpha: &[f64], rate: Option<f64>) -> (Vec<f64>, Vec<f64>) {
     let lo = robot
-        .joints
+        .joints()
         .iter()
         .zip(alpha)
         .map(|(j, a)| (j.min_rad - a).max(rate.map_or(f64::NEG_INFINITY, |r| -r)))
         .collect();
     let hi = robot
-        .joints
+        .joints()
         .iter()
         .zip(alpha)
         .map(|(j, a)| (j.max_rad - a).min(rate.unwrap_or(f64::INFINITY)))
@@ -138,7 +141,7 @@ fn random_point(robot: &Robot, rng: &mut common::Rng, lambda_scale: f64) -> Poin
     let [f_min, f_max] = thrust_box(robot);
     Point {
         alpha: robot
-            .joints
+            .joints()
             .iter()
             .map(|j| rng.uniform(j.min_rad, j.max_rad))
             .collect(),
@@ -398,7 +401,7 @@ fn predictor_step_is_the_solution_derivative() {
     let base = converged_point(&robot, w);
     let nj = robot.joint_count();
     let [f_min, f_max] = thrust_box(&robot);
-    for (j, joint) in robot.joints.iter().enumerate() {
+    for (j, joint) in robot.joints().iter().enumerate() {
         let a = base.alpha[j];
         assert!(
             a > joint.min_rad + 0.05 && a < joint.max_rad - 0.05,

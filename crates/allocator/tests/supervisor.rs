@@ -6,6 +6,7 @@ mod common;
 use common::{hold, karst, without_dead_zone};
 use nalgebra::Vector6;
 use rauv_allocator::{Allocator, Mode, RunContext, Settings};
+use rauv_geometry::{Joint, Robot};
 
 /// Samples a demand is held, as in `tests/global.rs`.
 const HOLD_SAMPLES: usize = 400;
@@ -30,7 +31,7 @@ fn start() -> Vec<f64> {
 
 /// Holds `w` after `before` (samples of other demands) and returns the settled energy and
 /// whether the joints are still travelling.
-fn settle_after(robot: &rauv_geometry::Robot, before: &[Vector6<f64>]) -> (f64, bool) {
+fn settle_after(robot: &Robot, before: &[Vector6<f64>]) -> (f64, bool) {
     let mut alloc = Allocator::new(robot.clone(), run(Mode::Dynamic), Settings::default()).unwrap();
     alloc.reset(&start()).unwrap();
     for w in before {
@@ -79,11 +80,14 @@ fn an_overflowing_demand_leaves_the_supervisor_usable() {
 /// travelled forever.
 #[test]
 fn a_travel_arrives_whatever_the_joint_limits() {
-    let mut robot = without_dead_zone(&karst());
-    for joint in &mut robot.joints {
-        joint.min_rad = 31f64.to_radians();
-        joint.max_rad = 95f64.to_radians();
-    }
+    let robot = without_dead_zone(&karst());
+    let joints = robot.joints().iter().map(|joint| Joint {
+        min_rad: 31f64.to_radians(),
+        max_rad: 95f64.to_radians(),
+        ..joint.clone()
+    });
+    let (mounts, model) = (robot.mounts().to_vec(), robot.thruster_model(0).clone());
+    let robot = Robot::new(robot.name(), joints.collect(), mounts, model).unwrap();
     let (_, travelling) = settle_after(&robot, &[]);
     assert!(!travelling, "still travelling after {HOLD_SAMPLES} samples");
 }

@@ -36,7 +36,7 @@ fn pattern(mut k: usize, n: usize) -> Vec<State> {
 
 /// `[lo, hi]` of a thruster in a state.
 fn state_bounds(robot: &Robot, state: State) -> [f64; 2] {
-    let t = &robot.thruster;
+    let t = robot.thruster_model(0);
     let [reverse, forward] = t.smallest_thrust_n();
     match state {
         State::Off => [0.0, 0.0],
@@ -108,7 +108,7 @@ fn random_demand(rng: &mut Rng, lo: f64, hi: f64) -> Vector6<f64> {
 
 /// Every thrust is zero or at least the smallest on its side.
 fn producible(robot: &Robot, forces: &[f64]) -> bool {
-    let [reverse, forward] = robot.thruster.smallest_thrust_n();
+    let [reverse, forward] = robot.thruster_model(0).smallest_thrust_n();
     forces
         .iter()
         .all(|&f| f == 0.0 || f >= forward || f <= reverse)
@@ -126,7 +126,7 @@ fn exact_equals_brute_force(robot: &Robot, demands: usize, seed: u64) -> usize {
     let mut nodes = Vec::new();
     for _ in 0..demands {
         let alpha: Vec<f64> = robot
-            .joints
+            .joints()
             .iter()
             .map(|j| rng.uniform(j.min_rad, j.max_rad))
             .collect();
@@ -154,7 +154,7 @@ fn exact_equals_brute_force(robot: &Robot, demands: usize, seed: u64) -> usize {
     nodes.sort_unstable();
     eprintln!(
         "{}: nodes per search median {}, p90 {}, max {}",
-        robot.name,
+        robot.name(),
         nodes[nodes.len() / 2],
         nodes[nodes.len() * 9 / 10],
         nodes[nodes.len() - 1]
@@ -233,9 +233,9 @@ fn exact_dead_zone_meets_small_demands_at_70_70() {
 /// The lower convex envelope of one side of the table, `(|F|, P)` from the smallest thrust
 /// to the largest, by gift wrapping (each next point the one of least slope).
 fn envelope(robot: &Robot, sign: f64) -> Vec<(f64, f64)> {
-    let smallest = robot.thruster.smallest_thrust_n()[usize::from(sign > 0.0)].abs();
+    let smallest = robot.thruster_model(0).smallest_thrust_n()[usize::from(sign > 0.0)].abs();
     let mut points: Vec<(f64, f64)> = robot
-        .thruster
+        .thruster_model(0)
         .rows()
         .iter()
         .filter(|r| sign * r.thrust_n >= smallest)
@@ -361,7 +361,7 @@ fn electrical_minimum(robot: &Robot, alpha: &[f64], w: &Vector6<f64>) -> (f64, f
             .iter()
             .map(|&f| if f.abs() < 1e-9 { 0.0 } else { f })
             .collect();
-        let table_power = robot.thruster.power_sum_w(&f);
+        let table_power = robot.thruster_model(0).power_sum_w(&f);
         lower = lower.min(env_power);
         upper = upper.min(table_power);
     }
@@ -394,8 +394,8 @@ fn electrical_gaps(demands: usize, seed: u64) -> Vec<f64> {
             continue; // not attainable with the dead zone
         }
         assert!(electrical.residual_norm() <= 1e-4, "{w:?} not met");
-        let electrical_power = robot.thruster.power_sum_w(&electrical.forces_n);
-        let effort_power = robot.thruster.power_sum_w(&effort.forces_n);
+        let electrical_power = robot.thruster_model(0).power_sum_w(&electrical.forces_n);
+        let effort_power = robot.thruster_model(0).power_sum_w(&effort.forces_n);
         // Both also pay the wrench error W_B^2 |A F - w|^2 (about 1e-8 at W_B = 1e5), which
         // the electrical objective may trade for microwatts.
         assert!(

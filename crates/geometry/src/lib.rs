@@ -50,7 +50,7 @@ pub use nalgebra;
 
 pub use error::{GeometryError, ThrusterError};
 pub use modular::ModularSpec;
-pub use robot::{ColumnDerivatives, Joint, Mount, Pose, Robot};
+pub use robot::{ColumnDerivatives, Hinge, Joint, Mount, Pose, Robot};
 pub use thruster::{DeadZone, TableRow, ThrusterModel};
 pub use toml_text::{
     parse_toml, read_text_file, read_text_file_up_to, toml_error_line, MAX_TEXT_FILE_BYTES,

@@ -12,7 +12,7 @@
 //! against sway, heave and roll, as karst's arms do. Without joints every thruster is
 //! fixed at its reference pose.
 
-use nalgebra::{Unit, Vector3};
+use nalgebra::Vector3;
 
 use crate::error::GeometryError;
 use crate::robot::{Joint, Mount, Robot};
@@ -76,16 +76,14 @@ impl ModularSpec {
                 let sign = if i % 2 == 0 { 1.0 } else { -1.0 };
                 let x = self.length_m * ((i as f64 + 0.5) / n as f64 - 0.5);
                 let position = Vector3::x() * x + radial * self.radius_m;
-                Mount {
-                    name: format!("t{}", i + 1),
-                    joint: (self.joints > 0).then(|| i % self.joints),
-                    hinge_point_m: position,
-                    hinge_axis: Unit::new_normalize(radial),
-                    position_m: position,
-                    direction: Unit::new_normalize(Vector3::x() + tangent * sign),
+                let (name, direction) = (format!("t{}", i + 1), Vector3::x() + tangent * sign);
+                if self.joints > 0 {
+                    Mount::on_joint(name, i % self.joints, position, radial, position, direction)
+                } else {
+                    Mount::fixed(name, position, direction)
                 }
             })
-            .collect();
+            .collect::<Result<_, _>>()?;
         let name = format!("modular-{n}x{}", self.joints);
         Robot::new(name, joints, mounts, thruster)
     }
@@ -100,7 +98,10 @@ mod tests {
             env!("CARGO_MANIFEST_DIR"),
             "/../../scenarios/robots/karst.toml"
         );
-        Robot::from_file(path).expect("karst loads").thruster
+        Robot::from_file(path)
+            .expect("karst loads")
+            .thruster_model(0)
+            .clone()
     }
 
     /// Enough thrusters make every wrench direction at the reference angle and at the
@@ -121,7 +122,7 @@ mod tests {
             let alpha: Vec<f64> = (0..j).map(|k| 0.3 + 0.1 * k as f64).collect();
             for i in 0..n {
                 let c = robot.column(i, &alpha);
-                let Some(joint) = robot.mounts[i].joint else {
+                let Some(joint) = robot.mounts()[i].joint() else {
                     assert_eq!(c.first, nalgebra::Vector6::zeros());
                     continue;
                 };

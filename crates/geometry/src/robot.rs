@@ -24,21 +24,40 @@ pub struct Joint {
     pub reference_rad: f64,
 }
 
-/// One thruster: where it sits and where it pushes, fixed or on a joint.
+/// One thruster: where it sits and where it pushes, and the hinge that turns it if it is
+/// on a joint. Built by [`Mount::fixed`] or [`Mount::on_joint`], which check and normalise
+/// every vector, so a mount is always valid.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Mount {
-    /// Name used in files and messages.
-    pub name: String,
-    /// Index of the joint that moves it; `None` for a fixed thruster.
-    pub joint: Option<usize>,
-    /// A point on the hinge axis, body frame (m). Unused for a fixed thruster.
-    pub hinge_point_m: Vector3<f64>,
+    name: String,
+    position_m: Vector3<f64>,
+    direction: Unit<Vector3<f64>>,
+    hinge: Option<Hinge>,
+}
+
+/// The hinge of a thruster on a joint: the joint that turns it and the axis it turns about.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Hinge {
+    joint: usize,
+    point_m: Vector3<f64>,
+    axis: Unit<Vector3<f64>>,
+}
+
+impl Hinge {
+    /// Index of the joint that turns the thruster (into the robot's joint list).
+    pub fn joint(&self) -> usize {
+        self.joint
+    }
+
+    /// A point on the hinge axis, body frame (m).
+    pub fn point_m(&self) -> Vector3<f64> {
+        self.point_m
+    }
+
     /// Unit hinge axis, body frame; a positive angle turns right-handed about it.
-    pub hinge_axis: Unit<Vector3<f64>>,
-    /// Thruster position at the joint's reference angle, body frame (m).
-    pub position_m: Vector3<f64>,
-    /// Unit thrust direction at the joint's reference angle, body frame.
-    pub direction: Unit<Vector3<f64>>,
+    pub fn axis(&self) -> Unit<Vector3<f64>> {
+        self.axis
+    }
 }
 
 /// A column of A and its first and second derivative with respect to the thruster's own
@@ -53,17 +72,15 @@ pub struct ColumnDerivatives {
     pub second: Vector6<f64>,
 }
 
-/// A vehicle: joints, thruster mounts and the thruster model they all share.
+/// A vehicle: joints, thruster mounts and the thruster model they all share. Built by
+/// [`Robot::new`] or read from a file, and checked there; its parts are read through
+/// accessors, so a robot cannot be changed into one that was never checked.
 #[derive(Clone, Debug)]
 pub struct Robot {
-    /// Name from the robot file.
-    pub name: String,
-    /// The joints, in the order of the angle vector alpha.
-    pub joints: Vec<Joint>,
-    /// The thrusters, in the order of the columns of A.
-    pub mounts: Vec<Mount>,
-    /// Thrust, PWM and power of one thruster (every thruster of the robot uses it).
-    pub thruster: ThrusterModel,
+    name: String,
+    joints: Vec<Joint>,
+    mounts: Vec<Mount>,
+    thruster: ThrusterModel,
 }
 
 /// Pose of one thruster at a given angle.
@@ -78,10 +95,6 @@ pub struct Pose {
 /// Smallest norm of a direction or hinge axis given to be normalised: a shorter vector has
 /// no meaningful direction.
 const MIN_DIRECTION_NORM: f64 = 1e-9;
-
-/// How far from 1 the norm of a direction or hinge axis given as a `Unit` may be (a `Unit`
-/// built with `new_unchecked` can be anything, even zero or NaN).
-const UNIT_NORM_TOLERANCE: f64 = 1e-9;
 
 impl Joint {
     /// A checked joint: limits `[min_rad, max_rad]` (rad), a positive rate limit (rad/s) and
@@ -149,11 +162,9 @@ impl Mount {
         let direction = unit(&name, "direction", direction)?;
         Ok(Self {
             name,
-            joint: None,
-            hinge_point_m: Vector3::zeros(),
-            hinge_axis: Vector3::x_axis(),
             position_m,
             direction,
+            hinge: None,
         })
     }
 
@@ -169,24 +180,66 @@ impl Mount {
         direction: Vector3<f64>,
     ) -> Result<Self, GeometryError> {
         let fixed = Self::fixed(name, position_m, direction)?;
+        let hinge = Hinge {
+            joint,
+            point_m: finite(&fixed.name, "hinge_point_m", hinge_point_m)?,
+            axis: unit(&fixed.name, "hinge_axis", hinge_axis)?,
+        };
         Ok(Self {
-            joint: Some(joint),
-            hinge_point_m: finite(&fixed.name, "hinge_point_m", hinge_point_m)?,
-            hinge_axis: unit(&fixed.name, "hinge_axis", hinge_axis)?,
+            hinge: Some(hinge),
             ..fixed
         })
     }
 
-    /// What [`Robot::new`] requires of a mount: finite positions and unit directions (the
-    /// hinge too for a thruster on a joint).
-    fn check(&self) -> Result<(), GeometryError> {
-        finite(&self.name, "position_m", self.position_m)?;
-        is_unit(&self.name, "direction", &self.direction)?;
-        if self.joint.is_some() {
-            finite(&self.name, "hinge_point_m", self.hinge_point_m)?;
-            is_unit(&self.name, "hinge_axis", &self.hinge_axis)?;
-        }
-        Ok(())
+    /// Name used in files and messages.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// Thruster position at the joint's reference angle (or the fixed position), body
+    /// frame (m).
+    pub fn position_m(&self) -> Vector3<f64> {
+        self.position_m
+    }
+
+    /// Unit thrust direction at the joint's reference angle, body frame.
+    pub fn direction(&self) -> Unit<Vector3<f64>> {
+        self.direction
+    }
+
+    /// Index of the joint that moves it; `None` for a fixed thruster.
+    pub fn joint(&self) -> Option<usize> {
+        self.hinge.as_ref().map(Hinge::joint)
+    }
+
+    /// Its hinge; `None` for a fixed thruster.
+    pub fn hinge(&self) -> Option<&Hinge> {
+        self.hinge.as_ref()
+    }
+
+    /// The same thruster turning about the same hinge, on joint number `joint` instead (to
+    /// build a variant of a robot); `None` for a fixed thruster, which has no hinge.
+    pub fn with_joint(&self, joint: usize) -> Option<Self> {
+        let hinge = Hinge {
+            joint,
+            ..self.hinge.clone()?
+        };
+        Some(Self {
+            hinge: Some(hinge),
+            ..self.clone()
+        })
+    }
+
+    /// The hinge point and axis the pose is turned about: a fixed thruster is turned by the
+    /// identity about the origin and x, the arithmetic it always had, so its columns keep
+    /// their bits (an identity quaternion can flip the sign of a zero component, and the
+    /// shipped simulations are compared bit for bit).
+    fn turning_frame(&self) -> (Vector3<f64>, Unit<Vector3<f64>>) {
+        self.hinge
+            .as_ref()
+            .map_or((Vector3::zeros(), Vector3::x_axis()), |h| {
+                (h.point_m, h.axis)
+            })
     }
 }
 
@@ -194,16 +247,6 @@ impl Mount {
 fn finite(thruster: &str, key: &str, v: Vector3<f64>) -> Result<Vector3<f64>, GeometryError> {
     if v.iter().all(|x| x.is_finite()) {
         Ok(v)
-    } else {
-        Err(bad_vector(thruster, key))
-    }
-}
-
-/// An error if `v` is not of unit length (to [`UNIT_NORM_TOLERANCE`]).
-fn is_unit(thruster: &str, key: &str, v: &Unit<Vector3<f64>>) -> Result<(), GeometryError> {
-    // (Written so that NaN fails too.)
-    if (v.norm() - 1.0).abs() <= UNIT_NORM_TOLERANCE {
-        Ok(())
     } else {
         Err(bad_vector(thruster, key))
     }
@@ -227,9 +270,6 @@ impl Robot {
         for joint in &joints {
             joint.check()?;
         }
-        for mount in &mounts {
-            mount.check()?;
-        }
         for (kind, duplicate) in [
             (
                 "joint",
@@ -248,7 +288,7 @@ impl Robot {
             }
         }
         for mount in &mounts {
-            if let Some(j) = mount.joint {
+            if let Some(j) = mount.joint() {
                 if j >= joints.len() {
                     return Err(GeometryError::UnknownJoint {
                         thruster: mount.name.clone(),
@@ -262,7 +302,7 @@ impl Robot {
         }
         // A joint that carries no thruster would be a free variable of the allocation.
         for (j, joint) in joints.iter().enumerate() {
-            if !mounts.iter().any(|m| m.joint == Some(j)) {
+            if !mounts.iter().any(|m| m.joint() == Some(j)) {
                 return Err(GeometryError::InvalidJoint {
                     joint: joint.name.clone(),
                     reason: "no thruster is mounted on it".into(),
@@ -296,6 +336,30 @@ impl Robot {
             message,
         })?;
         file.build(base_dir)
+    }
+
+    /// Name from the robot file.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// The joints, in the order of the angle vector alpha.
+    pub fn joints(&self) -> &[Joint] {
+        &self.joints
+    }
+
+    /// The thrusters, in the order of the columns of A.
+    pub fn mounts(&self) -> &[Mount] {
+        &self.mounts
+    }
+
+    /// Thrust, PWM and power of thruster `i`.
+    ///
+    /// # Panics
+    /// If `i` is out of range.
+    pub fn thruster_model(&self, i: usize) -> &ThrusterModel {
+        assert!(i < self.mounts.len(), "thruster index out of range");
+        &self.thruster
     }
 
     /// Number of thrusters (columns of A).
@@ -351,7 +415,7 @@ impl Robot {
 
     /// The joint angle that moves thruster `i` relative to its reference (0 if fixed).
     fn turn(&self, i: usize, alpha: &[f64]) -> f64 {
-        match self.mounts[i].joint {
+        match self.mounts[i].joint() {
             Some(j) => alpha[j] - self.joints[j].reference_rad,
             None => 0.0,
         }
@@ -363,14 +427,15 @@ impl Robot {
     /// If `i` is out of range or `alpha` is shorter than the joint count.
     pub fn pose(&self, i: usize, alpha: &[f64]) -> Pose {
         let m = &self.mounts[i];
-        let rot = UnitQuaternion::from_axis_angle(&m.hinge_axis, self.turn(i, alpha));
+        let rot = UnitQuaternion::from_axis_angle(&m.turning_frame().1, self.turn(i, alpha));
         Self::pose_rotated(m, rot)
     }
 
     /// The pose of mount `m` turned by `rot` about its hinge.
     fn pose_rotated(m: &Mount, rot: UnitQuaternion<f64>) -> Pose {
+        let (point, _) = m.turning_frame();
         Pose {
-            position_m: m.hinge_point_m + rot * (m.position_m - m.hinge_point_m),
+            position_m: point + rot * (m.position_m - point),
             direction: rot * m.direction.into_inner(),
         }
     }
@@ -396,7 +461,7 @@ impl Robot {
     pub fn columns_into(&self, alpha: &[f64], out: &mut [ColumnDerivatives]) {
         assert_eq!(out.len(), self.thruster_count(), "one column per thruster");
         for (m, c) in self.mounts.iter().zip(out.iter_mut()) {
-            if m.joint.is_none() {
+            if m.hinge.is_none() {
                 // The identity: what `turn` 0 gives.
                 *c = Self::column_turned(m, (0.0, 1.0));
             }
@@ -404,7 +469,7 @@ impl Robot {
         for (j, joint) in self.joints.iter().enumerate() {
             let half = ((alpha[j] - joint.reference_rad) / 2.0).sin_cos();
             for (m, c) in self.mounts.iter().zip(out.iter_mut()) {
-                if m.joint == Some(j) {
+                if m.joint() == Some(j) {
                     *c = Self::column_turned(m, half);
                 }
             }
@@ -415,9 +480,10 @@ impl Robot {
     /// has sine and cosine `half` (the unit quaternion `UnitQuaternion::from_axis_angle`
     /// builds).
     fn column_turned(m: &Mount, (sin_half, cos_half): (f64, f64)) -> ColumnDerivatives {
+        let (point, axis) = m.turning_frame();
         let rot = UnitQuaternion::new_unchecked(Quaternion::from_parts(
             cos_half,
-            m.hinge_axis.into_inner() * sin_half,
+            axis.into_inner() * sin_half,
         ));
         let Pose {
             position_m: r,
@@ -425,15 +491,15 @@ impl Robot {
         } = Self::pose_rotated(m, rot);
         let stack = |f: Vector3<f64>, t: Vector3<f64>| Vector6::new(f.x, f.y, f.z, t.x, t.y, t.z);
         let column = stack(u, r.cross(&u));
-        if m.joint.is_none() {
+        if m.hinge.is_none() {
             return ColumnDerivatives {
                 column,
                 first: Vector6::zeros(),
                 second: Vector6::zeros(),
             };
         }
-        let a = m.hinge_axis.into_inner();
-        let p = r - m.hinge_point_m;
+        let a = axis.into_inner();
+        let p = r - point;
         let (du, dp) = (a.cross(&u), a.cross(&p));
         let (ddu, ddp) = (a.cross(&du), a.cross(&dp));
         ColumnDerivatives {
@@ -615,7 +681,7 @@ mod tests {
             let angles: Vec<Vec<f64>> = (0..5)
                 .map(|k| {
                     let t = f64::from(k) / 4.0;
-                    let j = robot.joints.iter();
+                    let j = robot.joints().iter();
                     j.map(|j| j.min_rad + t * (j.max_rad - j.min_rad)).collect()
                 })
                 .collect();

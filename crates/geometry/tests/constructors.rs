@@ -1,9 +1,9 @@
 //! Robots built in code: the checked constructors (`Joint::new`, `Mount::fixed`,
-//! `Mount::on_joint`), the embedded T200 model, and `Robot::new` refusing parts that bypass
-//! them (NaN positions, zero or NaN directions and hinge axes, a reference angle outside the
-//! joint limits) with errors naming the thruster or joint.
+//! `Mount::on_joint`: NaN positions, zero or NaN directions and hinge axes), the embedded
+//! T200 model, and `Robot::new` refusing a joint that bypasses its constructor (a reference
+//! angle outside the joint limits), with errors naming the thruster or joint.
 
-use nalgebra::{Unit, Vector3};
+use nalgebra::Vector3;
 use rauv_geometry::{DeadZone, GeometryError, Joint, Mount, Robot, ThrusterModel};
 
 fn t200() -> ThrusterModel {
@@ -39,7 +39,7 @@ fn the_embedded_t200_is_the_scenario_table() {
         "/../../scenarios/robots/bluerov2-heavy.toml"
     );
     let from_file = Robot::from_file(file).unwrap();
-    assert_eq!(from_file.thruster, t200());
+    assert_eq!(from_file.thruster_model(0), &t200());
     assert_eq!(t200().max_thrust_n(), 5.25 * 9.80665);
 }
 
@@ -52,8 +52,8 @@ fn constructors_normalise_and_match_the_file() {
         Vector3::new(0.0, 0.0, -2.0),
     )
     .unwrap();
-    assert_eq!(m.direction.into_inner(), -Vector3::z());
-    assert_eq!(m.joint, None);
+    assert_eq!(m.direction().into_inner(), -Vector3::z());
+    assert_eq!(m.joint(), None);
     let robot = with(m).unwrap();
     let a = robot.configuration_matrix(&[0.5]);
     // The fixed thruster pushes up at (1, 2, 3): torque r x u = (-2, 1, 0).
@@ -99,60 +99,11 @@ fn joint_new_refuses_bad_limits_and_a_reference_outside_them() {
     assert!(e.to_string().contains("joint `j`: reference angle"), "{e}");
 }
 
-/// Regression: `Robot::new` accepted parts built without the constructors (public fields,
-/// `Unit::new_unchecked`), and the first allocation step then failed with "the allocation
-/// overflowed", which named the wrong cause.
+/// Regression: `Robot::new` accepted a joint built without its constructor (public fields),
+/// and the first allocation step then failed with "the allocation overflowed", which named
+/// the wrong cause. (A mount's fields are private: only its constructors build one.)
 #[test]
 fn regression_robot_new_refuses_what_the_constructors_refuse() {
-    let good = Mount::fixed("m", Vector3::zeros(), Vector3::x()).unwrap();
-    let nan = Vector3::new(f64::NAN, 0.0, 0.0);
-    let cases = [
-        (
-            Mount {
-                position_m: nan,
-                ..good.clone()
-            },
-            "position_m",
-        ),
-        (
-            Mount {
-                direction: Unit::new_unchecked(Vector3::zeros()),
-                ..good.clone()
-            },
-            "direction",
-        ),
-        (
-            Mount {
-                direction: Unit::new_unchecked(nan),
-                ..good.clone()
-            },
-            "direction",
-        ),
-        (
-            Mount {
-                hinge_axis: Unit::new_unchecked(Vector3::zeros()),
-                ..tilted()
-            },
-            "hinge_axis",
-        ),
-        (
-            Mount {
-                hinge_point_m: nan,
-                ..tilted()
-            },
-            "hinge_point_m",
-        ),
-    ];
-    for (mount, key) in cases {
-        let name = mount.name.clone();
-        assert_eq!(with(mount).unwrap_err(), bad_vector(&name, key), "{key}");
-    }
-    // A fixed thruster's hinge is unused, so it is not checked.
-    let unused_hinge = Mount {
-        hinge_axis: Unit::new_unchecked(Vector3::zeros()),
-        ..good
-    };
-    assert!(with(unused_hinge).is_ok());
     let outside = Joint {
         reference_rad: 2.0,
         ..joint()

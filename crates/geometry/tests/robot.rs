@@ -200,7 +200,7 @@ proptest! {
         let robot = karst();
         let alpha = rad([af, ab]);
         for i in 0..7 {
-            let j = robot.mounts[i].joint.expect("karst thrusters are on joints");
+            let j = robot.mounts()[i].joint().expect("karst thrusters are on joints");
             let at = |h: f64| {
                 let mut shifted = alpha;
                 shifted[j] += h;
@@ -320,7 +320,7 @@ fn bluerov2_heavy_matches_hand_computation() {
     let robot = Robot::from_file(scenario("robots/bluerov2-heavy.toml")).expect("loads");
     assert_eq!(robot.joint_count(), 0);
     assert_eq!(robot.thruster_count(), 8);
-    assert!(robot.mounts.iter().all(|m| m.joint.is_none()));
+    assert!(robot.mounts().iter().all(|m| m.joint().is_none()));
     let c = std::f64::consts::FRAC_1_SQRT_2;
     // Horizontal (x, y, z) m and (ux, uy): column (ux, uy, 0, -z uy, z ux, x uy - y ux).
     let horizontal = [
@@ -387,7 +387,7 @@ fn tilt3_angles() -> Vec<[f64; 3]> {
 fn tilt3_matches_hand_computation() {
     let robot = tilt3();
     assert_eq!((robot.joint_count(), robot.thruster_count()), (3, 4));
-    for j in &robot.joints {
+    for j in robot.joints() {
         assert_eq!(
             (j.min_rad, j.max_rad),
             (-90f64.to_radians(), 90f64.to_radians())
@@ -445,7 +445,7 @@ fn tilt3_reaches_the_wrench_space_only_by_tilting() {
         assert_eq!(rank(&a), 4, "at {alpha_deg:?}: {:?}", singular_values(&a));
         let mut jacobian = DMatrix::zeros(6, 7);
         for (i, f) in forces.iter().enumerate() {
-            let joint = robot.mounts[i].joint.expect("every pod is on a joint");
+            let joint = robot.mounts()[i].joint().expect("every pod is on a joint");
             let first = robot.column(i, &alpha).first * *f;
             let mut col = jacobian.column_mut(joint);
             col += first;
@@ -735,7 +735,7 @@ fn huge_direction_components_normalise_exactly() {
     let pose = robot.pose(0, &[0.0]);
     let half = std::f64::consts::FRAC_1_SQRT_2;
     assert!((pose.direction - Vector3::new(half, half, 0.0)).amax() < 1e-15);
-    assert!((robot.mounts[0].hinge_axis.into_inner() - Vector3::z()).amax() < 1e-15);
+    assert!((robot.mounts()[0].hinge().unwrap().axis().into_inner() - Vector3::z()).amax() < 1e-15);
 }
 
 /// Regression: hinge keys on a thruster without `joint` were silently ignored.

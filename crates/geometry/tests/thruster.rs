@@ -22,7 +22,8 @@ fn table_text() -> String {
 fn karst_model() -> ThrusterModel {
     Robot::from_file(scenario("robots/karst.toml"))
         .expect("karst.toml loads")
-        .thruster
+        .thruster_model(0)
+        .clone()
 }
 
 /// The same table with the other dead-zone setting.

@@ -76,7 +76,10 @@ pub(crate) fn solve(
     let (n, nj, samples) = (robot.thruster_count(), robot.joint_count(), demands.len());
     let block = n + nj + WRENCH;
     let vars = samples * block;
-    let (f_min, f_max) = (robot.thruster.min_thrust_n(), robot.thruster.max_thrust_n());
+    let (f_min, f_max) = (
+        robot.thruster_model(0).min_thrust_n(),
+        robot.thruster_model(0).max_thrust_n(),
+    );
     let wf2 = b.thrust_weight.powi(2);
 
     let mut columns = column_buffer(n);
@@ -105,9 +108,9 @@ pub(crate) fn solve(
         jac.fill(0.0);
         h_aa.fill(0.0);
         schur.fill(0.0);
-        for (i, (c, m)) in columns.iter().zip(&robot.mounts).enumerate() {
+        for (i, (c, m)) in columns.iter().zip(robot.mounts()).enumerate() {
             h_af[i] = 0.0;
-            if let Some(j) = m.joint {
+            if let Some(j) = m.joint() {
                 for r in 0..WRENCH {
                     jac[j * WRENCH + r] += c.first[r] * f[i];
                 }
@@ -131,8 +134,8 @@ pub(crate) fn solve(
         for (j, h) in h_aa.iter().enumerate() {
             push(&mut p, base + n + j, base + n + j, *h);
         }
-        for (i, m) in robot.mounts.iter().enumerate() {
-            if let Some(j) = m.joint {
+        for (i, m) in robot.mounts().iter().enumerate() {
+            if let Some(j) = m.joint() {
                 push(&mut p, base + i, base + n + j, h_af[i]);
             }
         }
@@ -171,7 +174,7 @@ pub(crate) fn solve(
             upper(&mut a, &[(v, 1.0)], f_max - f);
             upper(&mut a, &[(v, -1.0)], f - f_min);
         }
-        for (j, joint) in robot.joints.iter().enumerate() {
+        for (j, joint) in robot.joints().iter().enumerate() {
             let (v, now) = (k * block + n + j, alpha[k * nj + j]);
             upper(
                 &mut a,

@@ -96,7 +96,7 @@ impl Oracle {
         allocator.validate(dt_s)?;
         settings.validate()?;
         let rate_step = robot
-            .joints
+            .joints()
             .iter()
             .map(|j| j.rate_max_rad_s * dt_s)
             .collect();
@@ -124,7 +124,7 @@ impl Oracle {
                 let mut rest = index;
                 let angles: Vec<f64> = self
                     .robot
-                    .joints
+                    .joints()
                     .iter()
                     .map(|j| {
                         let t = ((rest % points) as f64 + 0.5) / points as f64;
@@ -260,7 +260,7 @@ impl Oracle {
     fn project(&self, mut alpha: Vec<f64>) -> Vec<f64> {
         let nj = self.robot.joint_count();
         for k in 0..alpha.len() / nj.max(1) {
-            for (j, joint) in self.robot.joints.iter().enumerate() {
+            for (j, joint) in self.robot.joints().iter().enumerate() {
                 let (mut lo, mut hi) = (joint.min_rad, joint.max_rad);
                 if k > 0 {
                     let before = alpha[(k - 1) * nj + j];

@@ -43,7 +43,10 @@ pub(crate) struct Priced {
 impl<'a> Stages<'a> {
     pub fn new(robot: &'a Robot, allocator: &Settings, max_iterations: usize) -> Self {
         let n = robot.thruster_count();
-        let (min_n, max_n) = (robot.thruster.min_thrust_n(), robot.thruster.max_thrust_n());
+        let (min_n, max_n) = (
+            robot.thruster_model(0).min_thrust_n(),
+            robot.thruster_model(0).max_thrust_n(),
+        );
         Self {
             robot,
             corrector: Corrector::new(

@@ -45,10 +45,10 @@ fn grid_costs(robot: &Robot, demands: &[[f64; 6]], points: usize) -> Vec<Vec<f64
     let n = robot.thruster_count();
     let mut corrector = Corrector::new(n, &vec![s.thrust_weight; n], &s.wrench_weights);
     let (lo, hi) = (
-        vec![robot.thruster.min_thrust_n(); n],
-        vec![robot.thruster.max_thrust_n(); n],
+        vec![robot.thruster_model(0).min_thrust_n(); n],
+        vec![robot.thruster_model(0).max_thrust_n(); n],
     );
-    let angle = |i: usize| robot.joints[0].min_rad + (i as f64 * GRID_DEG).to_radians();
+    let angle = |i: usize| robot.joints()[0].min_rad + (i as f64 * GRID_DEG).to_radians();
     demands
         .iter()
         .map(|w| {
@@ -101,7 +101,7 @@ fn dynamic_programme(costs: &[Vec<f64>], points: usize, reach: usize) -> f64 {
 
 /// `schedule`'s angles rounded to the grid.
 fn rounded(robot: &Robot, schedule: &Schedule) -> Vec<f64> {
-    let min = robot.joints[0].min_rad;
+    let min = robot.joints()[0].min_rad;
     let step = GRID_DEG.to_radians();
     schedule
         .alpha_rad
@@ -116,7 +116,7 @@ fn check_feasible(robot: &Robot, schedule: &Schedule) -> usize {
     let dt = DT_S;
     let mut at_rate_limit = 0;
     for k in 0..schedule.samples() {
-        for (j, joint) in robot.joints.iter().enumerate() {
+        for (j, joint) in robot.joints().iter().enumerate() {
             let a = schedule.alpha(k)[j];
             assert!((joint.min_rad..=joint.max_rad).contains(&a), "sample {k}");
             if k > 0 {
@@ -130,7 +130,9 @@ fn check_feasible(robot: &Robot, schedule: &Schedule) -> usize {
             }
         }
         for &f in schedule.forces(k) {
-            assert!((robot.thruster.min_thrust_n()..=robot.thruster.max_thrust_n()).contains(&f));
+            assert!((robot.thruster_model(0).min_thrust_n()
+                ..=robot.thruster_model(0).max_thrust_n())
+                .contains(&f));
         }
     }
     at_rate_limit
@@ -142,7 +144,7 @@ fn check_against_the_dynamic_programme(demands: &[[f64; 6]]) -> usize {
     let robot = robot("karst.toml");
     let points = 1 + (45.0 / GRID_DEG).round() as usize;
     let dt = DT_S;
-    let reach = (robot.joints[0].rate_max_rad_s * dt).to_degrees() / GRID_DEG;
+    let reach = (robot.joints()[0].rate_max_rad_s * dt).to_degrees() / GRID_DEG;
     assert!(
         (reach - reach.round()).abs() < 1e-9,
         "the rate step is whole grid steps"

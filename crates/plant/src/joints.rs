@@ -93,7 +93,7 @@ impl JointActuator {
         })
     }
 
-    /// Joints with the limits of a geometry robot's joints (`robot.joints`).
+    /// Joints with the limits of a geometry robot's joints (`robot.joints()`).
     pub fn from_joints(
         joints: &[rauv_geometry::Joint],
         initial_rad: &[f64],
@@ -245,14 +245,14 @@ mod tests {
         );
         let robot = rauv_geometry::Robot::from_file(path).unwrap();
         let start: Vec<f64> = robot
-            .joints
+            .joints()
             .iter()
             .map(|j| j.min_rad.max(0.0).min(j.max_rad))
             .collect();
-        let mut joints = JointActuator::from_joints(&robot.joints, &start).unwrap();
-        let far: Vec<f64> = robot.joints.iter().map(|j| j.max_rad).collect();
+        let mut joints = JointActuator::from_joints(robot.joints(), &start).unwrap();
+        let far: Vec<f64> = robot.joints().iter().map(|j| j.max_rad).collect();
         joints.follow(&far, 0.1).unwrap();
-        for (j, joint) in robot.joints.iter().enumerate() {
+        for (j, joint) in robot.joints().iter().enumerate() {
             let moved = joints.angles()[j] - start[j];
             assert!(moved <= joint.rate_max_rad_s * 0.1 + 1e-15);
             assert!(moved > 0.0 || start[j] == joint.max_rad);

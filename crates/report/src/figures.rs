@@ -247,7 +247,7 @@ pub fn figures(scenario: &Scenario, results: &[CaseResult]) -> Vec<Figure> {
     });
     // The joint angles (paper Figures 8c, 11e, 12d).
     let (lo, hi) = robot
-        .joints
+        .joints()
         .iter()
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), j| {
             (
@@ -256,7 +256,7 @@ pub fn figures(scenario: &Scenario, results: &[CaseResult]) -> Vec<Figure> {
             )
         });
     let angles: Vec<Chart> = robot
-        .joints
+        .joints()
         .iter()
         .enumerate()
         .map(|(j, joint)| Chart {
@@ -285,13 +285,13 @@ pub fn figures(scenario: &Scenario, results: &[CaseResult]) -> Vec<Figure> {
         let per_thruster =
             |series: fn(&Trace, usize) -> &[f64], y_label: &str, y_range: (f64, f64)| {
                 robot
-                    .mounts
+                    .mounts()
                     .iter()
                     .enumerate()
                     .map(|(i, mount)| Chart {
                         y_range: Some(y_range),
                         ..over_time(
-                            format!("thruster {}", mount.name),
+                            format!("thruster {}", mount.name()),
                             y_label.into(),
                             vec![Series::new(
                                 "",
@@ -319,7 +319,7 @@ pub fn figures(scenario: &Scenario, results: &[CaseResult]) -> Vec<Figure> {
             ),
         });
         // PWM of every thruster (paper Figures 6b, 7b, 8b, 10d, 11d).
-        let [pwm_lo, pwm_hi] = robot.thruster.pwm_range_us();
+        let [pwm_lo, pwm_hi] = robot.thruster_model(0).pwm_range_us();
         out.push(Figure {
             file_name: format!("pwm-{}.svg", r.name),
             svg: grid(

@@ -343,14 +343,15 @@ mod tests {
             env!("CARGO_MANIFEST_DIR")
         );
         let karst = Robot::from_file(path).expect("robot loads");
-        let mut joints = karst.joints.clone();
+        let mut joints = karst.joints().to_vec();
         joints.push(rauv_geometry::Joint {
             name: "alpha_X".into(),
             ..joints[1].clone()
         });
-        let mut mounts = karst.mounts.clone();
-        mounts[6].joint = Some(2);
-        let three = Robot::new("three", joints, mounts, karst.thruster.clone()).expect("robot");
+        let mut mounts = karst.mounts().to_vec();
+        mounts[6] = mounts[6].with_joint(2).expect("on a joint");
+        let three =
+            Robot::new("three", joints, mounts, karst.thruster_model(0).clone()).expect("robot");
         let grid = Grid::new(&three, 45.0, MAX_GRID_POINTS).expect("grid");
         let map = compute(&three, grid, DEFAULT_REGION_FACTOR, 1).expect("map");
         assert_eq!(map.points.len(), 8);

@@ -2,6 +2,7 @@
 
 use std::sync::atomic::AtomicUsize;
 
+use rauv_geometry::{Mount, Robot};
 use rauv_report::write_outputs;
 use rauv_sim::{run_cases, split_failures, OutputDir, Scenario, Summary};
 
@@ -56,7 +57,22 @@ fn figures_mark_legs_and_name_thrusters() {
     let mut scenario = Scenario::load(shipped("pool.toml")).expect("loads");
     scenario.set_duration_s(60.0).expect("duration");
     scenario.select_case("dynamic").expect("case");
-    scenario.robot.mounts[6].name = "stern port".into();
+    let robot = &scenario.robot;
+    let mut mounts = robot.mounts().to_vec();
+    let (stern, hinge) = (&mounts[6], mounts[6].hinge().expect("on a joint"));
+    let (point, axis) = (hinge.point_m(), hinge.axis().into_inner());
+    let direction = stern.direction().into_inner();
+    mounts[6] = Mount::on_joint(
+        "stern port",
+        hinge.joint(),
+        point,
+        axis,
+        stern.position_m(),
+        direction,
+    )
+    .expect("a renamed thruster");
+    let (joints, model) = (robot.joints().to_vec(), robot.thruster_model(0).clone());
+    scenario.robot = Robot::new(robot.name(), joints, mounts, model).expect("robot");
     let progress = [AtomicUsize::new(0)];
     let (finished, failed) = split_failures(&scenario, run_cases(&scenario, 1, &progress));
     assert!(failed.is_empty(), "{failed:?}");

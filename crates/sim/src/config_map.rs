@@ -158,7 +158,7 @@ impl Grid {
             return Err(SimError::MapStep { step_deg });
         }
         let limits: Vec<(f64, f64)> = robot
-            .joints
+            .joints()
             .iter()
             .map(|j| {
                 (
@@ -179,7 +179,7 @@ impl Grid {
             });
         }
         let axes = robot
-            .joints
+            .joints()
             .iter()
             .zip(&limits)
             .map(|(joint, &(lo, hi))| {
@@ -201,7 +201,7 @@ impl Grid {
     /// ranges up to 315 deg.
     pub fn default_step_deg(robot: &Robot, max_points: usize) -> f64 {
         let spans: Vec<f64> = robot
-            .joints
+            .joints()
             .iter()
             .map(|j| (j.max_rad - j.min_rad).to_degrees())
             .collect();
@@ -560,8 +560,8 @@ pub fn compute(
         "one grid axis per joint"
     );
     let n = robot.thruster_count();
-    let lo = vec![robot.thruster.min_thrust_n(); n];
-    let hi = vec![robot.thruster.max_thrust_n(); n];
+    let lo = vec![robot.thruster_model(0).min_thrust_n(); n];
+    let hi = vec![robot.thruster_model(0).max_thrust_n(); n];
     let count = grid.len();
     let indices: Vec<usize> = (0..count).collect();
     let points = crate::run::parallel_map(&indices, threads, |&k| {
@@ -574,8 +574,11 @@ pub fn compute(
     .collect::<Result<Vec<_>, _>>()?;
     let regions = Regions::new(&points, region_factor);
     Ok(ConfigMap {
-        robot: robot.name.clone(),
-        thrust_range_n: [robot.thruster.min_thrust_n(), robot.thruster.max_thrust_n()],
+        robot: robot.name().to_string(),
+        thrust_range_n: [
+            robot.thruster_model(0).min_thrust_n(),
+            robot.thruster_model(0).max_thrust_n(),
+        ],
         grid,
         points,
         regions,
@@ -601,8 +604,8 @@ mod tests {
         let robot = robot("karst.toml");
         let n = robot.thruster_count();
         let a = robot.configuration_matrix(&alpha_deg.map(f64::to_radians));
-        let lo = vec![robot.thruster.min_thrust_n(); n];
-        let hi = vec![robot.thruster.max_thrust_n(); n];
+        let lo = vec![robot.thruster_model(0).min_thrust_n(); n];
+        let hi = vec![robot.thruster_model(0).max_thrust_n(); n];
         (a, lo, hi)
     }
 
@@ -839,7 +842,10 @@ mod tests {
         assert_eq!(grid.len(), 1);
         let map = compute(&robot, grid, DEFAULT_REGION_FACTOR, 1).expect("map");
         let p = &map.points[0];
-        let (lo, hi) = (robot.thruster.min_thrust_n(), robot.thruster.max_thrust_n());
+        let (lo, hi) = (
+            robot.thruster_model(0).min_thrust_n(),
+            robot.thruster_model(0).max_thrust_n(),
+        );
         assert!((p.max[4] - 4.0 * -lo).abs() < 1e-6, "down: {}", p.max[4]);
         assert!((p.max[5] - 4.0 * hi).abs() < 1e-6, "up: {}", p.max[5]);
         for s in [4, 5] {
@@ -895,14 +901,15 @@ mod tests {
     #[test]
     fn default_step_of_more_joints() {
         let karst = robot("karst.toml");
-        let mut joints = karst.joints.clone();
+        let mut joints = karst.joints().to_vec();
         joints.push(Joint {
             name: "alpha_X".into(),
             ..joints[1].clone()
         });
-        let mut mounts = karst.mounts.clone();
-        mounts[6].joint = Some(2);
-        let three = Robot::new("three", joints, mounts, karst.thruster.clone()).expect("robot");
+        let mut mounts = karst.mounts().to_vec();
+        mounts[6] = mounts[6].with_joint(2).expect("on a joint");
+        let three =
+            Robot::new("three", joints, mounts, karst.thruster_model(0).clone()).expect("robot");
         assert_eq!(Grid::default_step_deg(&three, 100_000), 1.0);
         assert_eq!(Grid::default_step_deg(&three, 50_000), 2.0);
         assert_eq!(

@@ -40,7 +40,7 @@ impl RunMetadata {
             scenario_sha256: scenario.source.sha256.clone(),
             overrides: scenario.source.overrides.clone(),
             robot_file: scenario.source.robot_file.display().to_string(),
-            robot: scenario.robot.name.clone(),
+            robot: scenario.robot.name().to_string(),
             dt_s: scenario.timing.dt_s,
             duration_s: scenario.timing.duration_s,
             allocator: scenario.allocator.clone(),

@@ -47,10 +47,10 @@ pub struct CaseResult {
 /// two names would read the same.
 pub fn thruster_labels(robot: &rauv_geometry::Robot) -> Vec<String> {
     let clean: Vec<String> = robot
-        .mounts
+        .mounts()
         .iter()
         .map(|m| {
-            m.name
+            m.name()
                 .chars()
                 .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
                 .collect()
@@ -105,7 +105,7 @@ pub fn run_case(
     allocator
         .reset(&case.alpha_rad)
         .map_err(|e| fail(0.0, e.to_string()))?;
-    let mut joints = JointActuator::from_joints(&robot.joints, &case.alpha_rad)
+    let mut joints = JointActuator::from_joints(robot.joints(), &case.alpha_rad)
         .map_err(|e| fail(0.0, e.to_string()))?;
     let initial = scenario.initial;
     let mut plant =
@@ -122,7 +122,13 @@ pub fn run_case(
     let (mut energy, mut wh, mut legs_done) = (0.0, 0.0, 0);
     let mut summary = CaseSummary::builder(scenario.metrics.settle_s, allocator.alpha_rad());
     // The plant's thrust limits per thruster (a fault changes them) and the faults applied.
-    let mut thrust_box = vec![[robot.thruster.min_thrust_n(), robot.thruster.max_thrust_n()]; m];
+    let mut thrust_box = vec![
+        [
+            robot.thruster_model(0).min_thrust_n(),
+            robot.thruster_model(0).max_thrust_n()
+        ];
+        m
+    ];
     let mut faults_done = 0;
 
     for k in 0..steps {
@@ -133,7 +139,7 @@ pub fn run_case(
         {
             match fault.event {
                 FaultEvent::Thruster { index, health } => {
-                    thrust_box[index] = health.thrust_box_n(&robot.thruster);
+                    thrust_box[index] = health.thrust_box_n(robot.thruster_model(0));
                     allocator.set_thruster_health(index, health)
                 }
                 FaultEvent::JointStuck { index } => {
@@ -171,7 +177,7 @@ pub fn run_case(
             .step(&wrench_desired)
             .map_err(|e| fail(time_s, e.to_string()))?;
         for ((t, &pwm), [lo, hi]) in thrust.iter_mut().zip(&alloc.pwm_us).zip(&thrust_box) {
-            *t = robot.thruster.thrust_n(pwm).clamp(*lo, *hi);
+            *t = robot.thruster_model(0).thrust_n(pwm).clamp(*lo, *hi);
         }
         for (axis, (flag, r)) in saturated.iter_mut().zip(alloc.residual.iter()).enumerate() {
             let threshold = if axis < 3 { aw.force_n } else { aw.torque_n_m };
@@ -179,7 +185,7 @@ pub fn run_case(
         }
         let force_sq: f64 = alloc.forces_n.iter().map(|f| f * f).sum();
         energy += force_sq * dt;
-        let power = robot.thruster.power_sum_w(&thrust);
+        let power = robot.thruster_model(0).power_sum_w(&thrust);
         wh += power * dt / 3600.0;
         let any_saturated = alloc.saturated.iter().any(|s| *s);
         summary.add(SampleStats {

@@ -156,7 +156,7 @@ fn a_degraded_thruster_stays_within_its_scaled_limits() {
     .expect("loads");
     scenario.set_duration_s(40.0).unwrap();
     let i = scenario.robot.thruster_index("7").unwrap();
-    let model = &scenario.robot.thruster;
+    let model = scenario.robot.thruster_model(0);
     let (lo, hi) = (0.05 * model.min_thrust_n(), 0.05 * model.max_thrust_n());
     let mut limited = 0;
     for case in &scenario.cases {

@@ -191,7 +191,7 @@ impl Predictor {
     pub fn with_path(robot: &Robot, path: PredictorPath) -> Self {
         let (joints, thrusters) = (robot.joint_count(), robot.thruster_count());
         let dim = joints + thrusters;
-        let alpha0: Vec<f64> = robot.joints.iter().map(|j| j.min_rad).collect();
+        let alpha0: Vec<f64> = robot.joints().iter().map(|j| j.min_rad).collect();
         let solver = match path {
             PredictorPath::Dense => {
                 PathSolver::Dense(Box::new(DenseSolver::new(joints, thrusters)))

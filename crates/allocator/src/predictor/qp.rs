@@ -44,7 +44,7 @@ impl StepQp {
         Self {
             joints,
             thrusters,
-            joint_of: robot.mounts.iter().map(|m| m.joint).collect(),
+            joint_of: robot.mounts().iter().map(|m| m.joint()).collect(),
             b_factor: vec![Vector6::zeros(); dim],
             b_mat: vec![0.0; WRENCH * dim],
             r: Vector6::zeros(),

@@ -23,9 +23,12 @@ impl RandomPoint {
     /// Thrusts up to `reach` of their box, demands up to `demand` (N, N m / 10).
     fn new(robot: &Robot, rng: &mut crate::lsq::tests::Rng, reach: f64, demand: f64) -> Self {
         let n = robot.thruster_count();
-        let thrust_box = [robot.thruster.min_thrust_n(), robot.thruster.max_thrust_n()];
+        let thrust_box = [
+            robot.thruster_model(0).min_thrust_n(),
+            robot.thruster_model(0).max_thrust_n(),
+        ];
         let alpha: Vec<f64> = robot
-            .joints
+            .joints()
             .iter()
             .map(|j| rng.uniform(j.min_rad, j.max_rad))
             .collect();
@@ -38,7 +41,7 @@ impl RandomPoint {
         });
         let rate = rng.uniform(0.001, 0.5);
         let (lo, hi) = robot
-            .joints
+            .joints()
             .iter()
             .zip(&alpha)
             .map(|(j, a)| ((j.min_rad - a).max(-rate), (j.max_rad - a).min(rate)))
@@ -83,11 +86,22 @@ fn karst() -> Robot {
 
 /// Karst with its last thruster on a third joint (a copy of the second).
 fn karst_three_joints() -> Robot {
-    let mut robot = karst();
-    robot.joints.push(robot.joints[1].clone());
-    let last = robot.mounts.len() - 1;
-    robot.mounts[last].joint = Some(2);
-    robot
+    let robot = karst();
+    let mut joints = robot.joints().to_vec();
+    joints.push(rauv_geometry::Joint {
+        name: "alpha_X".into(),
+        ..joints[1].clone()
+    });
+    let mut mounts = robot.mounts().to_vec();
+    let last = mounts.len() - 1;
+    mounts[last] = mounts[last].with_joint(2).expect("on a joint");
+    Robot::new(
+        robot.name(),
+        joints,
+        mounts,
+        robot.thruster_model(0).clone(),
+    )
+    .unwrap()
 }
 
 /// Karst with one of its aft thrusters on a third joint (a copy of the aft one): three
@@ -145,10 +159,10 @@ fn low_rank_path_matches_dense() {
         karst(),
         karst_three_joints(),
         rauv_geometry::ModularSpec::new(16, 4)
-            .build(karst().thruster)
+            .build(karst().thruster_model(0).clone())
             .unwrap(),
         rauv_geometry::ModularSpec::new(32, 16)
-            .build(karst().thruster)
+            .build(karst().thruster_model(0).clone())
             .unwrap(),
     ];
     let mut rng = crate::lsq::tests::Rng::new(11);

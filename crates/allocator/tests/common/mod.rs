@@ -182,12 +182,21 @@ pub fn t200_without_dead_zone() -> ThrusterModel {
 /// thrusts is gone.
 pub fn without_dead_zone(robot: &Robot) -> Robot {
     let thruster = t200_without_dead_zone();
-    assert_eq!(thruster.min_thrust_n(), robot.thruster.min_thrust_n());
-    assert_eq!(thruster.max_thrust_n(), robot.thruster.max_thrust_n());
-    Robot {
-        thruster,
-        ..robot.clone()
-    }
+    assert_eq!(
+        thruster.min_thrust_n(),
+        robot.thruster_model(0).min_thrust_n()
+    );
+    assert_eq!(
+        thruster.max_thrust_n(),
+        robot.thruster_model(0).max_thrust_n()
+    );
+    with_thruster_model(robot, thruster)
+}
+
+/// `robot` with every thruster of the model `model`.
+pub fn with_thruster_model(robot: &Robot, model: ThrusterModel) -> Robot {
+    let (joints, mounts) = (robot.joints().to_vec(), robot.mounts().to_vec());
+    Robot::new(robot.name(), joints, mounts, model).expect("the same robot with another model")
 }
 
 /// Holds the demand `w` for `samples` samples from the angles `start` (F = 0, lambda = 0)
@@ -237,7 +246,10 @@ pub fn attainable_demand(
     thrust_fraction: &[f64],
 ) -> AttainableDemand {
     let alpha_rad = angles_from_fractions(robot, alpha_fraction);
-    let (f_min, f_max) = (robot.thruster.min_thrust_n(), robot.thruster.max_thrust_n());
+    let (f_min, f_max) = (
+        robot.thruster_model(0).min_thrust_n(),
+        robot.thruster_model(0).max_thrust_n(),
+    );
     let forces_n: Vec<f64> = thrust_fraction
         .iter()
         .map(|&t| DEMAND_THRUST_FRACTION * if t < 0.0 { -t * f_min } else { t * f_max })
@@ -264,7 +276,7 @@ pub fn random_attainable_demand(robot: &Robot, rng: &mut Rng) -> AttainableDeman
 pub fn angles_from_fractions(robot: &Robot, fraction: &[f64]) -> Vec<f64> {
     assert_eq!(fraction.len(), robot.joint_count());
     robot
-        .joints
+        .joints()
         .iter()
         .zip(fraction)
         .map(|(j, t)| j.min_rad + t * (j.max_rad - j.min_rad))
@@ -283,7 +295,7 @@ pub fn allocator(robot: &Robot, mode: Mode) -> Allocator {
 /// A uniform random point of the joint box (rad).
 pub fn random_angles(robot: &Robot, rng: &mut Rng) -> Vec<f64> {
     robot
-        .joints
+        .joints()
         .iter()
         .map(|j| rng.uniform(j.min_rad, j.max_rad))
         .collect()
@@ -337,8 +349,8 @@ impl<'a> FixedAngleProblem<'a> {
             robot,
             w: *w,
             wrench_weights: Vector6::from(settings.wrench_weights),
-            lo: vec![robot.thruster.min_thrust_n(); n],
-            hi: vec![robot.thruster.max_thrust_n(); n],
+            lo: vec![robot.thruster_model(0).min_thrust_n(); n],
+            hi: vec![robot.thruster_model(0).max_thrust_n(); n],
             corrector: Corrector::new(n, &vec![1.0; n], &settings.wrench_weights),
             forces: vec![0.0; n],
             solves: 0,
@@ -476,13 +488,13 @@ pub fn global_optimum(
     w: &Vector6<f64>,
     how: GridReference,
 ) -> GlobalOptimum {
-    let [reverse, forward] = robot.thruster.smallest_thrust_n();
+    let [reverse, forward] = robot.thruster_model(0).smallest_thrust_n();
     assert!(
         -reverse <= NO_DEAD_ZONE_SMALLEST_N && forward <= NO_DEAD_ZONE_SMALLEST_N,
         "the reference needs a robot without a dead zone"
     );
     let axes: Vec<Vec<f64>> = robot
-        .joints
+        .joints()
         .iter()
         .map(|j| joint_grid(j.min_rad, j.max_rad, how.step_deg))
         .collect();
