@@ -56,14 +56,18 @@ struct AllocateReport {
     /// The robot's thruster names, in the order of `forces_n` and `pwm_us`.
     thrusters: Vec<String>,
     forces_n: Vec<f64>,
-    pwm_us: Vec<f64>,
+    /// Left out when a thruster has limits only (no bench table, so no PWM).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pwm_us: Option<Vec<f64>>,
     wrench_achieved: Vec<f64>,
     /// Norm of the unallocated wrench `w - A F` (N and N m together).
     residual_norm: f64,
     /// `||F||^2` (N^2).
     energy_n2: f64,
-    /// Electrical power of the thrusts from the bench table (W).
-    power_w: f64,
+    /// Electrical power of the thrusts from the bench tables (W); left out when a thruster
+    /// has limits only.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    power_w: Option<f64>,
     saturated: Vec<bool>,
     /// The thrusters failed (`--failed-thrusters`) and the joints stuck (`--stuck-joint`).
     failed_thrusters: Vec<String>,
@@ -124,7 +128,7 @@ pub fn allocate(args: AllocateArgs) -> Result<()> {
         dead_zone_search,
         ..Settings::default()
     };
-    let thruster = robot.thruster_model(0).clone();
+
     let thrusters = robot
         .mounts()
         .iter()
@@ -200,7 +204,7 @@ pub fn allocate(args: AllocateArgs) -> Result<()> {
     for _ in 1..steps {
         allocator.step(&wrench)?;
     }
-    let out = allocator.step(&wrench)?;
+    let out = allocator.step(&wrench)?.clone();
     let report = AllocateReport {
         mode: mode.name().to_string(),
         objective: objective.name().to_string(),
@@ -208,11 +212,11 @@ pub fn allocate(args: AllocateArgs) -> Result<()> {
         alpha_deg: out.alpha_rad.iter().map(|a| a.to_degrees()).collect(),
         thrusters,
         forces_n: out.forces_n.clone(),
-        pwm_us: out.pwm_us.clone(),
+        pwm_us: out.pwm_us.iter().copied().collect(),
         wrench_achieved: out.wrench_achieved.iter().copied().collect(),
         residual_norm: out.residual_norm(),
         energy_n2: out.energy,
-        power_w: thruster.power_sum_w(&out.forces_n),
+        power_w: allocator.robot().power_sum_w(&out.forces_n),
         saturated: out.saturated.clone(),
         failed_thrusters: failed,
         stuck_joints: stuck,

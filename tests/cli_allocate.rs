@@ -269,7 +269,8 @@ fn exact_and_electrical_meet_a_small_demand() {
             .unwrap();
     let table: f64 = numbers(&exact["forces_n"])
         .iter()
-        .map(|&f| robot.thruster_model(0).power_w(f))
+        .zip(robot.thruster_models())
+        .map(|(&f, model)| model.power_w(f).expect("karst has tables"))
         .sum();
     assert!((power(&exact) - table).abs() <= 1e-9 * table);
 }
@@ -357,4 +358,46 @@ fn faults_from_the_command_line() {
         (numbers(&agreed["alpha_deg"])[1] - 60.0).abs() < 1e-9,
         "{agreed}"
     );
+}
+
+/// A robot whose thrusters have limits only allocates; `pwm_us` and `power_w` are left out
+/// (no table to take them from), and `--objective electrical` is a one-line error naming
+/// the thruster.
+#[test]
+fn a_robot_of_limits_only_has_no_pwm_or_power() {
+    let dir = std::env::temp_dir().join(format!("rauv-cli-limits-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("limits.toml");
+    std::fs::write(
+        &file,
+        "name = \"pair\"\n[thruster_model]\nthrust_range_n = [-40.0, 40.0]\n\
+         [[thrusters]]\nname = \"port\"\nposition_m = [0.0, -0.2, 0.0]\ndirection = [1.0, 0.0, 0.0]\n\
+         [[thrusters]]\nname = \"starboard\"\nposition_m = [0.0, 0.2, 0.0]\ndirection = [1.0, 0.0, 0.0]\n\
+         thrust_range_n = [-10.0, 20.0]\n",
+    )
+    .unwrap();
+    let robot = file.to_str().unwrap();
+    let args = [
+        "allocate",
+        "--robot",
+        robot,
+        "--wrench",
+        "10,0,0,0,0,0",
+        "--mode",
+        "fixed",
+    ];
+    let v = json(&args);
+    let forces = numbers(&v["forces_n"]);
+    assert!(forces.iter().all(|f| (f - 5.0).abs() < 1e-3), "{forces:?}");
+    assert!(
+        v.get("pwm_us").is_none() && v.get("power_w").is_none(),
+        "{v}"
+    );
+    let electrical = [&args[..], &["--objective", "electrical"]].concat();
+    let e = fails(&electrical);
+    assert!(
+        e.contains("thruster `port`") && e.contains("bench table"),
+        "{e}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -53,7 +53,8 @@ fn bluerov2() -> Result<Robot, GeometryError> {
         )?);
     }
     let t200 = ThrusterModel::t200_16v(DeadZone::RoundToZero);
-    Robot::new("bluerov2-style", vec![], mounts, t200)
+    let models = vec![t200; mounts.len()];
+    Robot::new("bluerov2-style", vec![], mounts, models)
 }
 
 fn print(title: &str, got: &[f64], by_hand: &[f64]) {

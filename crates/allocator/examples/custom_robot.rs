@@ -70,7 +70,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             vertical(-0.2, 0.15)?,
             vertical(-0.2, -0.15)?,
         ],
-        thruster,
+        vec![thruster; 6],
     )?;
 
     // Surge, sway, heave and yaw: the sway needs the aft thrusters turned.

@@ -2,7 +2,7 @@
 //! dead-zone compensation and PWM, one sample per [`Allocator::step`].
 
 use nalgebra::{Cholesky, Vector6, U6};
-use rauv_geometry::{ColumnDerivatives, DeadZone, Robot};
+use rauv_geometry::{ColumnDerivatives, DeadZone, Robot, ThrusterModel};
 
 use crate::corrector::Corrector;
 use crate::error::{AllocError, ConfigError};
@@ -74,8 +74,9 @@ pub struct Allocation {
     pub alpha_rad: Vec<f64>,
     /// Thrusts commanded (N), after dead-zone compensation.
     pub forces_n: Vec<f64>,
-    /// PWM of each thruster (us).
-    pub pwm_us: Vec<f64>,
+    /// PWM of each thruster (us); `None` for a thruster whose model has limits only (no
+    /// bench table).
+    pub pwm_us: Vec<Option<f64>>,
     /// The desired wrench of this step.
     pub wrench_desired: Vector6<f64>,
     /// `A(alpha) F` with the commanded thrusts.
@@ -89,8 +90,8 @@ pub struct Allocation {
     /// out on purpose.
     pub unattainable: Vector6<f64>,
     /// `||F||^2` of the commanded thrusts (N^2): the paper's energy-like criterion (their
-    /// electrical power is `ThrusterModel::power_sum_w`, not computed here: it costs a
-    /// table look-up per thruster).
+    /// electrical power is `Robot::power_sum_w`, not computed here: it costs a table
+    /// look-up per thruster).
     pub energy: f64,
     /// Per thruster that can thrust: the commanded thrust is at its lower or upper limit
     /// (of its current box: [`Health::Degraded`] scales it). A thruster out is never
@@ -173,7 +174,8 @@ pub struct Allocator {
     /// The thruster-level cost: the exact dead-zone search, the electrical power model and
     /// the current thrust weights of the `pinned` corrector.
     search: BranchAndBound,
-    power: PowerModel,
+    /// Per thruster, for the `electrical` objective (empty for the others).
+    power: Vec<PowerModel>,
     weights: Vec<f64>,
     /// Bounds of the dead-zone step (the thrust box, or one thruster pinned off).
     base_lo: Vec<f64>,
@@ -284,23 +286,34 @@ impl Allocator {
     /// `lambda = 0`. [`Allocator::reset`] starts anywhere else.
     ///
     /// # Errors
-    /// [`ConfigError`] for an invalid setting or a thruster model whose thrust range does
-    /// not contain zero.
+    /// [`ConfigError`] for an invalid setting, or [`ConfigError::NoPowerTable`] for the
+    /// `electrical` objective on a robot with a thruster of limits only.
     pub fn new(robot: Robot, run: RunContext, settings: Settings) -> Result<Self, ConfigError> {
         settings.validate(run.dt_s)?;
-        let (min_n, max_n) = (
-            robot.thruster_model(0).min_thrust_n(),
-            robot.thruster_model(0).max_thrust_n(),
-        );
-        if !(min_n <= 0.0 && 0.0 <= max_n) {
-            return Err(ConfigError::ThrustRange { min_n, max_n });
-        }
+        let models = robot.thruster_models();
+        // Only the electrical objective reads power; the others run on limits alone.
+        let power = if settings.objective == Objective::Electrical {
+            let power: Option<Vec<PowerModel>> = models.iter().map(PowerModel::new).collect();
+            power.ok_or_else(|| ConfigError::NoPowerTable {
+                thruster: robot
+                    .thruster_without_table()
+                    .map_or_else(String::new, |i| robot.mounts()[i].name().to_string()),
+            })?
+        } else {
+            Vec::new()
+        };
+        let min_n: Vec<f64> = models.iter().map(ThrusterModel::min_thrust_n).collect();
+        let max_n: Vec<f64> = models.iter().map(ThrusterModel::max_thrust_n).collect();
+        let largest_n = min_n
+            .iter()
+            .chain(&max_n)
+            .fold(0.0, |m: f64, f| m.max(f.abs()));
         let (nj, n) = (robot.joint_count(), robot.thruster_count());
         let alpha: Vec<f64> = robot.joints().iter().map(|j| j.reference_rad).collect();
         let thrust_weights = vec![settings.thrust_weight; n];
         let corrector = Corrector::new(n, &thrust_weights, &settings.wrench_weights);
         let columns: Vec<ColumnDerivatives> = (0..n).map(|i| robot.column(i, &alpha)).collect();
-        let multiplier_limit = settings.multiplier_limit.unwrap_or(2.0 * max_n.max(-min_n));
+        let multiplier_limit = settings.multiplier_limit.unwrap_or(2.0 * largest_n);
         Ok(Self {
             multiplier_limit,
             demand_met: false,
@@ -318,7 +331,7 @@ impl Allocator {
             out: Allocation {
                 alpha_rad: alpha.clone(),
                 forces_n: vec![0.0; n],
-                pwm_us: vec![robot.thruster_model(0).pwm_us(0.0); n],
+                pwm_us: models.iter().map(|m| m.pwm_us(0.0)).collect(),
                 wrench_desired: Vector6::zeros(),
                 wrench_achieved: Vector6::zeros(),
                 residual: Vector6::zeros(),
@@ -335,15 +348,15 @@ impl Allocator {
             dalpha_lo: vec![0.0; nj],
             dalpha_hi: vec![0.0; nj],
             a: vec![0.0; WRENCH * n],
-            pin_lo: vec![min_n; n],
-            pin_hi: vec![max_n; n],
+            pin_lo: min_n.clone(),
+            pin_hi: max_n.clone(),
             corrected: vec![0.0; n],
             candidate: vec![0.0; n],
-            search: BranchAndBound::new(n, robot.thruster_model(0)),
-            power: PowerModel::new(robot.thruster_model(0)),
+            search: BranchAndBound::new(models),
+            power,
             weights: thrust_weights,
-            base_lo: vec![min_n; n],
-            base_hi: vec![max_n; n],
+            base_lo: min_n,
+            base_hi: max_n,
             continuous: vec![0.0; n],
             dead_zone_best: vec![0.0; n],
             switched_off: vec![0.0; n],
@@ -415,10 +428,10 @@ impl Allocator {
         }
         let previous = self.faults.health[i];
         self.faults
-            .set_health(i, health, self.robot.thruster_model(0));
+            .set_health(i, health, self.robot.thruster_model(i));
         if let Err(error) = self.refit() {
             self.faults
-                .set_health(i, previous, self.robot.thruster_model(0));
+                .set_health(i, previous, self.robot.thruster_model(i));
             // The previous faults priced before: the map is restored.
             let _ = self.refit();
             return Err(error);
@@ -873,9 +886,10 @@ impl Allocator {
     /// with `round-to-min` also with them pinned at zero; and no thrust at all. The
     /// cheapest candidate is kept.
     fn dead_zone(&mut self, w: &[f64; WRENCH], status: &mut Status) {
-        let thruster = self.robot.thruster_model(0);
+        let models = self.robot.thruster_models();
         // Without a thrust inside the dead zone, the continuous optimum is the exact one.
-        if self.continuous.iter().all(|&f| thruster.compensate(f) == f) {
+        let kept = |(m, &f): (&ThrusterModel, &f64)| m.compensate(f) == f;
+        if models.iter().zip(&self.continuous).all(kept) {
             self.dead_zone_best.copy_from_slice(&self.continuous);
             return;
         }
@@ -901,9 +915,9 @@ impl Allocator {
             status.iteration_limit_hit |= iteration_limit_hit;
             return;
         }
-        for i in 0..self.continuous.len() {
+        for (i, model) in models.iter().enumerate() {
             let f = self.continuous[i];
-            let commanded = thruster.compensate(f);
+            let commanded = model.compensate(f);
             if commanded != f {
                 self.pin_lo[i] = commanded;
                 self.pin_hi[i] = commanded;
@@ -914,7 +928,8 @@ impl Allocator {
         }
         self.resolve_pinned(w, status);
         std::mem::swap(&mut self.dead_zone_best, &mut self.candidate);
-        if self.robot.thruster_model(0).dead_zone == DeadZone::RoundToMin {
+        let round_to_min = |m: &ThrusterModel| m.dead_zone() == DeadZone::RoundToMin;
+        if self.robot.thruster_models().iter().any(round_to_min) {
             // Rounding every small thrust up can overshoot a small demand by more than the
             // demand itself (seven thrusters at their smallest thrust for a 0.5 N surge), so
             // the same thrusts pinned at zero are tried too; of the candidates, the one with
@@ -977,8 +992,9 @@ impl Allocator {
 
     /// The `pinned` corrector's thrust weights from the power model at `out.forces_n`.
     fn reweight(&mut self) {
-        for (weight, &f) in self.weights.iter_mut().zip(&self.out.forces_n) {
-            *weight = self.power.weight(f).sqrt();
+        let each = self.weights.iter_mut().zip(&self.power);
+        for ((weight, power), &f) in each.zip(&self.out.forces_n) {
+            *weight = power.weight(f).sqrt();
         }
         self.pinned.set_thrust_weights(&self.weights);
     }
@@ -1000,7 +1016,8 @@ impl Allocator {
 
     /// Table power of `forces` (W) plus the wrench error `||W_B (A F - w)||^2`.
     fn electrical_value(&self, forces: &[f64], w: &[f64; WRENCH]) -> f64 {
-        let power = self.robot.thruster_model(0).power_sum_w(forces);
+        // Every thruster has a table: `new` refuses `electrical` otherwise.
+        let power = self.robot.power_sum_w(forces).unwrap_or(f64::INFINITY);
         let made = wrench_made(&self.a, forces);
         let error: f64 = (0..WRENCH)
             .map(|k| (self.settings.wrench_weights[k] * (made[k] - w[k])).powi(2))
@@ -1042,8 +1059,8 @@ impl Allocator {
             self.settings.corrector_max_iterations,
         );
         status.count_corrector(outcome);
-        for f in &mut self.candidate {
-            *f = self.robot.thruster_model(0).compensate(*f);
+        for (f, model) in self.candidate.iter_mut().zip(self.robot.thruster_models()) {
+            *f = model.compensate(*f);
         }
     }
 
@@ -1062,7 +1079,7 @@ impl Allocator {
         for i in 0..self.robot.thruster_count() {
             let col = Vector6::from_column_slice(&self.a[i * WRENCH..(i + 1) * WRENCH]);
             self.corrected[i] = col.dot(&y).clamp(lo[i], hi[i]);
-            self.out.forces_n[i] = self.robot.thruster_model(0).compensate(self.corrected[i]);
+            self.out.forces_n[i] = self.robot.thruster_model(i).compensate(self.corrected[i]);
         }
     }
 
@@ -1094,7 +1111,7 @@ impl Allocator {
         out.alpha_rad.copy_from_slice(&self.alpha);
         let achieved = wrench_made(&self.a, &out.forces_n);
         for (i, &f) in out.forces_n.iter().enumerate() {
-            out.pwm_us[i] = self.robot.thruster_model(0).pwm_us(f);
+            out.pwm_us[i] = self.robot.thruster_model(i).pwm_us(f);
             out.saturated[i] =
                 !faults.out[i] && (f <= faults.thrust_lo[i] || f >= faults.thrust_hi[i]);
         }

@@ -16,13 +16,15 @@ pub enum ConfigError {
         /// What a valid value is.
         reason: &'static str,
     },
-    /// The robot's thruster model gives an empty or inverted thrust range.
-    #[error("the thruster model's thrust range [{min_n}, {max_n}] N does not contain 0 N")]
-    ThrustRange {
-        /// Largest reverse thrust (N).
-        min_n: f64,
-        /// Largest forward thrust (N).
-        max_n: f64,
+    /// The `electrical` objective was asked of a robot with a thruster whose model has no
+    /// bench table, so no power to weigh.
+    #[error(
+        "objective `electrical` needs each thruster's power, but thruster `{thruster}` has \
+         limits only, no bench table (give it a `table`, or use objective `effort`)"
+    )]
+    NoPowerTable {
+        /// The first thruster without a table.
+        thruster: String,
     },
 }
 

@@ -62,12 +62,14 @@ impl Faults {
     /// Every thruster healthy, every joint free.
     pub(crate) fn new(robot: &Robot) -> Self {
         let n = robot.thruster_count();
-        let [lo, hi] = Health::Healthy.thrust_box_n(robot.thruster_model(0));
+        let boxes = robot.thruster_models().iter();
+        let boxes = boxes.map(|m| Health::Healthy.thrust_box_n(m));
+        let (thrust_lo, thrust_hi) = boxes.map(|[lo, hi]| (lo, hi)).unzip();
         Self {
             health: vec![Health::Healthy; n],
             out: vec![false; n],
-            thrust_lo: vec![lo; n],
-            thrust_hi: vec![hi; n],
+            thrust_lo,
+            thrust_hi,
             stuck: vec![None; robot.joint_count()],
             counts: (0, 0),
         }
@@ -84,7 +86,8 @@ impl Faults {
         self.counts = other.counts;
     }
 
-    /// Sets thruster `i`'s health (index and value checked by the caller).
+    /// Sets thruster `i`'s health (index and value checked by the caller); `model` is that
+    /// thruster's own.
     pub(crate) fn set_health(&mut self, i: usize, health: Health, model: &ThrusterModel) {
         let [lo, hi] = health.thrust_box_n(model);
         self.health[i] = health;

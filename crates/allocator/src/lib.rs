@@ -40,7 +40,7 @@
 //! let side = |name, y| Mount::fixed(name, Vector3::new(0.0, y, 0.0), Vector3::x());
 //! let mounts = vec![side("port", -0.2)?, side("starboard", 0.2)?];
 //! let t200 = ThrusterModel::t200_16v(DeadZone::RoundToZero);
-//! let robot = Robot::new("catamaran", vec![], mounts, t200)?;
+//! let robot = Robot::new("catamaran", vec![], mounts, vec![t200; 2])?;
 //! let mut allocator = Allocator::new(robot, RunContext::default(), Settings::default())?;
 //! let surge = Vector6::new(10.0, 0.0, 0.0, 0.0, 0.0, 0.0);
 //! let out = allocator.step(&surge)?;

@@ -1,7 +1,7 @@
 //! The thruster-level cost: the exact dead zone (branch and bound) and the electrical
 //! power model of the `electrical` objective.
 //!
-//! **Dead zone.** A thruster makes either no thrust or at least the table's smallest
+//! **Dead zone.** A thruster makes either no thrust or at least its own smallest
 //! thrust on a side: `F_i in {0} u [f_small+, f_max] u [f_min, f_small-]`. With that set
 //! eq. (15) is a mixed-integer QP. [`BranchAndBound`] solves it exactly: the box relaxation
 //! (`f_min <= F_i <= f_max`) is a lower bound on every allocation below a node; a node
@@ -55,10 +55,11 @@ pub struct SearchOutcome {
 #[derive(Clone, Debug)]
 pub struct BranchAndBound {
     n: usize,
-    /// `[f_small- (< 0), f_small+ (> 0)]` (N).
-    small: [f64; 2],
-    /// Child order: the rounded side first (`round-to-min`) or off first (`round-to-zero`).
-    dead_zone: DeadZone,
+    /// Per thruster, its own `[f_small- (<= 0), f_small+ (>= 0)]` (N).
+    small: Vec<[f64; 2]>,
+    /// Per thruster, the child order: the rounded side first (`round-to-min`) or off first
+    /// (`round-to-zero`).
+    dead_zone: Vec<DeadZone>,
     lo: Vec<f64>,
     hi: Vec<f64>,
     /// Per depth: the thruster branched, its children in order, the next child, and the
@@ -74,12 +75,17 @@ pub struct BranchAndBound {
 }
 
 impl BranchAndBound {
-    /// Buffers for `n` thrusters of the model `thruster`.
-    pub fn new(n: usize, thruster: &ThrusterModel) -> Self {
+    /// Buffers for thrusters of the models `models` (one per thruster, each with its own
+    /// dead zone).
+    pub fn new(models: &[ThrusterModel]) -> Self {
+        let n = models.len();
         Self {
             n,
-            small: thruster.smallest_thrust_n(),
-            dead_zone: thruster.dead_zone,
+            small: models
+                .iter()
+                .map(ThrusterModel::smallest_thrust_n)
+                .collect(),
+            dead_zone: models.iter().map(ThrusterModel::dead_zone).collect(),
             lo: vec![0.0; n],
             hi: vec![0.0; n],
             branched: vec![0; n + 1],
@@ -91,14 +97,15 @@ impl BranchAndBound {
         }
     }
 
-    /// `[lo, hi]` of a branch of a thruster whose box is `[lo, hi]` (each containing 0);
-    /// `None` when that side of the box holds no thrust outside the dead zone (a degraded
-    /// thruster).
-    fn bounds(&self, branch: Branch, [lo, hi]: [f64; 2]) -> Option<[f64; 2]> {
+    /// `[lo, hi]` of a branch of thruster `i` whose box is `[lo, hi]` (each containing 0);
+    /// `None` when that side of the box holds no thrust outside the thruster's dead zone (a
+    /// degraded thruster).
+    fn bounds(&self, i: usize, branch: Branch, [lo, hi]: [f64; 2]) -> Option<[f64; 2]> {
+        let [reverse, forward] = self.small[i];
         match branch {
             Branch::Off => Some([0.0, 0.0]),
-            Branch::Forward => (hi >= self.small[1]).then_some([self.small[1], hi]),
-            Branch::Reverse => (lo <= self.small[0]).then_some([lo, self.small[0]]),
+            Branch::Forward => (hi >= forward).then_some([forward, hi]),
+            Branch::Reverse => (lo <= reverse).then_some([lo, reverse]),
         }
     }
 
@@ -106,7 +113,7 @@ impl BranchAndBound {
     /// the box is not empty (moving `next_child` to it); `None` when none is left.
     fn next_bounds(&mut self, d: usize) -> Option<[f64; 2]> {
         while let Some(&branch) = self.children[d].get(self.next_child[d]) {
-            if let Some(bounds) = self.bounds(branch, self.saved[d]) {
+            if let Some(bounds) = self.bounds(self.branched[d], branch, self.saved[d]) {
                 return Some(bounds);
             }
             self.next_child[d] += 1;
@@ -160,10 +167,11 @@ impl BranchAndBound {
                 // Branch on the thrust inside the dead zone nearest its side's smallest thrust
                 // (on bluerov2-heavy's small demands: 15 % fewer nodes at the 90th
                 // percentile than branching on the one nearest zero).
-                let inside = |f: f64| f != 0.0 && self.small[0] < f && f < self.small[1];
+                let small = &self.small;
+                let inside = |i: usize| x[i] != 0.0 && small[i][0] < x[i] && x[i] < small[i][1];
                 let nearest_edge = (0..n)
-                    .filter(|&i| inside(x[i]))
-                    .map(|i| (i, x[i] / self.small[usize::from(x[i] > 0.0)]))
+                    .filter(|&i| inside(i))
+                    .map(|i| (i, x[i] / small[i][usize::from(x[i] > 0.0)]))
                     .max_by(|p, q| p.1.total_cmp(&q.1));
                 match nearest_edge {
                     None => {
@@ -181,7 +189,7 @@ impl BranchAndBound {
                         } else {
                             Branch::Forward
                         };
-                        self.children[depth] = match self.dead_zone {
+                        self.children[depth] = match self.dead_zone[i] {
                             DeadZone::RoundToMin => [rounded, Branch::Off, other],
                             DeadZone::RoundToZero => [Branch::Off, rounded, other],
                         };
@@ -285,10 +293,10 @@ pub struct PowerModel {
 }
 
 impl PowerModel {
-    /// The envelopes of `thruster`'s bench table.
-    pub fn new(thruster: &ThrusterModel) -> Self {
+    /// The envelopes of `thruster`'s bench table; `None` for a model without a table.
+    pub fn new(thruster: &ThrusterModel) -> Option<Self> {
         let [reverse, forward] = thruster.smallest_thrust_n();
-        let rows = thruster.rows();
+        let rows = thruster.rows()?;
         let side = |sign: f64, smallest: f64| {
             let mut points: Vec<(f64, f64)> = rows
                 .iter()
@@ -300,10 +308,10 @@ impl PowerModel {
             points.dedup_by(|later, earlier| later.0 == earlier.0);
             Envelope::new(points.into_iter())
         };
-        Self {
+        Some(Self {
             sides: [side(-1.0, reverse), side(1.0, forward)],
             smallest: [-reverse, forward],
-        }
+        })
     }
 
     /// `c` (W/N^2) of `c F^2` at the thrust `f` (N): the envelope's slope over `2 |F|`, at
@@ -342,7 +350,7 @@ mod tests {
     #[test]
     fn envelope_is_a_convex_lower_bound() {
         let thruster = karst_thruster();
-        let model = PowerModel::new(&thruster);
+        let model = PowerModel::new(&thruster).expect("karst has a table");
         let [reverse, forward] = thruster.smallest_thrust_n();
         let mut checked = 0;
         for (side, smallest) in [(0, -reverse), (1, forward)] {
@@ -354,7 +362,7 @@ mod tests {
                 .collect();
             assert!(slopes.windows(2).all(|s| s[0] < s[1]), "not convex");
             assert_eq!(env.points[0].0, smallest);
-            for row in thruster.rows() {
+            for row in thruster.rows().expect("karst has a table") {
                 let t = row.thrust_n * if side == 0 { -1.0 } else { 1.0 };
                 if t >= smallest {
                     assert!(env.value(t) <= row.power_w + 1e-9, "above {t} N");
@@ -369,7 +377,7 @@ mod tests {
     #[test]
     fn weights_match_the_envelope_slope() {
         let thruster = karst_thruster();
-        let model = PowerModel::new(&thruster);
+        let model = PowerModel::new(&thruster).expect("karst has a table");
         for f in [-30.0, -4.0, -0.5, 0.0, 0.39, 0.5, 1.0, 4.0, 30.0, 60.0] {
             let c = model.weight(f);
             assert!(c.is_finite() && c >= 0.0, "weight {c} at {f} N");

@@ -76,11 +76,12 @@ proptest! {
         let before = alloc.alpha_rad().to_vec();
         let out = alloc.step(&w).unwrap().clone();
         let (f_min, f_max) = (robot.thruster_model(0).min_thrust_n(), robot.thruster_model(0).max_thrust_n());
-        let [pwm_lo, pwm_hi] = robot.thruster_model(0).pwm_range_us();
+        let [pwm_lo, pwm_hi] = robot.thruster_model(0).pwm_range_us().expect("a table");
         for (i, &f) in out.forces_n.iter().enumerate() {
             prop_assert!(f.is_finite() && f >= f_min && f <= f_max, "thrust {i} = {f}");
             prop_assert_eq!(out.saturated[i], f <= f_min || f >= f_max);
-            prop_assert!(out.pwm_us[i] >= pwm_lo && out.pwm_us[i] <= pwm_hi);
+            let pwm = out.pwm_us[i].expect("karst has tables");
+            prop_assert!(pwm >= pwm_lo && pwm <= pwm_hi);
             // A commanded thrust is one the thruster can produce (dead-zone compensated).
             prop_assert_eq!(robot.thruster_model(0).compensate(f), f);
         }
@@ -379,12 +380,11 @@ proptest! {
         scale in 0.0f64..3.0,
         round_to_min in any::<bool>(),
     ) {
-        let mut model = karst().thruster_model(0).clone();
-        model.dead_zone = if round_to_min {
+        let model = karst().thruster_model(0).clone().with_dead_zone(if round_to_min {
             DeadZone::RoundToMin
         } else {
             DeadZone::RoundToZero
-        };
+        });
         let robot = with_thruster_model(&karst(), model);
         let alpha = angles(&robot, &start);
         let w = Vector6::from(u) * scale;

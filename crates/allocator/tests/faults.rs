@@ -6,8 +6,11 @@
 
 mod common;
 
-use common::{allocator, angles_from_fractions as angles, karst, without_dead_zone, wrench_of};
-use nalgebra::{DMatrix, DVector, Vector6};
+use common::{
+    allocator, angles_from_fractions as angles, karst, reduced_optimum, uniform, without_dead_zone,
+    wrench_of,
+};
+use nalgebra::Vector6;
 use proptest::prelude::*;
 use std::cell::Cell;
 
@@ -43,84 +46,6 @@ fn health() -> impl Strategy<Value = Health> {
         Just(Health::Failed),
         (0.0f64..=1.0).prop_map(|max_fraction| Health::Degraded { max_fraction }),
     ]
-}
-
-/// The minimiser of `||M x - b||^2` within `lo <= x <= hi` by brute force: every
-/// assignment of each variable to free, its lower or its upper bound, the free ones by
-/// least squares (SVD); of the assignments whose free variables land in the box, the
-/// lowest objective. The optimum's own assignment is among them, so this is exact.
-fn box_lsq_brute_force(m: &DMatrix<f64>, b: &DVector<f64>, lo: &[f64], hi: &[f64]) -> Vec<f64> {
-    let n = m.ncols();
-    let mut best = (f64::INFINITY, vec![0.0; n]);
-    for code in 0..3usize.pow(n as u32) {
-        let mut x = DVector::zeros(n);
-        let mut free = Vec::new();
-        let mut c = code;
-        for i in 0..n {
-            match c % 3 {
-                0 => free.push(i),
-                1 => x[i] = lo[i],
-                _ => x[i] = hi[i],
-            }
-            c /= 3;
-        }
-        if !free.is_empty() {
-            let rhs = b - m * &x;
-            let solved = m.select_columns(&free).svd(true, true).solve(&rhs, 1e-14);
-            let Ok(solution) = solved else { continue };
-            for (k, &i) in free.iter().enumerate() {
-                x[i] = solution[k];
-            }
-        }
-        let inside = free
-            .iter()
-            .all(|&i| lo[i] - 1e-12 <= x[i] && x[i] <= hi[i] + 1e-12);
-        let value = (m * &x - b).norm_squared();
-        if inside && value < best.0 {
-            best = (value, x.iter().copied().collect());
-        }
-    }
-    best.1
-}
-
-/// Eq. (15) at `alpha` with the default weights for the thrusters `keep` (the others'
-/// columns removed) within `[lo, hi]`, by brute force: the thrusts of every thruster (0
-/// for those not kept).
-fn reduced_optimum(
-    robot: &Robot,
-    alpha: &[f64],
-    w: &Vector6<f64>,
-    keep: &[bool],
-    lo: &[f64],
-    hi: &[f64],
-) -> Vec<f64> {
-    let settings = Settings::default();
-    let a = robot.configuration_matrix(alpha);
-    let kept: Vec<usize> = (0..keep.len()).filter(|&i| keep[i]).collect();
-    let cols = kept.len();
-    let m = DMatrix::from_fn(6 + cols, cols, |r, c| {
-        if r < 6 {
-            settings.wrench_weights[r] * a[(r, kept[c])]
-        } else if r - 6 == c {
-            settings.thrust_weight
-        } else {
-            0.0
-        }
-    });
-    let b = DVector::from_fn(6 + cols, |r, _| {
-        if r < 6 {
-            settings.wrench_weights[r] * w[r]
-        } else {
-            0.0
-        }
-    });
-    let (klo, khi): (Vec<f64>, Vec<f64>) = kept.iter().map(|&i| (lo[i], hi[i])).unzip();
-    let solution = box_lsq_brute_force(&m, &b, &klo, &khi);
-    let mut forces = vec![0.0; keep.len()];
-    for (c, &i) in kept.iter().enumerate() {
-        forces[i] = solution[c];
-    }
-    forces
 }
 
 /// The largest thrust of the robot's model (N): the scale of the tolerances.
@@ -217,7 +142,8 @@ fn a_faulty_thruster_is_allocated_around() {
                 if mode == Mode::Pinv || out.status.price_capped {
                     continue;
                 }
-                let reference = reduced_optimum(&robot, &out.alpha_rad, w, &keep, &lo, &hi);
+                let reference =
+                    reduced_optimum(&robot, &out.alpha_rad, w, &uniform(&robot), &keep, &lo, &hi);
                 let diff = max_diff(&out.forces_n, &reference);
                 prop_assert!(
                     diff <= 1e-5 * thrust_scale(&robot),
@@ -328,6 +254,7 @@ fn measured_angles_are_allocated_at() {
                 &robot,
                 &alpha,
                 &w,
+                &uniform(&robot),
                 &vec![true; n],
                 &vec![f_min; n],
                 &vec![f_max; n],
@@ -458,10 +385,10 @@ fn after_a_failure_the_supervisor_rechooses_the_configuration() {
     let mut rng = Rng(11);
     let (mut cases, mut within, mut unmet, mut worst, mut stay_worse) = (0, 0, 0, 1.0f64, 0);
     for failed in 0..full.thruster_count() {
-        let mut mounts = full.mounts().to_vec();
+        let (mut mounts, mut models) = (full.mounts().to_vec(), full.thruster_models().to_vec());
         mounts.remove(failed);
-        let (joints, model) = (full.joints().to_vec(), full.thruster_model(0).clone());
-        let reduced = Robot::new(full.name(), joints, mounts, model).unwrap();
+        models.remove(failed);
+        let reduced = Robot::new(full.name(), full.joints().to_vec(), mounts, models).unwrap();
         for _ in 0..6 {
             let demand = random_attainable_demand(&reduced, &mut rng);
             let reference = global_optimum(&reduced, &settings, &demand.w, grid);

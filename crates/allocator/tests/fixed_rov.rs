@@ -24,6 +24,11 @@ const WRENCHES: [[f64; 6]; 4] = [
 ];
 
 fn assert_minimum_norm(robot: Robot) {
+    assert_minimum_norm_with(robot, Settings::default());
+}
+
+/// [`assert_minimum_norm`] with `settings`.
+fn assert_minimum_norm_with(robot: Robot, settings: Settings) {
     let pinv = robot
         .configuration_matrix(&[])
         .pseudo_inverse(1e-12)
@@ -32,7 +37,7 @@ fn assert_minimum_norm(robot: Robot) {
         mode: Mode::Fixed,
         ..RunContext::default()
     };
-    let mut allocator = Allocator::new(robot, fixed, Settings::default()).unwrap();
+    let mut allocator = Allocator::new(robot, fixed, settings).unwrap();
     for w in WRENCHES {
         let w = Vector6::from(w);
         let expected = &pinv * DVector::from_column_slice(w.as_slice());
@@ -65,8 +70,34 @@ fn regression_a_limits_only_thruster_allocates() {
     let model =
         ThrusterModel::new(limits, [1500.0, 1500.0], 1500.0, DeadZone::RoundToZero).unwrap();
     let shipped = common::shipped_robot("bluerov2-heavy");
-    let robot = Robot::new("limits-only", vec![], shipped.mounts().to_vec(), model).unwrap();
+    let models = vec![model; shipped.thruster_count()];
+    let robot = Robot::new("limits-only", vec![], shipped.mounts().to_vec(), models).unwrap();
     assert_minimum_norm(robot);
+}
+
+/// The same vehicle with thrusters known by their limits only (no table, no dead zone):
+/// the allocation is the minimum-norm exact one with either dead-zone search, and no
+/// thruster has a PWM.
+#[test]
+fn a_robot_of_limits_only_allocates_the_minimum_norm_thrusts() {
+    let shipped = common::shipped_robot("bluerov2-heavy");
+    let model = ThrusterModel::limits(-40.0, 40.0).unwrap();
+    let models = vec![model; shipped.thruster_count()];
+    let robot = Robot::new("limits", vec![], shipped.mounts().to_vec(), models).unwrap();
+    assert_minimum_norm(robot.clone());
+    let exact = Settings {
+        dead_zone_search: DeadZoneSearch::Exact,
+        ..Settings::default()
+    };
+    assert_minimum_norm_with(robot.clone(), exact);
+    let mut allocator = Allocator::new(robot, RunContext::default(), Settings::default()).unwrap();
+    let out = allocator.step(&Vector6::from(WRENCHES[0])).unwrap();
+    assert!(
+        out.forces_n.iter().any(|f| f.abs() > 1.0),
+        "{:?}",
+        out.forces_n
+    );
+    assert!(out.pwm_us.iter().all(Option::is_none));
 }
 
 /// Six forward-only thrusters at the centre, one along each of +-x, +-y, +-z: a force is
@@ -98,7 +129,7 @@ fn forward_only_thrusters_in_opposed_pairs() {
         .enumerate()
         .map(|(i, &u)| Mount::fixed(format!("t{i}"), Vector3::zeros(), u).unwrap())
         .collect();
-    let robot = Robot::new("forward-only", vec![], mounts, model).unwrap();
+    let robot = Robot::new("forward-only", vec![], mounts, vec![model; axes.len()]).unwrap();
     for search in [DeadZoneSearch::Candidates, DeadZoneSearch::Exact] {
         let settings = Settings {
             dead_zone_search: search,

@@ -24,11 +24,30 @@ fn wrenches() -> Vec<Vector6<f64>> {
 /// An allocator for `robot` in `mode` after one warm-up step on the first wrench times
 /// `scale`, so that warm-up stays out of the count.
 fn warm_allocator(robot: &rauv_geometry::Robot, mode: Mode, scale: f64) -> Allocator {
+    searching_allocator(
+        robot,
+        mode,
+        rauv_allocator::DeadZoneSearch::default(),
+        scale,
+    )
+}
+
+/// [`warm_allocator`] with the dead-zone search `search`.
+fn searching_allocator(
+    robot: &rauv_geometry::Robot,
+    mode: Mode,
+    search: rauv_allocator::DeadZoneSearch,
+    scale: f64,
+) -> Allocator {
     let run = RunContext {
         mode,
         ..RunContext::default()
     };
-    let mut allocator = Allocator::new(robot.clone(), run, Settings::default()).unwrap();
+    let settings = Settings {
+        dead_zone_search: search,
+        ..Settings::default()
+    };
+    let mut allocator = Allocator::new(robot.clone(), run, settings).unwrap();
     allocator.step(&(wrenches()[0] * scale)).unwrap();
     allocator
 }
@@ -226,6 +245,39 @@ fn fault_states_allocate_nothing() {
             );
             assert_eq!(count, 0, "{label} allocated");
             assert_eq!(out_samples, 180, "{label}: samples with a thruster out");
+        }
+    }
+}
+
+/// A robot whose thrusters have limits only, each its own range and dead zone (karst's
+/// geometry): no step allocates in any mode, with either dead-zone search.
+#[test]
+fn limits_only_thrusters_allocate_nothing() {
+    use rauv_allocator::DeadZoneSearch;
+    use rauv_geometry::{DeadZone, Robot, ThrusterModel};
+    assert!(rauv_testkit::counter_works());
+    let karst = common::karst();
+    let models = (0..karst.thruster_count())
+        .map(|i| {
+            let rounding = [DeadZone::RoundToMin, DeadZone::RoundToZero][i % 2];
+            let (min, max) = (-30.0 - i as f64, 35.0 + 2.0 * i as f64);
+            ThrusterModel::limits_with_dead_zone(min, max, [-0.5, 0.4], rounding).unwrap()
+        })
+        .collect();
+    let (joints, mounts) = (karst.joints().to_vec(), karst.mounts().to_vec());
+    let robot = Robot::new("karst-limits", joints, mounts, models).unwrap();
+    for search in [DeadZoneSearch::Candidates, DeadZoneSearch::Exact] {
+        for mode in Mode::ALL {
+            let mut allocator = searching_allocator(&robot, mode, search, 1.0);
+            let ws = wrenches();
+            let (count, ()) = rauv_testkit::allocations_during(|| {
+                for k in 0..60 {
+                    let w = ws[(k / 10) % ws.len()] * (1.0 + 0.01 * (k as f64).sin());
+                    let out = allocator.step(&w).unwrap();
+                    std::hint::black_box(out.pwm_us[0]);
+                }
+            });
+            assert_eq!(count, 0, "mode {mode}, {search} allocated");
         }
     }
 }

@@ -86,8 +86,8 @@ fn a_travel_arrives_whatever_the_joint_limits() {
         max_rad: 95f64.to_radians(),
         ..joint.clone()
     });
-    let (mounts, model) = (robot.mounts().to_vec(), robot.thruster_model(0).clone());
-    let robot = Robot::new(robot.name(), joints.collect(), mounts, model).unwrap();
+    let (mounts, models) = (robot.mounts().to_vec(), robot.thruster_models().to_vec());
+    let robot = Robot::new(robot.name(), joints.collect(), mounts, models).unwrap();
     let (_, travelling) = settle_after(&robot, &[]);
     assert!(!travelling, "still travelling after {HOLD_SAMPLES} samples");
 }

@@ -237,6 +237,7 @@ fn envelope(robot: &Robot, sign: f64) -> Vec<(f64, f64)> {
     let mut points: Vec<(f64, f64)> = robot
         .thruster_model(0)
         .rows()
+        .expect("karst has a table")
         .iter()
         .filter(|r| sign * r.thrust_n >= smallest)
         .map(|r| (sign * r.thrust_n, r.power_w))
@@ -361,7 +362,7 @@ fn electrical_minimum(robot: &Robot, alpha: &[f64], w: &Vector6<f64>) -> (f64, f
             .iter()
             .map(|&f| if f.abs() < 1e-9 { 0.0 } else { f })
             .collect();
-        let table_power = robot.thruster_model(0).power_sum_w(&f);
+        let table_power = robot.power_sum_w(&f).expect("tables");
         lower = lower.min(env_power);
         upper = upper.min(table_power);
     }
@@ -394,8 +395,8 @@ fn electrical_gaps(demands: usize, seed: u64) -> Vec<f64> {
             continue; // not attainable with the dead zone
         }
         assert!(electrical.residual_norm() <= 1e-4, "{w:?} not met");
-        let electrical_power = robot.thruster_model(0).power_sum_w(&electrical.forces_n);
-        let effort_power = robot.thruster_model(0).power_sum_w(&effort.forces_n);
+        let electrical_power = robot.power_sum_w(&electrical.forces_n).expect("tables");
+        let effort_power = robot.power_sum_w(&effort.forces_n).expect("tables");
         // Both also pay the wrench error W_B^2 |A F - w|^2 (about 1e-8 at W_B = 1e5), which
         // the electrical objective may trade for microwatts.
         assert!(

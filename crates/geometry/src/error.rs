@@ -97,6 +97,25 @@ pub enum GeometryError {
         /// The name.
         name: String,
     },
+    /// A thruster model key of a robot file is missing, out of place or out of range.
+    #[error("{section}: `{key}`: {reason}")]
+    ModelKey {
+        /// `thruster_model` or `thruster `NAME``.
+        section: String,
+        /// The key.
+        key: String,
+        /// What is wrong.
+        reason: String,
+    },
+    /// [`crate::Robot::new`] was given a number of thruster models other than one per
+    /// thruster.
+    #[error("{models} thruster models for {thrusters} thrusters: give one per thruster")]
+    ModelCount {
+        /// Thrusters (mounts) given.
+        thrusters: usize,
+        /// Models given.
+        models: usize,
+    },
     /// The robot has no thrusters.
     #[error("the robot has no thrusters")]
     NoThrusters,
@@ -139,6 +158,30 @@ pub enum GeometryError {
 #[derive(Debug, thiserror::Error, Clone, PartialEq)]
 #[non_exhaustive]
 pub enum ThrusterError {
+    /// Thrust limits given directly are non-finite, misordered or both zero.
+    #[error("thrust range [{min_n}, {max_n}] N must be finite with min <= 0 <= max and min < max")]
+    ThrustRange {
+        /// Lower limit given (N).
+        min_n: f64,
+        /// Upper limit given (N).
+        max_n: f64,
+    },
+    /// A dead zone given directly is not inside its thrust range around zero.
+    #[error(
+        "dead zone [{reverse_n}, {forward_n}] N must be finite with min < reverse <= 0 <= \
+         forward < max on a side with thrust (0 on a side without), for the thrust range \
+         [{min_n}, {max_n}] N"
+    )]
+    DeadZoneRange {
+        /// Smallest reverse thrust given (N).
+        reverse_n: f64,
+        /// Smallest forward thrust given (N).
+        forward_n: f64,
+        /// Lower thrust limit (N).
+        min_n: f64,
+        /// Upper thrust limit (N).
+        max_n: f64,
+    },
     /// The CSV text has no header line.
     #[error("the table is empty")]
     Empty,

@@ -24,7 +24,7 @@
 //! let turning = Mount::on_joint("turning", 0, origin, Vector3::z(), starboard, Vector3::x())?;
 //! let down = Mount::fixed("down", origin, Vector3::z())?;
 //! let t200 = ThrusterModel::t200_16v(DeadZone::RoundToZero);
-//! let robot = Robot::new("demo", vec![yaw], vec![turning, down], t200)?;
+//! let robot = Robot::new("demo", vec![yaw], vec![turning, down], vec![t200; 2])?;
 //!
 //! // Turned 90 deg about z, the turning thruster sits 1 m aft, r = (-1, 0, 0), and pushes
 //! // to starboard, u = (0, 1, 0): column (u ; r x u) = (0, 1, 0 ; 0, 0, -1).

@@ -85,7 +85,7 @@ impl ModularSpec {
             })
             .collect::<Result<_, _>>()?;
         let name = format!("modular-{n}x{}", self.joints);
-        Robot::new(name, joints, mounts, thruster)
+        Robot::new(name, joints, mounts, vec![thruster; n])
     }
 }
 

@@ -6,7 +6,7 @@ use nalgebra::{DMatrix, Quaternion, Unit, UnitQuaternion, Vector3, Vector6};
 use serde::{Deserialize, Serialize};
 
 use crate::error::GeometryError;
-use crate::thruster::{ThrusterModel, ThrusterModelFile};
+use crate::thruster::{DeadZone, ThrusterModel, ThrusterModelFile};
 use crate::toml_text::parse_toml;
 
 /// A revolute joint whose angle moves one or more thrusters.
@@ -72,7 +72,7 @@ pub struct ColumnDerivatives {
     pub second: Vector6<f64>,
 }
 
-/// A vehicle: joints, thruster mounts and the thruster model they all share. Built by
+/// A vehicle: joints, thruster mounts and each thruster's model. Built by
 /// [`Robot::new`] or read from a file, and checked there; its parts are read through
 /// accessors, so a robot cannot be changed into one that was never checked.
 #[derive(Clone, Debug)]
@@ -80,7 +80,8 @@ pub struct Robot {
     name: String,
     joints: Vec<Joint>,
     mounts: Vec<Mount>,
-    thruster: ThrusterModel,
+    /// One per mount.
+    models: Vec<ThrusterModel>,
 }
 
 /// Pose of one thruster at a given angle.
@@ -260,13 +261,20 @@ fn bad_vector(thruster: &str, key: &str) -> GeometryError {
 }
 
 impl Robot {
-    /// Builds and checks a robot from its parts.
+    /// Builds and checks a robot from its parts: `models[i]` is thruster `i`'s model (give
+    /// `vec![model; mounts.len()]` for thrusters all alike).
     pub fn new(
         name: impl Into<String>,
         joints: Vec<Joint>,
         mounts: Vec<Mount>,
-        thruster: ThrusterModel,
+        models: Vec<ThrusterModel>,
     ) -> Result<Self, GeometryError> {
+        if models.len() != mounts.len() {
+            return Err(GeometryError::ModelCount {
+                thrusters: mounts.len(),
+                models: models.len(),
+            });
+        }
         for joint in &joints {
             joint.check()?;
         }
@@ -313,12 +321,12 @@ impl Robot {
             name: name.into(),
             joints,
             mounts,
-            thruster,
+            models,
         })
     }
 
-    /// Reads a robot file (TOML, see `scenarios/robots/karst.toml`). The thruster table path
-    /// in it is relative to the robot file.
+    /// Reads a robot file (TOML, see `scenarios/robots/karst.toml` and `docs/robot.md`). The
+    /// thruster table path in it is relative to the robot file.
     pub fn from_file(path: impl AsRef<Path>) -> Result<Self, GeometryError> {
         let path = path.as_ref();
         let text = crate::read_text_file(path).map_err(|message| GeometryError::Io {
@@ -353,13 +361,34 @@ impl Robot {
         &self.mounts
     }
 
-    /// Thrust, PWM and power of thruster `i`.
+    /// Thrust limits and dead zone (and with a table PWM and power) of thruster `i`.
     ///
     /// # Panics
     /// If `i` is out of range.
     pub fn thruster_model(&self, i: usize) -> &ThrusterModel {
-        assert!(i < self.mounts.len(), "thruster index out of range");
-        &self.thruster
+        &self.models[i]
+    }
+
+    /// Every thruster's model, in the order of the columns of A.
+    pub fn thruster_models(&self) -> &[ThrusterModel] {
+        &self.models
+    }
+
+    /// The first thruster whose model has no bench table (so no PWM or power); `None` when
+    /// every thruster has one.
+    pub fn thruster_without_table(&self) -> Option<usize> {
+        self.models.iter().position(|m| !m.has_table())
+    }
+
+    /// Summed electrical power (W) of the thrusters at `thrusts_n` (N, one per thruster),
+    /// each by its own [`ThrusterModel::power_w`]; `None` if a thruster has no table.
+    /// Allocates nothing.
+    pub fn power_sum_w(&self, thrusts_n: &[f64]) -> Option<f64> {
+        self.models
+            .iter()
+            .zip(thrusts_n)
+            .map(|(m, &t)| m.power_w(t))
+            .sum()
     }
 
     /// Number of thrusters (columns of A).
@@ -531,7 +560,8 @@ struct RobotFile {
     #[serde(default)]
     joints: Vec<JointFile>,
     thrusters: Vec<MountFile>,
-    thruster_model: ThrusterModelFile,
+    /// The default model of every thruster without its own `thrust_range_n`.
+    thruster_model: Option<ThrusterModelFile>,
 }
 
 #[derive(Debug, Deserialize, Serialize)]
@@ -553,6 +583,10 @@ struct MountFile {
     hinge_axis: Option<[f64; 3]>,
     position_m: [f64; 3],
     direction: [f64; 3],
+    /// This thruster's own limits, instead of the `[thruster_model]`.
+    thrust_range_n: Option<[f64; 2]>,
+    dead_zone_n: Option<[f64; 2]>,
+    dead_zone: Option<DeadZone>,
 }
 
 /// The first name that occurs twice.
@@ -619,8 +653,18 @@ impl RobotFile {
                 name: name.into(),
             });
         }
+        let default = match &self.thruster_model {
+            None => None,
+            Some(file) => Some(file.load(base_dir)?.map_err(|e| GeometryError::ModelKey {
+                section: "thruster_model".into(),
+                key: e.key.into(),
+                reason: e.reason,
+            })?),
+        };
         let mut mounts = Vec::with_capacity(self.thrusters.len());
+        let mut models = Vec::with_capacity(self.thrusters.len());
         for t in self.thrusters {
+            models.push(own_model(&t, default.as_ref(), base_dir)?);
             let (position, direction) = (Vector3::from(t.position_m), Vector3::from(t.direction));
             let mount = match t.joint {
                 None => {
@@ -654,8 +698,39 @@ impl RobotFile {
             };
             mounts.push(mount);
         }
-        let thruster = self.thruster_model.load(base_dir)?;
-        Robot::new(self.name, joints, mounts, thruster)
+        Robot::new(self.name, joints, mounts, models)
+    }
+}
+
+/// The model of the thruster `t`: its own limits if it gives `thrust_range_n`, else the
+/// robot file's `[thruster_model]`.
+fn own_model(
+    t: &MountFile,
+    default: Option<&ThrusterModel>,
+    base_dir: &Path,
+) -> Result<ThrusterModel, GeometryError> {
+    let own = ThrusterModelFile {
+        thrust_range_n: t.thrust_range_n,
+        dead_zone_n: t.dead_zone_n,
+        dead_zone: t.dead_zone,
+        ..ThrusterModelFile::default()
+    };
+    let key_error = |key: &str, reason: String| GeometryError::ModelKey {
+        section: format!("thruster `{}`", t.name),
+        key: key.into(),
+        reason,
+    };
+    match (own.is_empty(), default) {
+        (true, Some(model)) => Ok(model.clone()),
+        (true, None) => Err(key_error(
+            "thrust_range_n",
+            "missing: the file has no [thruster_model] for it".into(),
+        )),
+        (false, _) if t.thrust_range_n.is_none() => Err(key_error(
+            "thrust_range_n",
+            "missing: a thruster's own dead zone goes with its own thrust range".into(),
+        )),
+        (false, _) => own.load(base_dir)?.map_err(|e| key_error(e.key, e.reason)),
     }
 }
 

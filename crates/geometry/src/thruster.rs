@@ -1,4 +1,10 @@
-//! Thruster model from a bench table: thrust(PWM), its monotone inverse, dead zone, power.
+//! Thruster models: thrust limits and a dead zone, from a bench table or given directly.
+//!
+//! A [`ThrusterModel`] is either a bench table (thrust(PWM), its monotone inverse, dead zone
+//! and power, [`ThrusterModel::new`]) or plain limits with an optional dead zone
+//! ([`ThrusterModel::limits`], [`ThrusterModel::limits_with_dead_zone`]) for a vehicle
+//! without bench data. Both give the limits, the dead zone and its compensation that the
+//! allocator uses; PWM and power exist only with a table (`None` without).
 //!
 //! The table gives thrust and electrical power at PWM steps. Between rows we interpolate
 //! linearly. The ESC's dead band gives no thrust; the inverse maps each side of the dead band
@@ -46,47 +52,170 @@ pub struct TableRow {
     pub power_w: f64,
 }
 
-/// The thruster model section of a robot file.
-#[derive(Clone, Debug, Deserialize, Serialize)]
+/// The thruster model section of a robot file, and a thruster's own limits in its
+/// `[[thrusters]]` entry: a bench table (`table`, `dead_band_us`, `neutral_us`, `dead_zone`)
+/// or limits (`thrust_range_n`, optionally `dead_zone_n` with `dead_zone`).
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
-pub struct ThrusterModelFile {
+pub(crate) struct ThrusterModelFile {
     /// CSV bench table, relative to the robot file; columns `pwm_us`, `force_kgf`, `power_w`.
-    pub table: PathBuf,
-    /// ESC dead band, [low, high] (us): no thrust inside.
-    pub dead_band_us: [f64; 2],
-    /// PWM commanded for zero thrust (us).
-    pub neutral_us: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub(crate) table: Option<PathBuf>,
+    /// ESC dead band, [low, high] (us): no thrust inside (table form).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub(crate) dead_band_us: Option<[f64; 2]>,
+    /// PWM commanded for zero thrust (us) (table form).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub(crate) neutral_us: Option<f64>,
+    /// [min, max] thrust (N) (limits form).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub(crate) thrust_range_n: Option<[f64; 2]>,
+    /// Smallest producible thrust [reverse, forward] (N) (limits form).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub(crate) dead_zone_n: Option<[f64; 2]>,
     /// Dead-zone compensation for very small thrusts.
-    pub dead_zone: DeadZone,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub(crate) dead_zone: Option<DeadZone>,
 }
 
-/// A thruster's thrust, PWM and power relation, from a bench table.
+/// A thruster model key of a robot file that is missing, out of place or out of range.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub(crate) struct ModelKeyError {
+    pub(crate) key: &'static str,
+    pub(crate) reason: String,
+}
+
+fn key_error(key: &'static str, reason: impl Into<String>) -> ModelKeyError {
+    ModelKeyError {
+        key,
+        reason: reason.into(),
+    }
+}
+
+/// A thruster's thrust limits and dead zone, and with a bench table its PWM and power.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ThrusterModel {
+    /// Thrust limits (N): [reverse (<= 0), forward (>= 0)].
+    range_n: [f64; 2],
+    /// Smallest producible thrust on each side (N): [reverse (<= 0), forward (>= 0)].
+    smallest_n: [f64; 2],
+    /// Dead-zone compensation used by [`ThrusterModel::compensate`].
+    dead_zone: DeadZone,
+    /// The bench table, for PWM and power; `None` for a model of limits only.
+    table: Option<BenchTable>,
+}
+
+/// A bench table with the dead band it was measured with.
+#[derive(Clone, Debug, PartialEq)]
+struct BenchTable {
     rows: Vec<TableRow>,
     dead_band_us: [f64; 2],
     neutral_us: f64,
-    /// Dead-zone compensation used by [`ThrusterModel::compensate`].
-    pub dead_zone: DeadZone,
     /// Index of the last reverse row with non-zero thrust; `None` for a forward-only thruster.
     last_reverse: Option<usize>,
     /// Index of the first forward row with non-zero thrust; `None` for a reverse-only thruster.
     first_forward: Option<usize>,
-    /// Smallest producible thrust on each side (N): [reverse (<= 0), forward (>= 0)].
-    smallest_n: [f64; 2],
 }
 
 impl ThrusterModelFile {
-    /// Reads the table this section names, relative to `base_dir`.
-    pub fn load(&self, base_dir: &Path) -> Result<ThrusterModel, GeometryError> {
-        // The robot file's own keys first, so that their errors name that file, not the table.
-        check_dead_band(self.dead_band_us, self.neutral_us).map_err(|reason| {
-            GeometryError::Parse {
-                path: PathBuf::new(),
-                message: format!("thruster_model.{reason}"),
+    /// Whether any key is given (an entry of `[[thrusters]]` without one uses the default).
+    pub(crate) fn is_empty(&self) -> bool {
+        self.table.is_none()
+            && self.dead_band_us.is_none()
+            && self.neutral_us.is_none()
+            && self.thrust_range_n.is_none()
+            && self.dead_zone_n.is_none()
+            && self.dead_zone.is_none()
+    }
+
+    /// The model these keys give, a table read relative to `base_dir` (`Ok(Err(..))` for a
+    /// key error, which the caller names by section; `Err` for the table's own errors).
+    pub(crate) fn load(
+        &self,
+        base_dir: &Path,
+    ) -> Result<Result<ThrusterModel, ModelKeyError>, GeometryError> {
+        match (&self.table, self.thrust_range_n) {
+            (Some(_), Some(_)) => Ok(Err(key_error(
+                "thrust_range_n",
+                "give either `table` (a bench table) or `thrust_range_n` (limits), not both",
+            ))),
+            (None, None) => Ok(Err(key_error(
+                "thrust_range_n",
+                "missing: give `thrust_range_n` (limits) or `table` (a bench table)",
+            ))),
+            (None, Some(range)) => Ok(self.limits(range)),
+            (Some(table), None) => self.table(table, base_dir),
+        }
+    }
+
+    /// The limits form: no table keys; `dead_zone_n` and `dead_zone` together or not at all.
+    fn limits(&self, [min, max]: [f64; 2]) -> Result<ThrusterModel, ModelKeyError> {
+        for (key, given) in [
+            ("dead_band_us", self.dead_band_us.is_some()),
+            ("neutral_us", self.neutral_us.is_some()),
+        ] {
+            if given {
+                return Err(key_error(
+                    key,
+                    "belongs to a bench table, not to `thrust_range_n`",
+                ));
             }
-        })?;
-        let path = base_dir.join(&self.table);
+        }
+        let model = match (self.dead_zone_n, self.dead_zone) {
+            (None, None) => ThrusterModel::limits(min, max),
+            (Some(smallest), Some(rounding)) => {
+                ThrusterModel::limits_with_dead_zone(min, max, smallest, rounding)
+            }
+            (Some(_), None) => {
+                return Err(key_error("dead_zone", "missing: `dead_zone_n` needs it"))
+            }
+            (None, Some(_)) => {
+                return Err(key_error(
+                    "dead_zone_n",
+                    "missing: `dead_zone` rounds the thrusts inside `dead_zone_n`",
+                ))
+            }
+        };
+        model.map_err(|e| {
+            let key = match e {
+                ThrusterError::DeadZoneRange { .. } => "dead_zone_n",
+                _ => "thrust_range_n",
+            };
+            key_error(key, e.to_string())
+        })
+    }
+
+    /// The table form: every table key, none of the limits form's.
+    fn table(
+        &self,
+        table: &Path,
+        base_dir: &Path,
+    ) -> Result<Result<ThrusterModel, ModelKeyError>, GeometryError> {
+        if self.dead_zone_n.is_some() {
+            return Ok(Err(key_error(
+                "dead_zone_n",
+                "a bench table gives its own dead zone; `dead_zone_n` goes with `thrust_range_n`",
+            )));
+        }
+        let missing = |key| Ok(Err(key_error(key, "missing (needed with `table`)")));
+        let Some(dead_band_us) = self.dead_band_us else {
+            return missing("dead_band_us");
+        };
+        let Some(neutral_us) = self.neutral_us else {
+            return missing("neutral_us");
+        };
+        let Some(dead_zone) = self.dead_zone else {
+            return missing("dead_zone");
+        };
+        // The robot file's own keys first, so that their errors name that file, not the table.
+        if let Err(reason) = check_dead_band(dead_band_us, neutral_us) {
+            let key = match reason {
+                ThrusterError::Neutral { .. } => "neutral_us",
+                _ => "dead_band_us",
+            };
+            return Ok(Err(key_error(key, reason.to_string())));
+        }
+        let path = base_dir.join(table);
         let text = crate::read_text_file(&path).map_err(|message| GeometryError::Io {
             path: path.clone(),
             message,
@@ -96,7 +225,9 @@ impl ThrusterModelFile {
             reason,
         };
         let rows = parse_table(&text).map_err(table)?;
-        ThrusterModel::new(rows, self.dead_band_us, self.neutral_us, self.dead_zone).map_err(table)
+        ThrusterModel::new(rows, dead_band_us, neutral_us, dead_zone)
+            .map(Ok)
+            .map_err(table)
     }
 }
 
@@ -276,36 +407,121 @@ impl ThrusterModel {
                 smallest_on_side(&rows, k, k.wrapping_sub(1), high).max(0.0)
             }),
         ];
+        let range_n = [
+            rows[0].thrust_n.min(0.0),
+            rows[rows.len() - 1].thrust_n.max(0.0),
+        ];
         Ok(Self {
-            rows,
-            dead_band_us,
-            neutral_us,
-            dead_zone,
-            last_reverse,
-            first_forward,
+            range_n,
             smallest_n,
+            dead_zone,
+            table: Some(BenchTable {
+                rows,
+                dead_band_us,
+                neutral_us,
+                last_reverse,
+                first_forward,
+            }),
         })
     }
 
-    /// Largest forward thrust (N): the table's last row (zero for a reverse-only thruster).
+    /// A thruster known by its limits only (N): `min_thrust_n <= 0 <= max_thrust_n`, not both
+    /// zero, and no dead zone (every thrust in the range is producible). No PWM or power.
+    ///
+    /// # Errors
+    /// [`ThrusterError::ThrustRange`] for a non-finite or misordered range.
+    pub fn limits(min_thrust_n: f64, max_thrust_n: f64) -> Result<Self, ThrusterError> {
+        Self::limits_with_dead_zone(
+            min_thrust_n,
+            max_thrust_n,
+            [0.0, 0.0],
+            DeadZone::RoundToZero,
+        )
+    }
+
+    /// [`ThrusterModel::limits`] with a dead zone: `smallest_n = [reverse, forward]` (N) are
+    /// the smallest producible thrusts on each side, `min_thrust_n < reverse <= 0 <= forward
+    /// < max_thrust_n` on a side with thrust (zero on a side without), and `dead_zone` says
+    /// what [`ThrusterModel::compensate`] does with a thrust between them.
+    ///
+    /// # Errors
+    /// [`ThrusterError::ThrustRange`] as [`ThrusterModel::limits`];
+    /// [`ThrusterError::DeadZoneRange`] for a dead zone that is not inside the range.
+    pub fn limits_with_dead_zone(
+        min_thrust_n: f64,
+        max_thrust_n: f64,
+        smallest_n: [f64; 2],
+        dead_zone: DeadZone,
+    ) -> Result<Self, ThrusterError> {
+        let (min, max) = (min_thrust_n, max_thrust_n);
+        // (Written so that NaN fails too.)
+        if !(min.is_finite() && max.is_finite() && min <= 0.0 && 0.0 <= max && min < max) {
+            return Err(ThrusterError::ThrustRange {
+                min_n: min,
+                max_n: max,
+            });
+        }
+        let [reverse, forward] = smallest_n;
+        // Strictly inside a side with thrust: a dead zone reaching the limit would leave that
+        // side no producible thrust but the limit itself.
+        let side_ok = |small: f64, limit: f64| {
+            small.is_finite()
+                && small.abs() <= limit.abs()
+                && (small == 0.0 || small.abs() < limit.abs())
+        };
+        if !(reverse <= 0.0 && forward >= 0.0 && side_ok(reverse, min) && side_ok(forward, max)) {
+            return Err(ThrusterError::DeadZoneRange {
+                reverse_n: reverse,
+                forward_n: forward,
+                min_n: min,
+                max_n: max,
+            });
+        }
+        Ok(Self {
+            range_n: [min, max],
+            // -0.0 reads as 0 everywhere, but a negative zero would print as "-0".
+            smallest_n: [reverse + 0.0, forward + 0.0],
+            dead_zone,
+            table: None,
+        })
+    }
+
+    /// The same model with the other rounding of its dead zone.
+    pub fn with_dead_zone(self, dead_zone: DeadZone) -> Self {
+        Self { dead_zone, ..self }
+    }
+
+    /// What [`ThrusterModel::compensate`] does with a thrust inside the dead zone.
+    pub fn dead_zone(&self) -> DeadZone {
+        self.dead_zone
+    }
+
+    /// Whether the model has a bench table (and so PWM and power).
+    pub fn has_table(&self) -> bool {
+        self.table.is_some()
+    }
+
+    /// Largest forward thrust (N): the table's last row, or the limit given (zero for a
+    /// reverse-only thruster).
     pub fn max_thrust_n(&self) -> f64 {
-        self.rows[self.rows.len() - 1].thrust_n.max(0.0)
+        self.range_n[1]
     }
 
-    /// Largest reverse thrust (N, negative): the table's first row (zero for a forward-only
-    /// thruster).
+    /// Largest reverse thrust (N, negative): the table's first row, or the limit given (zero
+    /// for a forward-only thruster).
     pub fn min_thrust_n(&self) -> f64 {
-        self.rows[0].thrust_n.min(0.0)
+        self.range_n[0]
     }
 
-    /// Lowest and highest PWM of the table (us): the saturation range.
-    pub fn pwm_range_us(&self) -> [f64; 2] {
-        [self.rows[0].pwm_us, self.rows[self.rows.len() - 1].pwm_us]
+    /// Lowest and highest PWM of the table (us): the saturation range; `None` without a table.
+    pub fn pwm_range_us(&self) -> Option<[f64; 2]> {
+        let rows = &self.table.as_ref()?.rows;
+        Some([rows[0].pwm_us, rows[rows.len() - 1].pwm_us])
     }
 
-    /// The bench table's rows, sorted by PWM (SI units).
-    pub fn rows(&self) -> &[TableRow] {
-        &self.rows
+    /// The bench table's rows, sorted by PWM (SI units); `None` without a table.
+    pub fn rows(&self) -> Option<&[TableRow]> {
+        self.table.as_ref().map(|t| t.rows.as_slice())
     }
 
     /// Smallest producible thrust magnitude on each side (N): [reverse (<= 0), forward (>= 0)].
@@ -320,37 +536,23 @@ impl ThrusterModel {
         self.smallest_n
     }
 
-    /// The tabulated rows with non-zero thrust of the same sign as `thrust_n` (sorted by
-    /// increasing thrust); empty if the thruster has no thrust of that sign.
-    fn side(&self, thrust_n: f64) -> &[TableRow] {
-        match (thrust_n > 0.0, self.first_forward, self.last_reverse) {
-            (true, Some(k), _) => &self.rows[k..],
-            (false, _, Some(k)) => &self.rows[..=k],
-            _ => &[],
-        }
-    }
-
-    /// [`ThrusterModel::side`] with the row next to it towards the dead band, through which
-    /// the table interpolates thrusts below the side's first tabulated one.
-    fn side_to_dead_band(&self, thrust_n: f64) -> &[TableRow] {
-        match (thrust_n > 0.0, self.first_forward, self.last_reverse) {
-            (true, Some(k), _) => &self.rows[k.saturating_sub(1)..],
-            (false, _, Some(k)) => &self.rows[..(k + 2).min(self.rows.len())],
-            _ => &[],
-        }
-    }
-
     /// Thrust (N) at a pulse width (us); zero inside the dead band, saturated outside the table;
-    /// NaN for NaN.
-    pub fn thrust_n(&self, pwm_us: f64) -> f64 {
-        let [low, high] = self.dead_band_us;
+    /// NaN for NaN; `None` without a table.
+    pub fn thrust_n(&self, pwm_us: f64) -> Option<f64> {
+        let table = self.table.as_ref()?;
+        let [low, high] = table.dead_band_us;
         if (low..=high).contains(&pwm_us) {
-            return 0.0;
+            return Some(0.0);
         }
-        interpolate(&self.rows, pwm_us, |r| r.pwm_us, |r| r.thrust_n)
+        Some(interpolate(
+            &table.rows,
+            pwm_us,
+            |r| r.pwm_us,
+            |r| r.thrust_n,
+        ))
     }
 
-    /// The thrust actually commanded for a demanded thrust: clamped to the table's range and
+    /// The thrust actually commanded for a demanded thrust: clamped to the range and
     /// with the dead-zone compensation applied to thrusts too small to produce; NaN for NaN.
     pub fn compensate(&self, thrust_n: f64) -> f64 {
         let [reverse, forward] = self.smallest_thrust_n();
@@ -366,39 +568,58 @@ impl ThrusterModel {
     }
 
     /// PWM (us) for a thrust (N): the inverse of [`ThrusterModel::thrust_n`] on each side of
-    /// the dead band, after [`ThrusterModel::compensate`]; the neutral PWM for zero; NaN for NaN.
-    pub fn pwm_us(&self, thrust_n: f64) -> f64 {
+    /// the dead band, after [`ThrusterModel::compensate`]; the neutral PWM for zero; NaN for NaN;
+    /// `None` without a table.
+    pub fn pwm_us(&self, thrust_n: f64) -> Option<f64> {
+        let table = self.table.as_ref()?;
         let t = self.compensate(thrust_n);
-        if t.is_nan() {
+        Some(if t.is_nan() {
             t
         } else if t != 0.0 {
-            interpolate(self.side_to_dead_band(t), t, |r| r.thrust_n, |r| r.pwm_us)
+            interpolate(table.side_to_dead_band(t), t, |r| r.thrust_n, |r| r.pwm_us)
         } else {
-            self.neutral_us
-        }
-    }
-
-    /// Summed electrical power (W) of several thrusters at the thrusts `thrusts_n` (N), each
-    /// by [`ThrusterModel::power_w`].
-    pub fn power_sum_w(&self, thrusts_n: &[f64]) -> f64 {
-        thrusts_n.iter().map(|&t| self.power_w(t)).sum()
+            table.neutral_us
+        })
     }
 
     /// Electrical power (W) drawn at a thrust (N), interpolated in the table on the thrust's
     /// side; between zero and the smallest tabulated thrust it rises linearly from 0 W; NaN for
-    /// NaN.
-    pub fn power_w(&self, thrust_n: f64) -> f64 {
+    /// NaN; `None` without a table.
+    pub fn power_w(&self, thrust_n: f64) -> Option<f64> {
+        let table = self.table.as_ref()?;
         let t = thrust_n.clamp(self.min_thrust_n(), self.max_thrust_n());
-        let side = self.side(t);
+        let side = table.side(t);
         // Nearest the dead band: the first forward row, the last reverse one.
         let nearest = if t > 0.0 { side.first() } else { side.last() };
-        match nearest {
+        Some(match nearest {
             None => 0.0 * t,
             Some(row) if t.abs() < row.thrust_n.abs() => {
                 // Below the table: linear from 0 W at zero thrust.
                 row.power_w * t / row.thrust_n
             }
             Some(_) => interpolate(side, t, |r| r.thrust_n, |r| r.power_w),
+        })
+    }
+}
+
+impl BenchTable {
+    /// The tabulated rows with non-zero thrust of the same sign as `thrust_n` (sorted by
+    /// increasing thrust); empty if the thruster has no thrust of that sign.
+    fn side(&self, thrust_n: f64) -> &[TableRow] {
+        match (thrust_n > 0.0, self.first_forward, self.last_reverse) {
+            (true, Some(k), _) => &self.rows[k..],
+            (false, _, Some(k)) => &self.rows[..=k],
+            _ => &[],
+        }
+    }
+
+    /// [`BenchTable::side`] with the row next to it towards the dead band, through which
+    /// the table interpolates thrusts below the side's first tabulated one.
+    fn side_to_dead_band(&self, thrust_n: f64) -> &[TableRow] {
+        match (thrust_n > 0.0, self.first_forward, self.last_reverse) {
+            (true, Some(k), _) => &self.rows[k.saturating_sub(1)..],
+            (false, _, Some(k)) => &self.rows[..(k + 2).min(self.rows.len())],
+            _ => &[],
         }
     }
 }

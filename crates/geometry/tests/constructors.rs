@@ -28,7 +28,7 @@ fn tilted() -> Mount {
 
 /// A robot of one joint and `mount` beside a good tilted thruster.
 fn with(mount: Mount) -> Result<Robot, GeometryError> {
-    Robot::new("r", vec![joint()], vec![tilted(), mount], t200())
+    Robot::new("r", vec![joint()], vec![tilted(), mount], vec![t200(); 2])
 }
 
 /// The embedded table is the project's CSV file, unchanged.
@@ -108,7 +108,7 @@ fn regression_robot_new_refuses_what_the_constructors_refuse() {
         reference_rad: 2.0,
         ..joint()
     };
-    let e = Robot::new("r", vec![outside], vec![tilted()], t200()).unwrap_err();
+    let e = Robot::new("r", vec![outside], vec![tilted()], vec![t200()]).unwrap_err();
     assert!(
         matches!(&e, GeometryError::ReferenceOutOfRange { joint, .. } if joint == "tilt"),
         "{e:?}"

@@ -7,7 +7,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use nalgebra::{DMatrix, Vector3, Vector6};
 use proptest::prelude::*;
-use rauv_geometry::{GeometryError, Robot};
+use rauv_geometry::{DeadZone, GeometryError, Robot, ThrusterModel};
 
 fn scenario(rel: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -713,7 +713,7 @@ fn bad_dead_band_names_the_robot_file_and_key() {
         "dead_band_us = [1525.0, 1475.0]",
     );
     let (_, f, path) = both_errors(&text);
-    assert_names_file(&f, &path, &["thruster_model.dead_band_us", "1525"]);
+    assert_names_file(&f, &path, &["thruster_model: `dead_band_us`", "1525"]);
 }
 
 /// Regression: a component above about 1e154 overflowed the norm, and the direction
@@ -790,5 +790,179 @@ fn a_joint_name_used_twice_is_named() {
             kind: "joint",
             name: "alpha_F".into()
         }
+    );
+}
+
+// Thruster models without a bench table: limits in the file, per thruster.
+
+/// Two fixed thrusters; `model` is the `[thruster_model]` section (or nothing) and `own` the
+/// second thruster's own keys.
+fn two_thrusters(model: &str, own: &str) -> String {
+    format!(
+        "name = \"limits\"\n{model}\n\
+         [[thrusters]]\nname = \"t1\"\nposition_m = [0.0, 0.0, 0.0]\ndirection = [1.0, 0.0, 0.0]\n\
+         [[thrusters]]\nname = \"t2\"\nposition_m = [0.0, 1.0, 0.0]\ndirection = [1.0, 0.0, 0.0]\n{own}\n"
+    )
+}
+
+const LIMITS: &str = "[thruster_model]\nthrust_range_n = [-40.0, 40.0]\n";
+
+const TABLE: &str = "[thruster_model]\ntable = \"t200.csv\"\ndead_band_us = [1475.0, 1525.0]\n\
+                     neutral_us = 1500.0\ndead_zone = \"round-to-zero\"\n";
+
+fn load(text: &str) -> Robot {
+    let path = write_robot(text);
+    let robot = Robot::from_file(&path).unwrap_or_else(|e| panic!("{e}"));
+    std::fs::remove_dir_all(path.parent().unwrap()).unwrap();
+    robot
+}
+
+/// The limits form reads into the model `ThrusterModel::limits` builds in code, with no
+/// table: no PWM and no power, but the limits and a compensation that changes nothing.
+#[test]
+fn a_limits_only_model_round_trips() {
+    let robot = load(&two_thrusters(LIMITS, ""));
+    let expected = ThrusterModel::limits(-40.0, 40.0).unwrap();
+    assert_eq!(robot.thruster_models(), &[expected.clone(), expected][..]);
+    let model = robot.thruster_model(1);
+    assert!(!model.has_table());
+    assert_eq!((model.min_thrust_n(), model.max_thrust_n()), (-40.0, 40.0));
+    assert_eq!(model.smallest_thrust_n(), [0.0, 0.0]);
+    for t in [-40.0, -1e-9, 0.0, 1e-9, 0.3, 40.0] {
+        assert_eq!(model.compensate(t), t);
+    }
+    assert_eq!(model.compensate(50.0), 40.0);
+    assert_eq!((model.pwm_us(1.0), model.power_w(1.0)), (None, None));
+    assert_eq!(robot.thruster_without_table(), Some(0));
+    assert_eq!(robot.power_sum_w(&[1.0, 2.0]), None);
+}
+
+/// A thruster's own `thrust_range_n` and dead zone override the table default for it alone;
+/// the other keeps the table (the T200's, with PWM and power).
+#[test]
+fn a_thruster_overrides_the_default_with_its_own_limits() {
+    let own =
+        "thrust_range_n = [-10.0, 20.0]\ndead_zone_n = [-0.5, 1.0]\ndead_zone = \"round-to-min\"";
+    let robot = load(&two_thrusters(TABLE, own));
+    assert_eq!(
+        robot.thruster_model(0),
+        &ThrusterModel::t200_16v(DeadZone::RoundToZero)
+    );
+    let expected =
+        ThrusterModel::limits_with_dead_zone(-10.0, 20.0, [-0.5, 1.0], DeadZone::RoundToMin)
+            .unwrap();
+    assert_eq!(robot.thruster_model(1), &expected);
+    let own_model = robot.thruster_model(1);
+    assert_eq!(own_model.compensate(0.2), 1.0);
+    assert_eq!(own_model.compensate(-0.2), -0.5);
+    assert_eq!(own_model.compensate(25.0), 20.0);
+    assert_eq!(robot.thruster_without_table(), Some(1));
+    assert!(robot.thruster_model(0).pwm_us(1.0).is_some());
+    // Round to zero with the same dead zone.
+    let robot = load(&two_thrusters(
+        TABLE,
+        &own.replace("round-to-min", "round-to-zero"),
+    ));
+    assert_eq!(robot.thruster_model(1).compensate(0.2), 0.0);
+    // A file whose every thruster has its own range needs no [thruster_model].
+    let both = two_thrusters("", "thrust_range_n = [-1.0, 2.0]").replace(
+        "direction = [1.0, 0.0, 0.0]\n[[",
+        "direction = [1.0, 0.0, 0.0]\nthrust_range_n = [-3.0, 4.0]\n[[",
+    );
+    let robot = load(&both);
+    assert_eq!(robot.thruster_model(0).min_thrust_n(), -3.0);
+    assert_eq!(robot.thruster_model(1).max_thrust_n(), 2.0);
+}
+
+/// Every bad limits key is an error naming the file, the section (the thruster) and the key.
+#[test]
+fn bad_limits_keys_name_the_file_thruster_and_key() {
+    let cases = [
+        // (section, own keys of t2, words)
+        ("[thruster_model]\nthrust_range_n = [40.0, -40.0]\n", "", &["thruster_model", "`thrust_range_n`", "40"][..]),
+        ("[thruster_model]\nthrust_range_n = [nan, 40.0]\n", "", &["thruster_model", "`thrust_range_n`", "NaN"]),
+        ("[thruster_model]\nthrust_range_n = [5.0, 40.0]\n", "", &["thruster_model", "`thrust_range_n`"]),
+        ("[thruster_model]\nthrust_range_n = [0.0, 0.0]\n", "", &["thruster_model", "`thrust_range_n`"]),
+        (LIMITS, "thrust_range_n = [-10.0, inf]", &["thruster `t2`", "`thrust_range_n`"]),
+        (LIMITS, "thrust_range_n = [-10.0, 10.0]\ndead_zone_n = [-0.5, 12.0]\ndead_zone = \"round-to-min\"", &["thruster `t2`", "`dead_zone_n`", "12"]),
+        (LIMITS, "thrust_range_n = [-10.0, 10.0]\ndead_zone_n = [0.5, 1.0]\ndead_zone = \"round-to-min\"", &["thruster `t2`", "`dead_zone_n`"]),
+        (LIMITS, "thrust_range_n = [-10.0, 10.0]\ndead_zone_n = [-10.0, 1.0]\ndead_zone = \"round-to-min\"", &["thruster `t2`", "`dead_zone_n`"]),
+        (LIMITS, "thrust_range_n = [-10.0, 10.0]\ndead_zone_n = [-0.5, 1.0]", &["thruster `t2`", "`dead_zone`", "missing"]),
+        (LIMITS, "thrust_range_n = [-10.0, 10.0]\ndead_zone = \"round-to-min\"", &["thruster `t2`", "`dead_zone_n`", "missing"]),
+        (TABLE, "dead_zone_n = [-0.5, 1.0]\ndead_zone = \"round-to-min\"", &["thruster `t2`", "`thrust_range_n`", "missing"]),
+        (TABLE, "dead_zone = \"round-to-min\"", &["thruster `t2`", "`thrust_range_n`", "missing"]),
+        ("", "thrust_range_n = [-1.0, 1.0]", &["thruster `t1`", "`thrust_range_n`", "[thruster_model]"]),
+        (LIMITS, "thrust_range = [-1.0, 1.0]", &["thrust_range"]),
+        ("[thruster_model]\nthrust_range_n = [-40.0, 40.0]\nneutral_us = 1500.0\n", "", &["thruster_model", "`neutral_us`"]),
+        ("[thruster_model]\nthrust_range_n = [-40.0, 40.0]\ndead_zone_n = [-1.0, 1.0]\n", "", &["thruster_model", "`dead_zone`", "missing"]),
+        ("[thruster_model]\nthrust_range_n = [-40.0, 40.0, 1.0]\n", "", &["thruster_model.thrust_range_n", "3 values"]),
+        (&format!("{TABLE}thrust_range_n = [-40.0, 40.0]\n"), "", &["thruster_model", "`thrust_range_n`", "not both"]),
+        (&TABLE.replace("dead_zone = \"round-to-zero\"\n", ""), "", &["thruster_model", "`dead_zone`", "missing"]),
+        (&format!("{TABLE}dead_zone_n = [-1.0, 1.0]\n"), "", &["thruster_model", "`dead_zone_n`"]),
+        ("[thruster_model]\ndead_zone = \"round-to-zero\"\n", "", &["thruster_model", "`thrust_range_n`", "missing"]),
+    ];
+    for (model, own, words) in cases {
+        let (from_str, from_file, path) = both_errors(&two_thrusters(model, own));
+        assert_names_file(&from_file, &path, words);
+        let _ = from_str;
+    }
+    // From a string, the structured error.
+    let text = two_thrusters(LIMITS, "thrust_range_n = [3.0, 1.0]");
+    let e = Robot::from_toml_str(&text, Path::new(".")).unwrap_err();
+    assert!(
+        matches!(&e, GeometryError::ModelKey { section, key, .. }
+            if section == "thruster `t2`" && key == "thrust_range_n"),
+        "{e:?}"
+    );
+}
+
+/// The constructors in code refuse what the file refuses, with typed errors.
+#[test]
+fn limits_constructors_refuse_bad_ranges() {
+    use rauv_geometry::ThrusterError;
+    assert!(matches!(
+        ThrusterModel::limits(1.0, 2.0),
+        Err(ThrusterError::ThrustRange { .. })
+    ));
+    assert!(matches!(
+        ThrusterModel::limits(f64::NAN, 2.0),
+        Err(ThrusterError::ThrustRange { .. })
+    ));
+    let dz = |smallest| {
+        ThrusterModel::limits_with_dead_zone(-10.0, 10.0, smallest, DeadZone::RoundToZero)
+    };
+    for bad in [
+        [0.5, 1.0],
+        [-1.0, -0.5],
+        [-10.0, 1.0],
+        [-1.0, 10.0],
+        [f64::NAN, 1.0],
+    ] {
+        assert!(
+            matches!(dz(bad), Err(ThrusterError::DeadZoneRange { .. })),
+            "{bad:?}"
+        );
+    }
+    assert!(dz([-1.0, 1.0]).is_ok());
+    // A forward-only thruster has no reverse dead zone.
+    let forward_only =
+        ThrusterModel::limits_with_dead_zone(0.0, 10.0, [0.0, 1.0], DeadZone::RoundToMin);
+    assert_eq!(forward_only.unwrap().compensate(-3.0), 0.0);
+    assert!(matches!(
+        ThrusterModel::limits_with_dead_zone(0.0, 10.0, [-1.0, 1.0], DeadZone::RoundToMin),
+        Err(ThrusterError::DeadZoneRange { .. })
+    ));
+    // Robot::new wants one model per thruster.
+    let mount = rauv_geometry::Mount::fixed("m", Vector3::zeros(), Vector3::x()).unwrap();
+    let e = Robot::new("r", vec![], vec![mount], vec![]).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            GeometryError::ModelCount {
+                thrusters: 1,
+                models: 0
+            }
+        ),
+        "{e:?}"
     );
 }

@@ -8,6 +8,21 @@ use proptest::prelude::*;
 use rauv_geometry::thruster::{parse_table, TableRow};
 use rauv_geometry::{DeadZone, GeometryError, Robot, ThrusterError, ThrusterModel};
 
+/// PWM of a tabled model (`ThrusterModel::pwm_us` is `None` only without a table).
+fn pwm_of(m: &ThrusterModel, thrust_n: f64) -> f64 {
+    m.pwm_us(thrust_n).expect("a tabled model")
+}
+
+/// Thrust of a tabled model at a PWM.
+fn thrust_of(m: &ThrusterModel, pwm_us: f64) -> f64 {
+    m.thrust_n(pwm_us).expect("a tabled model")
+}
+
+/// Power of a tabled model at a thrust.
+fn power_of(m: &ThrusterModel, thrust_n: f64) -> f64 {
+    m.power_w(thrust_n).expect("a tabled model")
+}
+
 fn scenario(rel: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../../scenarios")
@@ -77,7 +92,7 @@ fn limits_come_from_the_table() {
         "{}",
         m.min_thrust_n()
     );
-    assert_eq!(m.pwm_range_us(), [1100.0, 1900.0]);
+    assert_eq!(m.pwm_range_us().unwrap(), [1100.0, 1900.0]);
     let [reverse, forward] = m.smallest_thrust_n();
     assert!(reverse < 0.0 && forward > 0.0);
 }
@@ -87,18 +102,18 @@ fn saturation_maps_to_the_pwm_limits() {
     let m = karst_model();
     let (min, max) = (m.min_thrust_n(), m.max_thrust_n());
     for t in [max, max + 1e-9, max + 10.0, 1e6, f64::INFINITY] {
-        assert_eq!(m.pwm_us(t), 1900.0, "thrust {t}");
+        assert_eq!(pwm_of(&m, t), 1900.0, "thrust {t}");
         assert_eq!(m.compensate(t), max);
     }
     for t in [min, min - 1e-9, min - 10.0, -1e6, f64::NEG_INFINITY] {
-        assert_eq!(m.pwm_us(t), 1100.0, "thrust {t}");
+        assert_eq!(pwm_of(&m, t), 1100.0, "thrust {t}");
         assert_eq!(m.compensate(t), min);
     }
     for pwm in [1900.0, 1950.0, 2500.0] {
-        assert_eq!(m.thrust_n(pwm), max);
+        assert_eq!(thrust_of(&m, pwm), max);
     }
     for pwm in [1100.0, 1050.0, 0.0] {
-        assert_eq!(m.thrust_n(pwm), min);
+        assert_eq!(thrust_of(&m, pwm), min);
     }
 }
 
@@ -107,13 +122,13 @@ fn thrust_at_table_rows_and_zero_in_dead_band() {
     let m = karst_model();
     for (pwm, thrust, _) in csv_rows() {
         if !(1475.0..=1525.0).contains(&pwm) {
-            assert!((m.thrust_n(pwm) - thrust).abs() < 1e-12, "at {pwm} us");
+            assert!((thrust_of(&m, pwm) - thrust).abs() < 1e-12, "at {pwm} us");
         }
     }
     for pwm in [1475.0, 1490.0, 1500.0, 1510.0, 1525.0] {
-        assert_eq!(m.thrust_n(pwm), 0.0);
+        assert_eq!(thrust_of(&m, pwm), 0.0);
     }
-    assert_eq!(m.pwm_us(0.0), 1500.0);
+    assert_eq!(pwm_of(&m, 0.0), 1500.0);
 }
 
 #[test]
@@ -123,7 +138,7 @@ fn monotone_thrust_and_pwm() {
         let mut previous = f64::NEG_INFINITY;
         for k in 0..=4800 {
             let pwm = 1000.0 + 0.25 * f64::from(k);
-            let t = m.thrust_n(pwm);
+            let t = thrust_of(&m, pwm);
             assert!(t >= previous, "thrust({pwm}) = {t} < {previous}");
             previous = t;
         }
@@ -131,7 +146,7 @@ fn monotone_thrust_and_pwm() {
         let mut previous = f64::NEG_INFINITY;
         for k in 0..=12000 {
             let t = -60.0 + 0.01 * f64::from(k);
-            let pwm = m.pwm_us(t);
+            let pwm = pwm_of(&m, t);
             assert!(pwm >= previous, "pwm({t}) = {pwm} < {previous}");
             previous = pwm;
         }
@@ -141,35 +156,38 @@ fn monotone_thrust_and_pwm() {
 #[test]
 fn power_is_tabulated_positive_and_zero_only_at_zero() {
     let m = karst_model();
-    assert_eq!(m.power_w(0.0), 0.0);
+    assert_eq!(power_of(&m, 0.0), 0.0);
     for (pwm, thrust, power) in csv_rows() {
         if thrust != 0.0 {
-            assert!((m.power_w(thrust) - power).abs() < 1e-9, "at {pwm} us");
+            assert!((power_of(&m, thrust) - power).abs() < 1e-9, "at {pwm} us");
         }
     }
     for k in 1..=6000 {
         let t = 0.01 * f64::from(k);
-        assert!(m.power_w(t) > 0.0, "power({t})");
-        assert!(m.power_w(-t) > 0.0, "power({})", -t);
+        assert!(power_of(&m, t) > 0.0, "power({t})");
+        assert!(power_of(&m, -t) > 0.0, "power({})", -t);
     }
     for t in [1e-12, -1e-12, 1e6, -1e6] {
-        assert!(m.power_w(t) > 0.0 && m.power_w(t).is_finite(), "power({t})");
+        assert!(
+            power_of(&m, t) > 0.0 && power_of(&m, t).is_finite(),
+            "power({t})"
+        );
     }
 }
 
 #[test]
 fn dead_zone_round_to_min() {
     let m = karst_model();
-    assert_eq!(m.dead_zone, DeadZone::RoundToMin);
+    assert_eq!(m.dead_zone(), DeadZone::RoundToMin);
     let [reverse, forward] = m.smallest_thrust_n();
     let [(_, last_reverse_pwm), (first_forward_pwm, _)] = invertible_pwm();
     for t in [1e-9, 0.5 * forward, forward * (1.0 - 1e-12)] {
         assert_eq!(m.compensate(t), forward, "thrust {t}");
-        assert_eq!(m.pwm_us(t), first_forward_pwm, "thrust {t}");
+        assert_eq!(pwm_of(&m, t), first_forward_pwm, "thrust {t}");
     }
     for t in [-1e-9, 0.5 * reverse, reverse * (1.0 - 1e-12)] {
         assert_eq!(m.compensate(t), reverse, "thrust {t}");
-        assert_eq!(m.pwm_us(t), last_reverse_pwm, "thrust {t}");
+        assert_eq!(pwm_of(&m, t), last_reverse_pwm, "thrust {t}");
     }
     assert_eq!(m.compensate(0.0), 0.0);
     assert_eq!(m.compensate(forward), forward);
@@ -182,11 +200,11 @@ fn dead_zone_round_to_zero() {
     let [reverse, forward] = m.smallest_thrust_n();
     for t in [1e-9, 0.5 * forward, -1e-9, 0.5 * reverse] {
         assert_eq!(m.compensate(t), 0.0, "thrust {t}");
-        assert_eq!(m.pwm_us(t), 1500.0, "thrust {t}");
+        assert_eq!(pwm_of(&m, t), 1500.0, "thrust {t}");
     }
     assert_eq!(m.compensate(forward), forward);
     assert_eq!(m.compensate(reverse), reverse);
-    assert_eq!(m.pwm_us(forward), invertible_pwm()[1].0);
+    assert_eq!(pwm_of(&m, forward), invertible_pwm()[1].0);
 }
 
 proptest! {
@@ -197,9 +215,9 @@ proptest! {
         let m = karst_model();
         let (lo, hi) = invertible_pwm()[side];
         let pwm = lo + s * (hi - lo);
-        let t = m.thrust_n(pwm);
+        let t = thrust_of(&m, pwm);
         prop_assert!(t != 0.0);
-        prop_assert!((m.pwm_us(t) - pwm).abs() < 1e-9, "{pwm} -> {t} -> {}", m.pwm_us(t));
+        prop_assert!((pwm_of(&m, t) - pwm).abs() < 1e-9, "{pwm} -> {t} -> {}", pwm_of(&m, t));
     }
 
     #[test]
@@ -208,16 +226,16 @@ proptest! {
         let [reverse, forward] = m.smallest_thrust_n();
         let (lo, hi) = [(m.min_thrust_n(), reverse), (forward, m.max_thrust_n())][side];
         let t = lo + s * (hi - lo);
-        prop_assert!((m.thrust_n(m.pwm_us(t)) - t).abs() < 1e-9);
+        prop_assert!((thrust_of(&m, pwm_of(&m, t)) - t).abs() < 1e-9);
     }
 
     #[test]
     fn monotone_on_random_pairs(a in -60.0..60.0f64, b in -60.0..60.0f64) {
         let m = karst_model();
         let (lo, hi) = if a <= b { (a, b) } else { (b, a) };
-        prop_assert!(m.pwm_us(lo) <= m.pwm_us(hi));
+        prop_assert!(pwm_of(&m, lo) <= pwm_of(&m, hi));
         let (p, q) = (1500.0 + 8.0 * lo, 1500.0 + 8.0 * hi);
-        prop_assert!(m.thrust_n(p) <= m.thrust_n(q));
+        prop_assert!(thrust_of(&m, p) <= thrust_of(&m, q));
     }
 }
 
@@ -312,10 +330,10 @@ fn malformed_table_through_a_robot_file_names_it() {
 #[test]
 fn regression_nan_input_gives_nan_not_full_thrust() {
     for m in [karst_model(), round_to_zero_model()] {
-        assert!(m.thrust_n(f64::NAN).is_nan());
+        assert!(thrust_of(&m, f64::NAN).is_nan());
         assert!(m.compensate(f64::NAN).is_nan());
-        assert!(m.pwm_us(f64::NAN).is_nan());
-        assert!(m.power_w(f64::NAN).is_nan());
+        assert!(pwm_of(&m, f64::NAN).is_nan());
+        assert!(power_of(&m, f64::NAN).is_nan());
     }
 }
 
@@ -341,8 +359,8 @@ fn zero_width_dead_band_loads_and_inverted_does_not() {
     let rows = || parse_table(&table_text()).unwrap();
     let model = ThrusterModel::new(rows(), [1500.0, 1500.0], 1500.0, DeadZone::RoundToZero)
         .expect("zero-width band");
-    assert_eq!(model.pwm_us(0.0), 1500.0);
-    assert!(model.pwm_us(5.0) > 1500.0 && model.pwm_us(-5.0) < 1500.0);
+    assert_eq!(pwm_of(&model, 0.0), 1500.0);
+    assert!(pwm_of(&model, 5.0) > 1500.0 && pwm_of(&model, -5.0) < 1500.0);
     let e =
         ThrusterModel::new(rows(), [1525.0, 1475.0], 1500.0, DeadZone::RoundToZero).unwrap_err();
     assert!(e.to_string().contains("dead_band_us [1525, 1475]"), "{e}");
@@ -373,8 +391,12 @@ fn regression_a_table_of_limits_only_has_no_dead_zone() {
             assert_eq!(m.compensate(t), t);
             // Linear: thrust = -40 + 80 (pwm - 1100) / 800.
             let pwm = 1100.0 + (t + 40.0) * 10.0;
-            assert!((m.pwm_us(t) - pwm).abs() < 1e-9, "{t} N: {}", m.pwm_us(t));
-            assert!((m.thrust_n(pwm) - t).abs() < 1e-9);
+            assert!(
+                (pwm_of(&m, t) - pwm).abs() < 1e-9,
+                "{t} N: {}",
+                pwm_of(&m, t)
+            );
+            assert!((thrust_of(&m, pwm) - t).abs() < 1e-9);
         }
     }
 }
@@ -392,10 +414,10 @@ fn without_a_stall_row_the_dead_zone_ends_at_the_dead_band_edge() {
     .unwrap();
     let [reverse, forward] = m.smallest_thrust_n();
     assert!((reverse + 5.0).abs() < 1e-12 && (forward - 5.0).abs() < 1e-12);
-    assert!((m.thrust_n(1550.0 + 1e-9) - forward).abs() < 1e-6);
+    assert!((thrust_of(&m, 1550.0 + 1e-9) - forward).abs() < 1e-6);
     assert_eq!(m.compensate(2.0), forward);
-    assert!((m.pwm_us(2.0) - 1550.0).abs() < 1e-9);
-    assert!((m.pwm_us(-20.0) - 1300.0).abs() < 1e-9);
+    assert!((pwm_of(&m, 2.0) - 1550.0).abs() < 1e-9);
+    assert!((pwm_of(&m, -20.0) - 1300.0).abs() < 1e-9);
 }
 
 /// The T200 table's zero rows beyond the dead band (1472 and 1528 us) are a measured stall:
@@ -420,11 +442,11 @@ fn a_forward_only_thruster_is_accepted() {
     assert_eq!((m.min_thrust_n(), m.max_thrust_n()), (0.0, 40.0));
     assert_eq!(m.smallest_thrust_n(), [0.0, 0.0]);
     assert_eq!(m.compensate(-5.0), 0.0);
-    assert_eq!(m.pwm_us(-5.0), 1000.0);
-    assert_eq!(m.power_w(-5.0), 0.0);
-    assert!((m.pwm_us(5.0) - 1300.0).abs() < 1e-9);
-    assert!((m.power_w(5.0) - 25.0).abs() < 1e-9);
-    assert!((m.pwm_us(25.0) - 1750.0).abs() < 1e-9);
+    assert_eq!(pwm_of(&m, -5.0), 1000.0);
+    assert_eq!(power_of(&m, -5.0), 0.0);
+    assert!((pwm_of(&m, 5.0) - 1300.0).abs() < 1e-9);
+    assert!((power_of(&m, 5.0) - 25.0).abs() < 1e-9);
+    assert!((pwm_of(&m, 25.0) - 1750.0).abs() < 1e-9);
 }
 
 /// A table without any thrust is refused, with a typed error.

@@ -318,17 +318,24 @@ pub fn figures(scenario: &Scenario, results: &[CaseResult]) -> Vec<Figure> {
                 (360.0, 240.0),
             ),
         });
-        // PWM of every thruster (paper Figures 6b, 7b, 8b, 10d, 11d).
-        let [pwm_lo, pwm_hi] = robot.thruster_model(0).pwm_range_us();
-        out.push(Figure {
-            file_name: format!("pwm-{}.svg", r.name),
-            svg: grid(
-                &title(&format!("{}: thruster PWM", r.name)),
-                &per_thruster(Trace::pwm_us, "PWM (us)", (pwm_lo, pwm_hi)),
-                4,
-                (360.0, 240.0),
-            ),
-        });
+        // PWM of every thruster (paper Figures 6b, 7b, 8b, 10d, 11d), over the range of
+        // every thruster's table (a robot of limits only has no PWM to plot).
+        let pwm_range = robot
+            .thruster_models()
+            .iter()
+            .filter_map(|m| m.pwm_range_us())
+            .reduce(|[a, b], [c, d]| [a.min(c), b.max(d)]);
+        if let Some([pwm_lo, pwm_hi]) = pwm_range {
+            out.push(Figure {
+                file_name: format!("pwm-{}.svg", r.name),
+                svg: grid(
+                    &title(&format!("{}: thruster PWM", r.name)),
+                    &per_thruster(Trace::pwm_us, "PWM (us)", (pwm_lo, pwm_hi)),
+                    4,
+                    (360.0, 240.0),
+                ),
+            });
+        }
         // Desired against achieved forces and torques (paper Figure 12b, c): the gap is
         // the allocation residual.
         let wrench: Vec<Chart> = [

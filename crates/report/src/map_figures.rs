@@ -351,7 +351,7 @@ mod tests {
         let mut mounts = karst.mounts().to_vec();
         mounts[6] = mounts[6].with_joint(2).expect("on a joint");
         let three =
-            Robot::new("three", joints, mounts, karst.thruster_model(0).clone()).expect("robot");
+            Robot::new("three", joints, mounts, karst.thruster_models().to_vec()).expect("robot");
         let grid = Grid::new(&three, 45.0, MAX_GRID_POINTS).expect("grid");
         let map = compute(&three, grid, DEFAULT_REGION_FACTOR, 1).expect("map");
         assert_eq!(map.points.len(), 8);

@@ -71,8 +71,8 @@ fn figures_mark_legs_and_name_thrusters() {
         direction,
     )
     .expect("a renamed thruster");
-    let (joints, model) = (robot.joints().to_vec(), robot.thruster_model(0).clone());
-    scenario.robot = Robot::new(robot.name(), joints, mounts, model).expect("robot");
+    let (joints, models) = (robot.joints().to_vec(), robot.thruster_models().to_vec());
+    scenario.robot = Robot::new(robot.name(), joints, mounts, models).expect("robot");
     let progress = [AtomicUsize::new(0)];
     let (finished, failed) = split_failures(&scenario, run_cases(&scenario, 1, &progress));
     assert!(failed.is_empty(), "{failed:?}");

@@ -909,7 +909,7 @@ mod tests {
         let mut mounts = karst.mounts().to_vec();
         mounts[6] = mounts[6].with_joint(2).expect("on a joint");
         let three =
-            Robot::new("three", joints, mounts, karst.thruster_model(0).clone()).expect("robot");
+            Robot::new("three", joints, mounts, karst.thruster_models().to_vec()).expect("robot");
         assert_eq!(Grid::default_step_deg(&three, 100_000), 1.0);
         assert_eq!(Grid::default_step_deg(&three, 50_000), 2.0);
         assert_eq!(

@@ -115,6 +115,7 @@ pub fn run_case(
 
     let mut trace = Trace::with_capacity(thruster_labels(robot), robot.joint_count(), steps);
     let mut thrust = vec![0.0; m];
+    let mut pwm_us = vec![0.0; m];
     let mut saturated: AxisSaturation = [false; 6];
     let mut schedule_target: Option<usize> = None;
     let aw = &scenario.anti_windup;
@@ -122,13 +123,11 @@ pub fn run_case(
     let (mut energy, mut wh, mut legs_done) = (0.0, 0.0, 0);
     let mut summary = CaseSummary::builder(scenario.metrics.settle_s, allocator.alpha_rad());
     // The plant's thrust limits per thruster (a fault changes them) and the faults applied.
-    let mut thrust_box = vec![
-        [
-            robot.thruster_model(0).min_thrust_n(),
-            robot.thruster_model(0).max_thrust_n()
-        ];
-        m
-    ];
+    let models = robot.thruster_models();
+    let mut thrust_box: Vec<[f64; 2]> = models
+        .iter()
+        .map(|t| [t.min_thrust_n(), t.max_thrust_n()])
+        .collect();
     let mut faults_done = 0;
 
     for k in 0..steps {
@@ -139,7 +138,7 @@ pub fn run_case(
         {
             match fault.event {
                 FaultEvent::Thruster { index, health } => {
-                    thrust_box[index] = health.thrust_box_n(robot.thruster_model(0));
+                    thrust_box[index] = health.thrust_box_n(robot.thruster_model(index));
                     allocator.set_thruster_health(index, health)
                 }
                 FaultEvent::JointStuck { index } => {
@@ -176,8 +175,14 @@ pub fn run_case(
         let alloc = allocator
             .step(&wrench_desired)
             .map_err(|e| fail(time_s, e.to_string()))?;
-        for ((t, &pwm), [lo, hi]) in thrust.iter_mut().zip(&alloc.pwm_us).zip(&thrust_box) {
-            *t = robot.thruster_model(0).thrust_n(pwm).clamp(*lo, *hi);
+        // The scenario refuses a thruster without a table (no PWM); were there one, it would
+        // make its commanded thrust exactly, and log a NaN PWM.
+        for i in 0..m {
+            let pwm = alloc.pwm_us[i];
+            pwm_us[i] = pwm.unwrap_or(f64::NAN);
+            let made = pwm.and_then(|pwm| models[i].thrust_n(pwm));
+            let [lo, hi] = thrust_box[i];
+            thrust[i] = made.unwrap_or(alloc.forces_n[i]).clamp(lo, hi);
         }
         for (axis, (flag, r)) in saturated.iter_mut().zip(alloc.residual.iter()).enumerate() {
             let threshold = if axis < 3 { aw.force_n } else { aw.torque_n_m };
@@ -185,7 +190,8 @@ pub fn run_case(
         }
         let force_sq: f64 = alloc.forces_n.iter().map(|f| f * f).sum();
         energy += force_sq * dt;
-        let power = robot.thruster_model(0).power_sum_w(&thrust);
+        // (Every thruster has a table: the scenario checks it.)
+        let power = robot.power_sum_w(&thrust).unwrap_or(0.0);
         wh += power * dt / 3600.0;
         let any_saturated = alloc.saturated.iter().any(|s| *s);
         summary.add(SampleStats {
@@ -218,7 +224,7 @@ pub fn run_case(
         trace.push(
             sample,
             &alloc.forces_n,
-            &alloc.pwm_us,
+            &pwm_us,
             &alloc.alpha_rad,
             joints.angles(),
         );

@@ -558,6 +558,18 @@ impl Scenario {
             path: path.to_path_buf(),
             error,
         })?;
+        if let Some(i) = robot.thruster_without_table() {
+            return Err(invalid(
+                "robot",
+                format!(
+                    "{}: thruster `{}` has thrust limits only; the simulator needs a bench \
+                     table for every thruster (its plant turns each PWM command into thrust \
+                     and its power and Wh outputs come from the table)",
+                    robot_file.display(),
+                    robot.mounts()[i].name()
+                ),
+            ));
+        }
         positive(file.duration_s).map_err(|r| invalid("duration_s", r))?;
         positive(file.dt_s).map_err(|r| invalid("dt_s", r))?;
         check_steps(file.duration_s, file.dt_s).map_err(|r| invalid("duration_s", r))?;

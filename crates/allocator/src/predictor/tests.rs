@@ -84,7 +84,7 @@ fn karst() -> Robot {
     Robot::from_file(path).expect("karst loads")
 }
 
-/// Karst with its last thruster on a third joint (a copy of the second).
+/// Karst with its last thruster on a third joint (a copy of the second, renamed).
 fn karst_three_joints() -> Robot {
     let robot = karst();
     let mut joints = robot.joints().to_vec();
@@ -99,7 +99,7 @@ fn karst_three_joints() -> Robot {
         robot.name(),
         joints,
         mounts,
-        robot.thruster_model(0).clone(),
+        robot.thruster_models().to_vec(),
     )
     .unwrap()
 }

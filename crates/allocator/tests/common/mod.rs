@@ -196,7 +196,8 @@ pub fn without_dead_zone(robot: &Robot) -> Robot {
 /// `robot` with every thruster of the model `model`.
 pub fn with_thruster_model(robot: &Robot, model: ThrusterModel) -> Robot {
     let (joints, mounts) = (robot.joints().to_vec(), robot.mounts().to_vec());
-    Robot::new(robot.name(), joints, mounts, model).expect("the same robot with another model")
+    let models = vec![model; mounts.len()];
+    Robot::new(robot.name(), joints, mounts, models).expect("the same robot with another model")
 }
 
 /// Holds the demand `w` for `samples` samples from the angles `start` (F = 0, lambda = 0)
@@ -349,8 +350,16 @@ impl<'a> FixedAngleProblem<'a> {
             robot,
             w: *w,
             wrench_weights: Vector6::from(settings.wrench_weights),
-            lo: vec![robot.thruster_model(0).min_thrust_n(); n],
-            hi: vec![robot.thruster_model(0).max_thrust_n(); n],
+            lo: robot
+                .thruster_models()
+                .iter()
+                .map(|m| m.min_thrust_n())
+                .collect(),
+            hi: robot
+                .thruster_models()
+                .iter()
+                .map(|m| m.max_thrust_n())
+                .collect(),
             corrector: Corrector::new(n, &vec![1.0; n], &settings.wrench_weights),
             forces: vec![0.0; n],
             solves: 0,
@@ -603,4 +612,89 @@ pub fn global_optimum(
         seeds: minima.len(),
         solves: problem.solves,
     }
+}
+
+/// The minimiser of `||M x - b||^2` within `lo <= x <= hi` by brute force: every
+/// assignment of each variable to free, its lower or its upper bound, the free ones by
+/// least squares (SVD); of the assignments whose free variables land in the box, the
+/// lowest objective. The optimum's own assignment is among them, so this is exact.
+pub fn box_lsq_brute_force(m: &DMatrix<f64>, b: &DVector<f64>, lo: &[f64], hi: &[f64]) -> Vec<f64> {
+    let n = m.ncols();
+    let mut best = (f64::INFINITY, vec![0.0; n]);
+    for code in 0..3usize.pow(n as u32) {
+        let mut x = DVector::zeros(n);
+        let mut free = Vec::new();
+        let mut c = code;
+        for i in 0..n {
+            match c % 3 {
+                0 => free.push(i),
+                1 => x[i] = lo[i],
+                _ => x[i] = hi[i],
+            }
+            c /= 3;
+        }
+        if !free.is_empty() {
+            let rhs = b - m * &x;
+            let solved = m.select_columns(&free).svd(true, true).solve(&rhs, 1e-14);
+            let Ok(solution) = solved else { continue };
+            for (k, &i) in free.iter().enumerate() {
+                x[i] = solution[k];
+            }
+        }
+        let inside = free
+            .iter()
+            .all(|&i| lo[i] - 1e-12 <= x[i] && x[i] <= hi[i] + 1e-12);
+        let value = (m * &x - b).norm_squared();
+        if inside && value < best.0 {
+            best = (value, x.iter().copied().collect());
+        }
+    }
+    best.1
+}
+
+/// Eq. (15) at `alpha` with the default wrench weights and the thrust weights
+/// `thrust_weights` (one per thruster) for the thrusters `keep` (the others' columns
+/// removed) within `[lo, hi]`, by brute force: the thrusts of every thruster (0 for those
+/// not kept).
+pub fn reduced_optimum(
+    robot: &Robot,
+    alpha: &[f64],
+    w: &Vector6<f64>,
+    thrust_weights: &[f64],
+    keep: &[bool],
+    lo: &[f64],
+    hi: &[f64],
+) -> Vec<f64> {
+    let settings = Settings::default();
+    let a = robot.configuration_matrix(alpha);
+    let kept: Vec<usize> = (0..keep.len()).filter(|&i| keep[i]).collect();
+    let cols = kept.len();
+    let m = DMatrix::from_fn(6 + cols, cols, |r, c| {
+        if r < 6 {
+            settings.wrench_weights[r] * a[(r, kept[c])]
+        } else if r - 6 == c {
+            thrust_weights[kept[c]]
+        } else {
+            0.0
+        }
+    });
+    let b = DVector::from_fn(6 + cols, |r, _| {
+        if r < 6 {
+            settings.wrench_weights[r] * w[r]
+        } else {
+            0.0
+        }
+    });
+    let (klo, khi): (Vec<f64>, Vec<f64>) = kept.iter().map(|&i| (lo[i], hi[i])).unzip();
+    let solution = box_lsq_brute_force(&m, &b, &klo, &khi);
+    let mut forces = vec![0.0; keep.len()];
+    for (c, &i) in kept.iter().enumerate() {
+        forces[i] = solution[c];
+    }
+    forces
+}
+
+/// One default thrust weight per thruster of `robot`.
+pub fn uniform(robot: &Robot) -> Vec<f64> {
+    vec![Settings::default().thrust_weight; robot.thruster_count()]
 }
