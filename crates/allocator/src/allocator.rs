@@ -177,6 +177,8 @@ pub struct Allocator {
     /// Per thruster, for the `electrical` objective (empty for the others).
     power: Vec<PowerModel>,
     weights: Vec<f64>,
+    /// W_F of each thruster, from the settings.
+    thrust_weights: Vec<f64>,
     /// Bounds of the dead-zone step (the thrust box, or one thruster pinned off).
     base_lo: Vec<f64>,
     base_hi: Vec<f64>,
@@ -212,10 +214,15 @@ fn multiplier_estimate(
 
 /// The Cholesky factor of `A W_F^-2 A^T + W_B^-2` for [`multiplier_estimate`]: positive
 /// definite, at least `W_B^-2 > 0` (validated); only non-finite input fails.
-fn multiplier_gram(a: &[f64], settings: &Settings) -> Option<Cholesky<f64, U6>> {
+fn multiplier_gram(
+    a: &[f64],
+    thrust_weights: &[f64],
+    settings: &Settings,
+) -> Option<Cholesky<f64, U6>> {
     let columns = a.chunks_exact(WRENCH).map(Vector6::from_column_slice);
     let inv_wrench_sq = settings.wrench_weights.map(|w| w.powi(-2));
-    regularised_gram(columns, settings.thrust_weight.powi(-2), &inv_wrench_sq).cholesky()
+    let inv_thrust_sq = thrust_weights.iter().map(|w| w.powi(-2));
+    regularised_gram(columns, inv_thrust_sq, &inv_wrench_sq).cholesky()
 }
 
 /// Cap on the iterations of the 6 x 6 symmetric eigen-solver (it converges in well under
@@ -229,12 +236,13 @@ const EIGEN_MAX_ITERATIONS: usize = 100;
 /// `None` when the eigen-solver does not converge within its cap.
 fn affordable_demand(
     a: &[f64],
-    thrust_weight: f64,
+    thrust_weights: &[f64],
     wrench: &Vector6<f64>,
     limit: f64,
 ) -> Option<Vector6<f64>> {
     let columns = a.chunks_exact(WRENCH).map(Vector6::from_column_slice);
-    let gram = regularised_gram(columns, thrust_weight.powi(-2), &[0.0; WRENCH]);
+    let inv_thrust_sq = thrust_weights.iter().map(|w| w.powi(-2));
+    let gram = regularised_gram(columns, inv_thrust_sq, &[0.0; WRENCH]);
     let eigen = gram.try_symmetric_eigen(f64::EPSILON, EIGEN_MAX_ITERATIONS)?;
     let mut shaped = Vector6::zeros();
     for (k, &s2) in eigen.eigenvalues.iter().enumerate() {
@@ -302,18 +310,33 @@ impl Allocator {
         } else {
             Vec::new()
         };
-        let min_n: Vec<f64> = models.iter().map(ThrusterModel::min_thrust_n).collect();
-        let max_n: Vec<f64> = models.iter().map(ThrusterModel::max_thrust_n).collect();
-        let largest_n = min_n
-            .iter()
-            .chain(&max_n)
-            .fold(0.0, |m: f64, f| m.max(f.abs()));
+        let (min_n, max_n) = robot.thrust_limits_n();
         let (nj, n) = (robot.joint_count(), robot.thruster_count());
         let alpha: Vec<f64> = robot.joints().iter().map(|j| j.reference_rad).collect();
-        let thrust_weights = vec![settings.thrust_weight; n];
+        let thrust_weights = settings.thrust_weights(&robot)?;
+        if matches!(run.mode, Mode::Dynamic | Mode::Converged) {
+            let differ = settings.thrust_weights_by_name.iter();
+            if let Some((name, w)) = differ
+                .into_iter()
+                .find(|(_, &w)| w != settings.thrust_weight)
+            {
+                return Err(ConfigError::ThrustWeight {
+                    key: format!("thrust_weights_by_name.{name}"),
+                    reason: format!(
+                        "{w} differs from thrust_weight {}: mode {} minimises one W_F for \
+                         every thruster (its predictor's Hessian); per-thruster weights need \
+                         mode fixed or pinv",
+                        settings.thrust_weight, run.mode
+                    ),
+                });
+            }
+        }
         let corrector = Corrector::new(n, &thrust_weights, &settings.wrench_weights);
         let columns: Vec<ColumnDerivatives> = (0..n).map(|i| robot.column(i, &alpha)).collect();
-        let multiplier_limit = settings.multiplier_limit.unwrap_or(2.0 * largest_n);
+        // `2 W_F^2 max|F|`, the largest over the thrusters of each one's own.
+        let slope = |i: usize| 2.0 * thrust_weights[i].powi(2) * min_n[i].abs().max(max_n[i]);
+        let derived = (0..n).map(slope).fold(0.0, f64::max);
+        let multiplier_limit = settings.multiplier_limit.unwrap_or(derived);
         Ok(Self {
             multiplier_limit,
             demand_met: false,
@@ -354,7 +377,8 @@ impl Allocator {
             candidate: vec![0.0; n],
             search: BranchAndBound::new(models),
             power,
-            weights: thrust_weights,
+            weights: thrust_weights.clone(),
+            thrust_weights,
             base_lo: min_n,
             base_hi: max_n,
             continuous: vec![0.0; n],
@@ -718,7 +742,7 @@ impl Allocator {
     /// While the predictor rests, the multipliers it will start from: the estimate of
     /// [`multiplier_estimate`] at the corrector's thrusts, projected as the predictor's are.
     fn estimate_multipliers(&mut self) {
-        let gram = multiplier_gram(&self.a, &self.settings);
+        let gram = multiplier_gram(&self.a, &self.thrust_weights, &self.settings);
         self.lambda_new = multiplier_estimate(gram.as_ref(), &self.a, &self.corrected);
         self.project_multipliers();
     }
@@ -846,7 +870,7 @@ impl Allocator {
         // The estimate is also the travel's multipliers (unless re-solved below).
         let gram = status
             .travelling
-            .then(|| multiplier_gram(&self.a, &self.settings));
+            .then(|| multiplier_gram(&self.a, &self.thrust_weights, &self.settings));
         let price = if let Some(gram) = &gram {
             self.lambda_new = multiplier_estimate(gram.as_ref(), &self.a, &self.corrected);
             self.lambda_new.norm()
@@ -854,8 +878,8 @@ impl Allocator {
             0.0
         };
         if price > self.multiplier_limit {
-            let thrust_weight = self.settings.thrust_weight;
-            let shaped = affordable_demand(&self.a, thrust_weight, wrench, self.multiplier_limit)
+            let weights = &self.thrust_weights;
+            let shaped = affordable_demand(&self.a, weights, wrench, self.multiplier_limit)
                 .filter(|shaped| shaped != wrench);
             if let Some(shaped) = shaped {
                 w = shaped.into();
@@ -865,7 +889,7 @@ impl Allocator {
                 self.lambda_new = multiplier_estimate(gram, &self.a, &self.corrected);
             }
         }
-        self.weights.fill(self.settings.thrust_weight);
+        self.weights.copy_from_slice(&self.thrust_weights);
         self.pinned.set_thrust_weights(&self.weights);
         self.base_lo.copy_from_slice(&self.faults.thrust_lo);
         self.base_hi.copy_from_slice(&self.faults.thrust_hi);
@@ -1064,12 +1088,13 @@ impl Allocator {
         }
     }
 
-    /// `pinv`: `F = A^T (A A^T + delta I)^-1 w`, clipped to the box, then compensated.
+    /// `pinv`: `F = W_F^-2 A^T (A W_F^-2 A^T + delta I)^-1 w` (the minimum of `||W_F F||` that
+    /// makes `w`, damped), clipped to the box, then compensated.
     fn pseudo_inverse(&mut self, wrench: &Vector6<f64>) {
         let mut gram = nalgebra::Matrix6::identity() * self.settings.pinv_damping;
         for i in 0..self.robot.thruster_count() {
             let col = Vector6::from_column_slice(&self.a[i * WRENCH..(i + 1) * WRENCH]);
-            gram += col * col.transpose();
+            gram += col * self.thrust_weights[i].powi(-2) * col.transpose();
         }
         // Positive definite: gram >= delta I with delta > 0 (validated).
         let y = gram
@@ -1078,7 +1103,8 @@ impl Allocator {
         let (lo, hi) = (&self.faults.thrust_lo, &self.faults.thrust_hi);
         for i in 0..self.robot.thruster_count() {
             let col = Vector6::from_column_slice(&self.a[i * WRENCH..(i + 1) * WRENCH]);
-            self.corrected[i] = col.dot(&y).clamp(lo[i], hi[i]);
+            let f = self.thrust_weights[i].powi(-2) * col.dot(&y);
+            self.corrected[i] = f.clamp(lo[i], hi[i]);
             self.out.forces_n[i] = self.robot.thruster_model(i).compensate(self.corrected[i]);
         }
     }

@@ -16,6 +16,15 @@ pub enum ConfigError {
         /// What a valid value is.
         reason: &'static str,
     },
+    /// A per-thruster thrust weight names no thruster of the robot, is not a valid weight,
+    /// or differs from `thrust_weight` in a mode whose predictor takes one weight for all.
+    #[error("setting `{key}`: {reason}")]
+    ThrustWeight {
+        /// The key, `thrust_weights_by_name.NAME`.
+        key: String,
+        /// What is wrong.
+        reason: String,
+    },
     /// The `electrical` objective was asked of a robot with a thruster whose model has no
     /// bench table, so no power to weigh.
     #[error(

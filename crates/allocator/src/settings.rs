@@ -1,7 +1,10 @@
 //! Allocator settings: the mode and every solver constant, with documented defaults.
 
+use std::collections::BTreeMap;
 use std::fmt;
 use std::str::FromStr;
+
+use rauv_geometry::Robot;
 
 use serde::{Deserialize, Serialize};
 
@@ -169,8 +172,16 @@ pub struct Settings {
     /// thruster pushes at full thrust (103 N on karst with `thrust_weight` 1). In the units
     /// of the objective: it scales with `thrust_weight^2`.
     pub multiplier_limit: Option<f64>,
-    /// Corrector thrust weight W_F (same for every thruster, 1/N scale). Default 1.
+    /// Corrector thrust weight W_F of every thruster not in `thrust_weights_by_name`
+    /// (1/N scale). Default 1.
     pub thrust_weight: f64,
+    /// Corrector thrust weights W_F of single thrusters, by thruster name, instead of
+    /// `thrust_weight` (`[allocator.thrust_weights_by_name]` in a scenario file): a dearer
+    /// thruster (worn, noisy, near a sensor) is used less. Checked against the robot at
+    /// `Allocator::new` ([`Settings::thrust_weights`]). Only `fixed` and `pinv` take weights
+    /// that differ from `thrust_weight` (the predictor of `dynamic` and `converged` minimises
+    /// one W_F for all). Default: none.
+    pub thrust_weights_by_name: BTreeMap<String, f64>,
     /// Corrector wrench weights W_B for (Fx, Fy, Fz, Tx, Ty, Tz). Large values make
     /// `A F = w` hold to about `|lambda| / (2 W_B^2)` when attainable. Default 1e5 each.
     pub wrench_weights: [f64; 6],
@@ -268,6 +279,7 @@ impl Default for Settings {
             hessian_min_eigenvalue: 1e-3,
             multiplier_limit: None,
             thrust_weight: 1.0,
+            thrust_weights_by_name: BTreeMap::new(),
             wrench_weights: [1e5; 6],
             predictor_max_iterations: 50,
             corrector_max_iterations: 50,
@@ -317,6 +329,54 @@ impl Default for RunContext {
 const MAX_WEIGHT_RATIO: f64 = 1e10;
 
 impl Settings {
+    /// W_F of each thruster of `robot`: its entry of `thrust_weights_by_name`, else
+    /// `thrust_weight`.
+    ///
+    /// # Errors
+    /// [`ConfigError::ThrustWeight`] naming the key: a name the robot has no thruster of, or
+    /// a weight that is not positive and finite or that `wrench_weights` exceed more than
+    /// 1e10 times.
+    pub fn thrust_weights(&self, robot: &Robot) -> Result<Vec<f64>, ConfigError> {
+        let key = |name: &str| format!("thrust_weights_by_name.{name}");
+        for (name, &w) in &self.thrust_weights_by_name {
+            if robot.thruster_index(name).is_err() {
+                let known: Vec<&str> = robot.mounts().iter().map(|m| m.name()).collect();
+                return Err(ConfigError::ThrustWeight {
+                    key: key(name),
+                    reason: format!(
+                        "the robot has no such thruster (its thrusters: {})",
+                        known.join(", ")
+                    ),
+                });
+            }
+            // (Written so that NaN fails too.)
+            if !(w.is_finite() && w > 0.0) {
+                return Err(ConfigError::ThrustWeight {
+                    key: key(name),
+                    reason: format!("{w} must be positive and finite"),
+                });
+            }
+            let heaviest = self.wrench_weights.iter().fold(0.0, |m: f64, &b| m.max(b));
+            if heaviest / w > MAX_WEIGHT_RATIO {
+                return Err(ConfigError::ThrustWeight {
+                    key: key(name),
+                    reason: format!(
+                        "{w} is below wrench_weights / 1e10: the thrust term of eq. (15) \
+                             would be lost in rounding beside the residual's"
+                    ),
+                });
+            }
+        }
+        Ok(robot
+            .mounts()
+            .iter()
+            .map(|m| {
+                let own = self.thrust_weights_by_name.get(m.name());
+                own.copied().unwrap_or(self.thrust_weight)
+            })
+            .collect())
+    }
+
     /// Checks every value for a run at a sample time of `dt_s` seconds (which must be
     /// positive, and bounds the demand window in samples): positive and finite where a
     /// scale, at least one iteration.

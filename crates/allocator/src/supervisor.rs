@@ -152,14 +152,14 @@ fn points_per_joint(cap: usize, joints: usize) -> usize {
 /// all zero for `A W_F^-2 A^T` alone): its lower triangle and diagonal, the part that
 /// nalgebra's Cholesky factorisation and symmetric eigen-solver read; the upper triangle
 /// is zero. Each entry gets the terms `(W_F^-2 c_j) c_i` in column order, as
-/// `Matrix::ger` adds them.
+/// `Matrix::ger` adds them; `inv_thrust_sq` is each column's own `W_F^-2`.
 pub(crate) fn regularised_gram(
     columns: impl Iterator<Item = Vector6<f64>>,
-    inv_thrust_sq: f64,
+    inv_thrust_sq: impl Iterator<Item = f64>,
     inv_wrench_sq: &[f64; 6],
 ) -> Matrix6<f64> {
     let mut g = Matrix6::from_diagonal(&Vector6::from_column_slice(inv_wrench_sq));
-    for c in columns {
+    for (c, inv_thrust_sq) in columns.zip(inv_thrust_sq) {
         for j in 0..WRENCH {
             let scaled = inv_thrust_sq * c[j];
             for i in j..WRENCH {
@@ -178,7 +178,7 @@ fn gram(
 ) -> Matrix6<f64> {
     regularised_gram(
         columns.iter().map(|c| c.column),
-        inv_thrust_sq,
+        std::iter::repeat(inv_thrust_sq),
         inv_wrench_sq,
     )
 }
@@ -848,7 +848,8 @@ mod tests {
             for c in &columns {
                 full.ger(inv_thrust_sq, c, c, 1.0);
             }
-            let lower = regularised_gram(columns.iter().copied(), inv_thrust_sq, &inv_wrench_sq);
+            let each = std::iter::repeat(inv_thrust_sq);
+            let lower = regularised_gram(columns.iter().copied(), each, &inv_wrench_sq);
             for i in 0..WRENCH {
                 for j in 0..WRENCH {
                     let expected = if i >= j { full[(i, j)] } else { 0.0 };

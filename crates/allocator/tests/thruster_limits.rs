@@ -46,9 +46,7 @@ const DEMANDS: [[f64; 6]; 4] = [
 fn each_thruster_keeps_its_own_box_at_the_brute_force_optimum() {
     let robot = uneven_rov();
     let n = robot.thruster_count();
-    let models = robot.thruster_models();
-    let lo: Vec<f64> = models.iter().map(ThrusterModel::min_thrust_n).collect();
-    let hi: Vec<f64> = models.iter().map(ThrusterModel::max_thrust_n).collect();
+    let (lo, hi) = robot.thrust_limits_n();
     let scale = lo.iter().chain(&hi).fold(0.0, |m: f64, f| m.max(f.abs()));
     let mut at_own_limit = 0;
     for search in [DeadZoneSearch::Candidates, DeadZoneSearch::Exact] {

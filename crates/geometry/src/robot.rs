@@ -374,6 +374,22 @@ impl Robot {
         &self.models
     }
 
+    /// Each thruster's thrust limits from its own model (N): `(min, max)`, one per thruster.
+    pub fn thrust_limits_n(&self) -> (Vec<f64>, Vec<f64>) {
+        let min = self
+            .models
+            .iter()
+            .map(ThrusterModel::min_thrust_n)
+            .collect();
+        (
+            min,
+            self.models
+                .iter()
+                .map(ThrusterModel::max_thrust_n)
+                .collect(),
+        )
+    }
+
     /// The first thruster whose model has no bench table (so no PWM or power); `None` when
     /// every thruster has one.
     pub fn thruster_without_table(&self) -> Option<usize> {

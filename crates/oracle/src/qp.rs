@@ -76,10 +76,6 @@ pub(crate) fn solve(
     let (n, nj, samples) = (robot.thruster_count(), robot.joint_count(), demands.len());
     let block = n + nj + WRENCH;
     let vars = samples * block;
-    let (f_min, f_max) = (
-        robot.thruster_model(0).min_thrust_n(),
-        robot.thruster_model(0).max_thrust_n(),
-    );
     let wf2 = b.thrust_weight.powi(2);
 
     let mut columns = column_buffer(n);
@@ -170,9 +166,9 @@ pub(crate) fn solve(
     };
     for k in 0..samples {
         for (i, v) in (k * block..k * block + n).enumerate() {
-            let f = forces[k * n + i];
-            upper(&mut a, &[(v, 1.0)], f_max - f);
-            upper(&mut a, &[(v, -1.0)], f - f_min);
+            let (f, model) = (forces[k * n + i], robot.thruster_model(i));
+            upper(&mut a, &[(v, 1.0)], model.max_thrust_n() - f);
+            upper(&mut a, &[(v, -1.0)], f - model.min_thrust_n());
         }
         for (j, joint) in robot.joints().iter().enumerate() {
             let (v, now) = (k * block + n + j, alpha[k * nj + j]);

@@ -2,7 +2,7 @@
 
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use rauv_allocator::Settings;
+use rauv_allocator::{ConfigError, Settings};
 use rauv_geometry::Robot;
 
 use crate::error::OracleError;
@@ -95,6 +95,14 @@ impl Oracle {
     ) -> Result<Self, OracleError> {
         allocator.validate(dt_s)?;
         settings.validate()?;
+        // Its QP and stages weigh every thrust by the one `thrust_weight`.
+        let weights = allocator.thrust_weights(&robot)?;
+        if let Some(i) = weights.iter().position(|&w| w != allocator.thrust_weight) {
+            return Err(OracleError::Allocator(ConfigError::ThrustWeight {
+                key: format!("thrust_weights_by_name.{}", robot.mounts()[i].name()),
+                reason: "the oracle takes one thrust_weight for every thruster".into(),
+            }));
+        }
         let rate_step = robot
             .joints()
             .iter()

@@ -43,10 +43,7 @@ pub(crate) struct Priced {
 impl<'a> Stages<'a> {
     pub fn new(robot: &'a Robot, allocator: &Settings, max_iterations: usize) -> Self {
         let n = robot.thruster_count();
-        let (min_n, max_n) = (
-            robot.thruster_model(0).min_thrust_n(),
-            robot.thruster_model(0).max_thrust_n(),
-        );
+        let (lo, hi) = robot.thrust_limits_n();
         Self {
             robot,
             corrector: Corrector::new(
@@ -54,8 +51,8 @@ impl<'a> Stages<'a> {
                 &vec![allocator.thrust_weight; n],
                 &allocator.wrench_weights,
             ),
-            lo: vec![min_n; n],
-            hi: vec![max_n; n],
+            lo,
+            hi,
             columns: column_buffer(n),
             a: vec![0.0; WRENCH * n],
             max_iterations,

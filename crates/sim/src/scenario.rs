@@ -622,6 +622,10 @@ impl Scenario {
         allocator
             .validate(file.dt_s)
             .map_err(|e| invalid("allocator", e.to_string()))?;
+        // The names against the robot now, not at the first case's start.
+        allocator
+            .thrust_weights(&robot)
+            .map_err(|e| invalid("allocator", e.to_string()))?;
         let mut faults = Vec::with_capacity(file.faults.len());
         for (k, spec) in file.faults.iter().enumerate() {
             let fault = check_fault(spec, &robot, file.duration_s)

@@ -346,20 +346,13 @@ impl<'a> FixedAngleProblem<'a> {
             "the multipliers assume W_F = 1"
         );
         let n = robot.thruster_count();
+        let (lo, hi) = robot.thrust_limits_n();
         Self {
             robot,
             w: *w,
             wrench_weights: Vector6::from(settings.wrench_weights),
-            lo: robot
-                .thruster_models()
-                .iter()
-                .map(|m| m.min_thrust_n())
-                .collect(),
-            hi: robot
-                .thruster_models()
-                .iter()
-                .map(|m| m.max_thrust_n())
-                .collect(),
+            lo,
+            hi,
             corrector: Corrector::new(n, &vec![1.0; n], &settings.wrench_weights),
             forces: vec![0.0; n],
             solves: 0,
