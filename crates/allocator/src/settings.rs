@@ -181,6 +181,8 @@ pub struct Settings {
     /// `Allocator::new` ([`Settings::thrust_weights`]). Only `fixed` and `pinv` take weights
     /// that differ from `thrust_weight` (the predictor of `dynamic` and `converged` minimises
     /// one W_F for all). Default: none.
+    // Left out of a written run summary when empty, so that it reads as before.
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
     pub thrust_weights_by_name: BTreeMap<String, f64>,
     /// Corrector wrench weights W_B for (Fx, Fy, Fz, Tx, Ty, Tz). Large values make
     /// `A F = w` hold to about `|lambda| / (2 W_B^2)` when attainable. Default 1e5 each.
