@@ -7,8 +7,9 @@
 //! through its own hinge point by `alpha_j - reference_j`, so each column depends on one
 //! angle only and its derivatives have closed forms ([`Robot::column`]).
 //!
-//! The crate also holds the thruster model built from a bench table ([`ThrusterModel`]),
-//! and a generator of synthetic modular robots of any size for scaling studies
+//! The crate also holds each thruster's model ([`ThrusterModel`]: limits and dead zone,
+//! from a bench table with PWM and power, or given directly with
+//! [`ThrusterModel::limits`]), and a generator of synthetic modular robots of any size for scaling studies
 //! ([`ModularSpec`]).
 //!
 //! A robot built in code (a robot file, [`Robot::from_file`], gives the same): a thruster
