@@ -445,7 +445,8 @@ pub fn point_values(a: &DMatrix<f64>, lo: &[f64], hi: &[f64]) -> Result<PointVal
 pub struct ConfigMap {
     /// Robot name.
     pub robot: String,
-    /// Thrust limits of every thruster (N): [reverse (negative), forward].
+    /// The thrusters' limits (N): [the lowest reverse limit (negative), the highest forward
+    /// one] (the map holds each thruster to its own).
     pub thrust_range_n: [f64; 2],
     /// The grid.
     pub grid: Grid,
@@ -559,9 +560,8 @@ pub fn compute(
         robot.joint_count(),
         "one grid axis per joint"
     );
-    let n = robot.thruster_count();
-    let lo = vec![robot.thruster_model(0).min_thrust_n(); n];
-    let hi = vec![robot.thruster_model(0).max_thrust_n(); n];
+    // Each thruster in its own box.
+    let (lo, hi) = robot.thrust_limits_n();
     let count = grid.len();
     let indices: Vec<usize> = (0..count).collect();
     let points = crate::run::parallel_map(&indices, threads, |&k| {
@@ -576,8 +576,8 @@ pub fn compute(
     Ok(ConfigMap {
         robot: robot.name().to_string(),
         thrust_range_n: [
-            robot.thruster_model(0).min_thrust_n(),
-            robot.thruster_model(0).max_thrust_n(),
+            lo.iter().fold(0.0, |m: f64, &f| m.min(f)),
+            hi.iter().fold(0.0, |m: f64, &f| m.max(f)),
         ],
         grid,
         points,
