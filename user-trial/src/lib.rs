@@ -41,16 +41,14 @@ impl Rng {
 /// within `fraction` of the thrust limits: attainable by construction.
 pub fn attainable_demand(robot: &Robot, fraction: f64, rng: &mut Rng) -> Vector6<f64> {
     let alpha: Vec<f64> = robot
-        .joints
+        .joints()
         .iter()
         .map(|j| rng.uniform(j.min_rad, j.max_rad))
         .collect();
-    let limit = robot
-        .thruster
-        .max_thrust_n()
-        .min(-robot.thruster.min_thrust_n());
-    let forces: Vec<f64> = (0..robot.thruster_count())
-        .map(|_| fraction * limit * rng.uniform(-1.0, 1.0))
+    let forces: Vec<f64> = robot
+        .thruster_models()
+        .iter()
+        .map(|m| fraction * m.max_thrust_n().min(-m.min_thrust_n()) * rng.uniform(-1.0, 1.0))
         .collect();
     wrench_of(&robot.configuration_matrix(&alpha), &forces)
 }
@@ -132,9 +130,10 @@ pub fn settle_and_compare(
     let settled_objective = objective(&a, w, &weights, &out.forces_n);
     let exact = box_qp_at(robot, &out.alpha_rad, w, &weights);
     let limit = robot
-        .thruster
-        .max_thrust_n()
-        .max(-robot.thruster.min_thrust_n());
+        .thruster_models()
+        .iter()
+        .map(|m| m.max_thrust_n().max(-m.min_thrust_n()))
+        .fold(0.0, f64::max);
     let thrust_error = largest_thrust_error(&out.forces_n, &exact.forces_n, limit);
     Settled {
         w: *w,
@@ -214,7 +213,7 @@ pub fn held_cases(
             println!(
                 "{} {name} {k:3}: ratio {:9.4} settled {:7.2?} deg ({:.4e}) best {:7.2?} deg \
                  ({:.4e}) |r| {:.1e} at bound {}{}{}",
-                robot.name,
+                robot.name(),
                 c.ratio(),
                 c.settled_deg,
                 c.objective,

@@ -173,9 +173,7 @@ pub fn box_qp_at(
     w: &Vector6<f64>,
     weights: &Weights,
 ) -> BoxQpSolution {
-    let n = robot.thruster_count();
-    let lo = vec![robot.thruster.min_thrust_n(); n];
-    let hi = vec![robot.thruster.max_thrust_n(); n];
+    let (lo, hi) = robot.thrust_limits_n();
     box_qp(&robot.configuration_matrix(alpha_rad), w, weights, &lo, &hi)
 }
 
@@ -229,7 +227,7 @@ pub fn grid_optimum(
     let joints = robot.joint_count();
     assert!((1..=MAX_JOINTS).contains(&joints), "1 to 3 joints");
     let axes: Vec<Vec<f64>> = robot
-        .joints
+        .joints()
         .iter()
         .map(|j| {
             let intervals = ((j.max_rad - j.min_rad).to_degrees() / search.step_deg).ceil();
@@ -299,7 +297,7 @@ fn refine(
 ) -> AngleOptimum {
     let joints = start.len();
     let clamp = |alpha: &mut [f64]| {
-        for (a, j) in alpha.iter_mut().zip(&robot.joints) {
+        for (a, j) in alpha.iter_mut().zip(robot.joints()) {
             *a = a.clamp(j.min_rad, j.max_rad);
         }
     };

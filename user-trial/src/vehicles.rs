@@ -3,58 +3,31 @@
 use std::path::Path;
 
 use rauv_allocator::nalgebra::Vector3;
-use rauv_allocator::rauv_geometry::thruster::TableRow;
-use rauv_allocator::rauv_geometry::{DeadZone, GeometryError, Joint, Mount, Robot, ThrusterModel};
+use rauv_allocator::rauv_geometry::{GeometryError, Joint, Mount, Robot, ThrusterModel};
 use rauv_allocator::{ControlledDofs, Dof, Settings};
 
-/// A symmetric thruster without a dead zone: two table rows, full reverse and full forward,
-/// through zero at a neutral pulse with a zero-width dead band, so thrust is linear in PWM
-/// and every thrust of the range is producible. The dead zone of a real table makes the
-/// allocation mixed-integer (a thrust is 0 or beyond the smallest tabulated one), which no
-/// box QP reference checks; the PWM and power are placeholders the effort objective never
-/// reads.
-pub fn linear_thruster(max_thrust_n: f64, power_at_max_w: f64) -> ThrusterModel {
-    let row = |pwm_us, thrust_n| TableRow {
-        pwm_us,
-        thrust_n,
-        power_w: power_at_max_w,
-    };
-    ThrusterModel::new(
-        vec![
-            row(PWM_MIN_US, -max_thrust_n),
-            row(PWM_MAX_US, max_thrust_n),
-        ],
-        [PWM_NEUTRAL_US, PWM_NEUTRAL_US],
-        PWM_NEUTRAL_US,
-        DeadZone::RoundToZero,
-    )
-    .expect("a two-row table through zero is a valid thruster model")
+/// A thruster of `max_thrust_n` each way without a dead zone: limits only, no PWM table.
+/// The dead zone of a real thruster makes the allocation mixed-integer (a thrust is 0 or
+/// beyond its smallest producible one), which no box QP reference checks.
+pub fn symmetric_thruster(max_thrust_n: f64) -> ThrusterModel {
+    ThrusterModel::limits(-max_thrust_n, max_thrust_n)
+        .expect("a range through zero is a valid thruster model")
 }
 
-/// The usual hobby-ESC pulse range (us) and its centre.
-const PWM_MIN_US: f64 = 1100.0;
-const PWM_MAX_US: f64 = 1900.0;
-const PWM_NEUTRAL_US: f64 = 1500.0;
-
 /// The small vehicles' thruster: 40 N each way, about the T200's reverse limit at 16 V
-/// (39.9 N; its forward limit is 51.5 N), and its power there (about 300 W).
+/// (39.9 N; its forward limit is 51.5 N).
 pub const SMALL_MAX_THRUST_N: f64 = 40.0;
-const SMALL_POWER_AT_MAX_W: f64 = 300.0;
 
 /// The BlueROV2-Heavy-style layout as a user's robot file, read with
 /// [`Robot::from_toml_str`]: four horizontal thrusters in the corners yawed +-45 deg,
 /// 0.085 m below the centre, and four vertical ones pushing up (body z is down). The
 /// dimensions are the rauv project's plausible values for a 0.46 m x 0.58 m frame, not
-/// measurements. The table is this crate's `tests/data/no-dead-zone.csv`: 4 kgf
-/// (39.2 N) each way, linear, no dead zone.
+/// measurements. Each thruster makes 39.2 N (4 kgf) each way, with no dead zone.
 pub const BLUEROV2_TOML: &str = r#"
 name = "bluerov2-style"
 
 [thruster_model]
-table = "no-dead-zone.csv"
-dead_band_us = [1500.0, 1500.0]
-neutral_us = 1500.0
-dead_zone = "round-to-zero"
+thrust_range_n = [-39.2, 39.2]
 
 [[thrusters]]
 name = "front-starboard"
@@ -97,9 +70,9 @@ position_m = [-0.120, -0.218, 0.0]
 direction = [0.0, 0.0, -1.0]
 "#;
 
-/// The BlueROV2-style ROV from [`BLUEROV2_TOML`]; `table_dir` holds its thruster table.
-pub fn bluerov2(table_dir: &Path) -> Result<Robot, GeometryError> {
-    Robot::from_toml_str(BLUEROV2_TOML, table_dir)
+/// The BlueROV2-style ROV from [`BLUEROV2_TOML`] (which names no file: any base folder).
+pub fn bluerov2() -> Result<Robot, GeometryError> {
+    Robot::from_toml_str(BLUEROV2_TOML, Path::new("."))
 }
 
 /// tilt3 (the rauv project's three-joint test vehicle, not a real one): two front pods
@@ -143,8 +116,8 @@ pub fn tilt3() -> Result<Robot, GeometryError> {
             Vector3::new(0.0, lean_sin, lean_cos),
         )?,
     ];
-    let thruster = linear_thruster(SMALL_MAX_THRUST_N, SMALL_POWER_AT_MAX_W);
-    Robot::new("tilt3", joints, mounts, thruster)
+    let models = vec![symmetric_thruster(SMALL_MAX_THRUST_N); mounts.len()];
+    Robot::new("tilt3", joints, mounts, models)
 }
 
 /// The supply vessel of Fossen's MSS toolbox (`supply.m`, `SIMsupply.m`: L = 76.2 m,
@@ -159,12 +132,10 @@ pub const AZIMUTH_X_M: f64 = -VESSEL_LENGTH_M / 2.0;
 pub const AZIMUTH_Y_M: f64 = 8.0;
 /// The bow tunnel thruster's position on the centre line (MSS).
 pub const TUNNEL_X_M: f64 = 30.0;
-/// Every thruster's limit (N): one thruster model serves a whole `Robot`, so the azimuths
-/// get the tunnel thruster's 200 kN (MSS rates its mains at 799 kN).
-pub const VESSEL_MAX_THRUST_N: f64 = 200e3;
-/// A placeholder power at full thrust (W): the model needs one; the effort objective
-/// never reads it.
-const VESSEL_POWER_AT_MAX_W: f64 = 1e6;
+/// Thrust limits (N, each way) from MSS: the mains (made azimuths here) 799 kN, the bow
+/// tunnel thruster 200 kN.
+pub const AZIMUTH_MAX_THRUST_N: f64 = 799e3;
+pub const TUNNEL_MAX_THRUST_N: f64 = 200e3;
 /// Depth of every thruster below the origin (m): chosen (MSS gives none), about the keel
 /// of a vessel of 6 m draught with its centre of gravity near the waterline.
 pub const THRUSTER_DEPTH_M: f64 = 4.0;
@@ -196,8 +167,12 @@ pub fn supply_vessel() -> Result<Robot, GeometryError> {
             Vector3::y(),
         )?,
     ];
-    let thruster = linear_thruster(VESSEL_MAX_THRUST_N, VESSEL_POWER_AT_MAX_W);
-    Robot::new("supply-vessel", joints, mounts, thruster)
+    let models = vec![
+        symmetric_thruster(AZIMUTH_MAX_THRUST_N),
+        symmetric_thruster(AZIMUTH_MAX_THRUST_N),
+        symmetric_thruster(TUNNEL_MAX_THRUST_N),
+    ];
+    Robot::new("supply-vessel", joints, mounts, models)
 }
 
 /// The settings of a surface vessel: the defaults, allocating surge, sway and yaw only.

@@ -2,8 +2,6 @@
 //! allocation equals the exact box QP of the corrector's problem, solved here by brute
 //! force over the 3^8 active sets.
 
-use std::path::Path;
-
 use rauv_allocator::{Allocator, Mode, RunContext, Settings};
 use rauv_user_trial::reference::{box_qp, objective, Weights};
 use rauv_user_trial::{largest_thrust_error, vehicles, wrench_of, Rng, SAMPLE_TIME_S, TOLERANCE};
@@ -22,8 +20,7 @@ const SEED: u64 = 0x0b10_e202;
 
 #[test]
 fn every_allocation_is_the_exact_box_qp() {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data");
-    let robot = vehicles::bluerov2(&dir).expect("the ROV's TOML is valid");
+    let robot = vehicles::bluerov2().expect("the ROV's TOML is valid");
     assert_eq!(robot.thruster_count(), 8);
     let settings = Settings::default();
     let weights = Weights::of(&settings);
@@ -31,9 +28,8 @@ fn every_allocation_is_the_exact_box_qp() {
     let mut allocator = Allocator::new(robot.clone(), run, settings).expect("valid settings");
     let a = robot.configuration_matrix(&[]);
     let n = robot.thruster_count();
-    let limit = robot.thruster.max_thrust_n();
-    let lo = vec![robot.thruster.min_thrust_n(); n];
-    let hi = vec![limit; n];
+    let (lo, hi) = robot.thrust_limits_n();
+    let limit = hi.iter().copied().fold(0.0, f64::max);
     let mut rng = Rng::new(SEED);
     let (mut saturated, mut interior) = (0, 0);
     let mut worst = (0.0f64, 0.0f64);

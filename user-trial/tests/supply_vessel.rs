@@ -9,8 +9,8 @@ use rauv_user_trial::{held_cases, summary, vehicles, HeldPlan, WITHIN};
 
 const PLAN: HeldPlan = HeldPlan {
     demands: 100,
-    // Mostly half the limits (100 kN of 200 kN), and every fourth 1.5 times them, often
-    // out of reach, so that some optima have a thrust at a bound.
+    // Mostly half of each thruster's limit, and every fourth 1.5 times it, often out of
+    // reach, so that some optima have a thrust at a bound.
     fractions: &[0.5, 0.5, 0.5, 1.5],
     // 60 s: time for the 12 deg/s azimuths to cross their box 4 times.
     hold_samples: 600,
@@ -24,16 +24,14 @@ const PLAN: HeldPlan = HeldPlan {
 /// The target (>= 95 % within 1 %, none above 1.05).
 const TARGET_WITHIN: f64 = 0.95;
 const TARGET_WORST: f64 = 1.05;
-/// What holds today with the default settings (seen: 28 % of the 75 demands within reach
-/// within 1 %, worst 1.76; 32 % of the 25 large ones). The supervisor's direction floor is
+/// What holds today with the default settings (seen: 13 % of the 75 demands within reach
+/// within 1 %, worst 7.15; 20 % of the 25 large ones). The supervisor's direction floor is
 /// the cause: it prices every direction as carrying a share of the demand's power in the
 /// wrench's own units, and on a 76 m vessel the yaw moments (40 m arms) dominate that
-/// power, so each force direction is priced as if 23 kN were demanded along it. With the
-/// floor at 1e-12 instead of 1e-4 all 75 are within 1 % (worst 1.0077), as with the
-/// thrusters in the origin's plane and all six rows controlled, where the floor on the
-/// rows no thruster makes is capped alike everywhere and so prices nothing.
-const REACHED_WITHIN: f64 = 0.25;
-const REACHED_LARGE: f64 = 0.25;
+/// power, so each force direction is priced as if tens of kN were demanded along it. With
+/// the floor at 1e-12 instead of 1e-4, 96 % and 76 % are within 1 % (measured).
+const REACHED_WITHIN: f64 = 0.1;
+const REACHED_LARGE: f64 = 0.15;
 /// Check (a)'s branch with a thrust at a bound must run this often (seen: 10).
 const MIN_AT_BOUND: usize = 8;
 

@@ -22,8 +22,7 @@
 //! Run with `cargo run -p rauv-allocator --example supply_vessel`.
 
 use rauv_allocator::nalgebra::{Vector3, Vector6};
-use rauv_allocator::rauv_geometry::thruster::TableRow;
-use rauv_allocator::rauv_geometry::{DeadZone, GeometryError, Joint, Mount, Robot, ThrusterModel};
+use rauv_allocator::rauv_geometry::{GeometryError, Joint, Mount, Robot, ThrusterModel};
 use rauv_allocator::{Allocator, ControlledDofs, Dof, RunContext, Settings};
 
 /// The azimuths (m): aft perpendicular (-L/2 of 76.2 m), 8 m to each side (MSS).
@@ -34,12 +33,10 @@ const AZIMUTH_Y_M: f64 = 8.0;
 const THRUSTER_DEPTH_M: f64 = 4.0;
 /// The bow tunnel thruster on the centre line (m, MSS).
 const TUNNEL_X_M: f64 = 30.0;
-/// Every thruster's limit (N): the MSS tunnel thruster's 200 kN. One thruster model
-/// serves a whole robot, so the azimuths get it too (MSS rates its mains at 799 kN).
-const MAX_THRUST_N: f64 = 200e3;
-/// A placeholder power at full thrust (W): the table needs one; the default effort
-/// objective never reads it.
-const POWER_AT_MAX_W: f64 = 1e6;
+/// Thrust limits (N, both ways) from MSS: the mains (made azimuths here) 799 kN, the
+/// tunnel thruster 200 kN. Limits only, no PWM table: none of these demands is near them.
+const AZIMUTH_MAX_THRUST_N: f64 = 799e3;
+const TUNNEL_MAX_THRUST_N: f64 = 200e3;
 /// Azimuth range (deg) from pointing forward and slew rate (deg/s, 2 rpm, a common
 /// azimuth figure).
 const AZIMUTH_LIMIT_DEG: f64 = 90.0;
@@ -50,26 +47,9 @@ const SWAY_N: f64 = 100e3;
 /// Samples each demand is held (0.1 s each): the azimuths can turn 360 deg meanwhile.
 const HOLD_SAMPLES: usize = 300;
 
-/// A thruster linear in PWM through zero (no dead band, no dead zone): the PWM range is a
-/// placeholder, only the thrust range matters here.
-fn thruster() -> Result<ThrusterModel, Box<dyn std::error::Error>> {
-    let row = |pwm_us, thrust_n| TableRow {
-        pwm_us,
-        thrust_n,
-        power_w: POWER_AT_MAX_W,
-    };
-    let neutral_us = 1500.0;
-    Ok(ThrusterModel::new(
-        vec![row(1100.0, -MAX_THRUST_N), row(1900.0, MAX_THRUST_N)],
-        [neutral_us, neutral_us],
-        neutral_us,
-        DeadZone::RoundToZero,
-    )?)
-}
-
 /// Port azimuth (joint 0), starboard azimuth (joint 1), bow tunnel thruster pushing to
 /// starboard (+y). A positive azimuth angle turns the thrust from forward to starboard.
-fn vessel(thruster: ThrusterModel) -> Result<Robot, GeometryError> {
+fn vessel() -> Result<Robot, GeometryError> {
     let limit = AZIMUTH_LIMIT_DEG.to_radians();
     let rate = AZIMUTH_RATE_DEG_S.to_radians();
     let mut joints = Vec::new();
@@ -91,7 +71,12 @@ fn vessel(thruster: ThrusterModel) -> Result<Robot, GeometryError> {
     }
     let tunnel = Vector3::new(TUNNEL_X_M, 0.0, THRUSTER_DEPTH_M);
     mounts.push(Mount::fixed("tunnel", tunnel, Vector3::y())?);
-    Robot::new("supply-vessel", joints, mounts, thruster)
+    let models = vec![
+        ThrusterModel::limits(-AZIMUTH_MAX_THRUST_N, AZIMUTH_MAX_THRUST_N)?,
+        ThrusterModel::limits(-AZIMUTH_MAX_THRUST_N, AZIMUTH_MAX_THRUST_N)?,
+        ThrusterModel::limits(-TUNNEL_MAX_THRUST_N, TUNNEL_MAX_THRUST_N)?,
+    ];
+    Robot::new("supply-vessel", joints, mounts, models)
 }
 
 /// Holds `w` from both azimuths forward and prints the settled angles and thrusts beside
@@ -114,12 +99,12 @@ fn hold_and_print(
     let out = allocator.step(&w)?;
     println!("{title}:");
     for (j, by_hand) in angles_deg.iter().enumerate() {
-        let name = &robot.joints[j].name;
+        let name = &robot.joints()[j].name;
         let got = out.alpha_rad[j].to_degrees();
         println!("  {name:9} azimuth {got:8.2} deg   (by hand {by_hand:8.2} deg)");
     }
     for (i, by_hand) in thrusts_n.iter().enumerate() {
-        let name = &robot.mounts[i].name;
+        let name = robot.mounts()[i].name();
         let got = out.forces_n[i] / 1e3;
         println!(
             "  {name:9} thrust  {got:8.2} kN    (by hand {:8.2} kN)",
@@ -131,7 +116,7 @@ fn hold_and_print(
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let robot = vessel(thruster()?)?;
+    let robot = vessel()?;
     let half = SURGE_N / 2.0;
     hold_and_print(
         &robot,

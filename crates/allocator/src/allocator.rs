@@ -2,7 +2,7 @@
 //! dead-zone compensation and PWM, one sample per [`Allocator::step`].
 
 use nalgebra::{Cholesky, Vector6, U6};
-use rauv_geometry::{ColumnDerivatives, DeadZone, Robot};
+use rauv_geometry::{ColumnDerivatives, DeadZone, Robot, ThrusterModel};
 
 use crate::corrector::Corrector;
 use crate::error::{AllocError, ConfigError};
@@ -74,8 +74,9 @@ pub struct Allocation {
     pub alpha_rad: Vec<f64>,
     /// Thrusts commanded (N), after dead-zone compensation.
     pub forces_n: Vec<f64>,
-    /// PWM of each thruster (us).
-    pub pwm_us: Vec<f64>,
+    /// PWM of each thruster (us); `None` for a thruster whose model has limits only (no
+    /// bench table).
+    pub pwm_us: Vec<Option<f64>>,
     /// The desired wrench of this step. The rows of the degrees of freedom not controlled
     /// ([`Settings::controlled_dofs`]) are no part of the allocation: they read 0 here and
     /// in every wrench below.
@@ -91,8 +92,8 @@ pub struct Allocation {
     /// out on purpose.
     pub unattainable: Vector6<f64>,
     /// `||F||^2` of the commanded thrusts (N^2): the paper's energy-like criterion (their
-    /// electrical power is `ThrusterModel::power_sum_w`, not computed here: it costs a
-    /// table look-up per thruster).
+    /// electrical power is `Robot::power_sum_w`, not computed here: it costs a table
+    /// look-up per thruster).
     pub energy: f64,
     /// Per thruster that can thrust: the commanded thrust is at its lower or upper limit
     /// (of its current box: [`Health::Degraded`] scales it). A thruster out is never
@@ -175,8 +176,11 @@ pub struct Allocator {
     /// The thruster-level cost: the exact dead-zone search, the electrical power model and
     /// the current thrust weights of the `pinned` corrector.
     search: BranchAndBound,
-    power: PowerModel,
+    /// Per thruster, for the `electrical` objective (empty for the others).
+    power: Vec<PowerModel>,
     weights: Vec<f64>,
+    /// W_F of each thruster, from the settings.
+    thrust_weights: Vec<f64>,
     /// Bounds of the dead-zone step (the thrust box, or one thruster pinned off).
     base_lo: Vec<f64>,
     base_hi: Vec<f64>,
@@ -212,10 +216,15 @@ fn multiplier_estimate(
 
 /// The Cholesky factor of `A W_F^-2 A^T + W_B^-2` for [`multiplier_estimate`]: positive
 /// definite, at least `W_B^-2 > 0` (validated); only non-finite input fails.
-fn multiplier_gram(a: &[f64], settings: &Settings) -> Option<Cholesky<f64, U6>> {
+fn multiplier_gram(
+    a: &[f64],
+    thrust_weights: &[f64],
+    settings: &Settings,
+) -> Option<Cholesky<f64, U6>> {
     let columns = a.chunks_exact(WRENCH).map(Vector6::from_column_slice);
     let inv_wrench_sq = settings.wrench_weights.map(|w| w.powi(-2));
-    regularised_gram(columns, settings.thrust_weight.powi(-2), &inv_wrench_sq).cholesky()
+    let inv_thrust_sq = thrust_weights.iter().map(|w| w.powi(-2));
+    regularised_gram(columns, inv_thrust_sq, &inv_wrench_sq).cholesky()
 }
 
 /// Cap on the iterations of the 6 x 6 symmetric eigen-solver (it converges in well under
@@ -229,12 +238,13 @@ const EIGEN_MAX_ITERATIONS: usize = 100;
 /// `None` when the eigen-solver does not converge within its cap.
 fn affordable_demand(
     a: &[f64],
-    thrust_weight: f64,
+    thrust_weights: &[f64],
     wrench: &Vector6<f64>,
     limit: f64,
 ) -> Option<Vector6<f64>> {
     let columns = a.chunks_exact(WRENCH).map(Vector6::from_column_slice);
-    let gram = regularised_gram(columns, thrust_weight.powi(-2), &[0.0; WRENCH]);
+    let inv_thrust_sq = thrust_weights.iter().map(|w| w.powi(-2));
+    let gram = regularised_gram(columns, inv_thrust_sq, &[0.0; WRENCH]);
     let eigen = gram.try_symmetric_eigen(f64::EPSILON, EIGEN_MAX_ITERATIONS)?;
     let mut shaped = Vector6::zeros();
     for (k, &s2) in eigen.eigenvalues.iter().enumerate() {
@@ -286,20 +296,49 @@ impl Allocator {
     /// `lambda = 0`. [`Allocator::reset`] starts anywhere else.
     ///
     /// # Errors
-    /// [`ConfigError`] for an invalid setting or a thruster model whose thrust range does
-    /// not contain zero.
+    /// [`ConfigError`] for an invalid setting, or [`ConfigError::NoPowerTable`] for the
+    /// `electrical` objective on a robot with a thruster of limits only.
     pub fn new(robot: Robot, run: RunContext, settings: Settings) -> Result<Self, ConfigError> {
         settings.validate(run.dt_s)?;
-        let (min_n, max_n) = (robot.thruster.min_thrust_n(), robot.thruster.max_thrust_n());
-        if !(min_n <= 0.0 && 0.0 <= max_n) {
-            return Err(ConfigError::ThrustRange { min_n, max_n });
-        }
+        let models = robot.thruster_models();
+        // Only the electrical objective reads power; the others run on limits alone.
+        let power = if settings.objective == Objective::Electrical {
+            let power: Option<Vec<PowerModel>> = models.iter().map(PowerModel::new).collect();
+            power.ok_or_else(|| ConfigError::NoPowerTable {
+                thruster: robot
+                    .thruster_without_table()
+                    .map_or_else(String::new, |i| robot.mounts()[i].name().to_string()),
+            })?
+        } else {
+            Vec::new()
+        };
+        let (min_n, max_n) = robot.thrust_limits_n();
         let (nj, n) = (robot.joint_count(), robot.thruster_count());
-        let alpha: Vec<f64> = robot.joints.iter().map(|j| j.reference_rad).collect();
-        let thrust_weights = vec![settings.thrust_weight; n];
+        let alpha: Vec<f64> = robot.joints().iter().map(|j| j.reference_rad).collect();
+        let thrust_weights = settings.thrust_weights(&robot)?;
+        if matches!(run.mode, Mode::Dynamic | Mode::Converged) {
+            let differ = settings.thrust_weights_by_name.iter();
+            if let Some((name, w)) = differ
+                .into_iter()
+                .find(|(_, &w)| w != settings.thrust_weight)
+            {
+                return Err(ConfigError::ThrustWeight {
+                    key: format!("thrust_weights_by_name.{name}"),
+                    reason: format!(
+                        "{w} differs from thrust_weight {}: mode {} minimises one W_F for \
+                         every thruster (its predictor's Hessian); per-thruster weights need \
+                         mode fixed or pinv",
+                        settings.thrust_weight, run.mode
+                    ),
+                });
+            }
+        }
         let corrector = Corrector::new(n, &thrust_weights, &settings.wrench_weights);
         let columns: Vec<ColumnDerivatives> = (0..n).map(|i| robot.column(i, &alpha)).collect();
-        let multiplier_limit = settings.multiplier_limit.unwrap_or(2.0 * max_n.max(-min_n));
+        // `2 W_F^2 max|F|`, the largest over the thrusters of each one's own.
+        let slope = |i: usize| 2.0 * thrust_weights[i].powi(2) * min_n[i].abs().max(max_n[i]);
+        let derived = (0..n).map(slope).fold(0.0, f64::max);
+        let multiplier_limit = settings.multiplier_limit.unwrap_or(derived);
         Ok(Self {
             multiplier_limit,
             demand_met: false,
@@ -317,7 +356,7 @@ impl Allocator {
             out: Allocation {
                 alpha_rad: alpha.clone(),
                 forces_n: vec![0.0; n],
-                pwm_us: vec![robot.thruster.pwm_us(0.0); n],
+                pwm_us: models.iter().map(|m| m.pwm_us(0.0)).collect(),
                 wrench_desired: Vector6::zeros(),
                 wrench_achieved: Vector6::zeros(),
                 residual: Vector6::zeros(),
@@ -334,15 +373,16 @@ impl Allocator {
             dalpha_lo: vec![0.0; nj],
             dalpha_hi: vec![0.0; nj],
             a: vec![0.0; WRENCH * n],
-            pin_lo: vec![min_n; n],
-            pin_hi: vec![max_n; n],
+            pin_lo: min_n.clone(),
+            pin_hi: max_n.clone(),
             corrected: vec![0.0; n],
             candidate: vec![0.0; n],
-            search: BranchAndBound::new(n, &robot.thruster),
-            power: PowerModel::new(&robot.thruster),
-            weights: thrust_weights,
-            base_lo: vec![min_n; n],
-            base_hi: vec![max_n; n],
+            search: BranchAndBound::new(models),
+            power,
+            weights: thrust_weights.clone(),
+            thrust_weights,
+            base_lo: min_n,
+            base_hi: max_n,
             continuous: vec![0.0; n],
             dead_zone_best: vec![0.0; n],
             switched_off: vec![0.0; n],
@@ -407,15 +447,17 @@ impl Allocator {
         if let Health::Degraded { max_fraction } = health {
             if !(0.0..=1.0).contains(&max_fraction) {
                 return Err(AllocError::DegradedFraction {
-                    thruster: self.robot.mounts[i].name.clone(),
+                    thruster: self.robot.mounts()[i].name().to_string(),
                     value: max_fraction,
                 });
             }
         }
         let previous = self.faults.health[i];
-        self.faults.set_health(i, health, &self.robot.thruster);
+        self.faults
+            .set_health(i, health, self.robot.thruster_model(i));
         if let Err(error) = self.refit() {
-            self.faults.set_health(i, previous, &self.robot.thruster);
+            self.faults
+                .set_health(i, previous, self.robot.thruster_model(i));
             // The previous faults priced before: the map is restored.
             let _ = self.refit();
             return Err(error);
@@ -695,7 +737,7 @@ impl Allocator {
             (Target::Supervisor, Some(supervisor)) => supervisor.target(),
             _ => &self.target,
         };
-        for (j, joint) in self.robot.joints.iter().enumerate() {
+        for (j, joint) in self.robot.joints().iter().enumerate() {
             let limit = joint.rate_max_rad_s * self.run.dt_s;
             let joint_box = self.faults.joint_box(j, joint);
             self.alpha_new[j] = travel_step(self.alpha[j], target[j], limit, joint_box);
@@ -705,7 +747,7 @@ impl Allocator {
     /// While the predictor rests, the multipliers it will start from: the estimate of
     /// [`multiplier_estimate`] at the corrector's thrusts, projected as the predictor's are.
     fn estimate_multipliers(&mut self) {
-        let gram = multiplier_gram(&self.a, &self.settings);
+        let gram = multiplier_gram(&self.a, &self.thrust_weights, &self.settings);
         self.lambda_new = multiplier_estimate(gram.as_ref(), &self.a, &self.corrected);
         self.project_multipliers();
     }
@@ -740,7 +782,7 @@ impl Allocator {
         let (mut rho, mut limit) = (s.slack_weight, self.multiplier_limit);
         for iteration in 0..cap {
             // The angle box intersected with the rate box around this sample's start angle.
-            for (j, joint) in self.robot.joints.iter().enumerate() {
+            for (j, joint) in self.robot.joints().iter().enumerate() {
                 let limit = joint.rate_max_rad_s * self.run.dt_s;
                 let [joint_lo, joint_hi] = self.faults.joint_box(j, joint);
                 let mut lo = joint_lo.max(self.alpha[j] - limit);
@@ -791,7 +833,7 @@ impl Allocator {
                     .map_err(|message| AllocError::ReferenceSolver { message })?,
             }
             let (nj, step) = (self.robot.joint_count(), self.predictor.step());
-            for (j, joint) in self.robot.joints.iter().enumerate() {
+            for (j, joint) in self.robot.joints().iter().enumerate() {
                 let limit = joint.rate_max_rad_s * self.run.dt_s;
                 // Clamp away rounding: the rate and angle bounds hold exactly.
                 let [lo, hi] = self.faults.joint_box(j, joint);
@@ -837,7 +879,7 @@ impl Allocator {
         // The estimate is also the travel's multipliers (unless re-solved below).
         let gram = status
             .travelling
-            .then(|| multiplier_gram(&self.a, &self.settings));
+            .then(|| multiplier_gram(&self.a, &self.thrust_weights, &self.settings));
         let price = if let Some(gram) = &gram {
             self.lambda_new = multiplier_estimate(gram.as_ref(), &self.a, &self.corrected);
             self.lambda_new.norm()
@@ -845,8 +887,8 @@ impl Allocator {
             0.0
         };
         if price > self.multiplier_limit {
-            let thrust_weight = self.settings.thrust_weight;
-            let shaped = affordable_demand(&self.a, thrust_weight, wrench, self.multiplier_limit)
+            let weights = &self.thrust_weights;
+            let shaped = affordable_demand(&self.a, weights, wrench, self.multiplier_limit)
                 .filter(|shaped| shaped != wrench);
             if let Some(shaped) = shaped {
                 w = shaped.into();
@@ -856,7 +898,7 @@ impl Allocator {
                 self.lambda_new = multiplier_estimate(gram, &self.a, &self.corrected);
             }
         }
-        self.weights.fill(self.settings.thrust_weight);
+        self.weights.copy_from_slice(&self.thrust_weights);
         self.pinned.set_thrust_weights(&self.weights);
         self.base_lo.copy_from_slice(&self.faults.thrust_lo);
         self.base_hi.copy_from_slice(&self.faults.thrust_hi);
@@ -877,9 +919,10 @@ impl Allocator {
     /// with `round-to-min` also with them pinned at zero; and no thrust at all. The
     /// cheapest candidate is kept.
     fn dead_zone(&mut self, w: &[f64; WRENCH], status: &mut Status) {
-        let thruster = &self.robot.thruster;
+        let models = self.robot.thruster_models();
         // Without a thrust inside the dead zone, the continuous optimum is the exact one.
-        if self.continuous.iter().all(|&f| thruster.compensate(f) == f) {
+        let kept = |(m, &f): (&ThrusterModel, &f64)| m.compensate(f) == f;
+        if models.iter().zip(&self.continuous).all(kept) {
             self.dead_zone_best.copy_from_slice(&self.continuous);
             return;
         }
@@ -905,9 +948,9 @@ impl Allocator {
             status.iteration_limit_hit |= iteration_limit_hit;
             return;
         }
-        for i in 0..self.continuous.len() {
+        for (i, model) in models.iter().enumerate() {
             let f = self.continuous[i];
-            let commanded = thruster.compensate(f);
+            let commanded = model.compensate(f);
             if commanded != f {
                 self.pin_lo[i] = commanded;
                 self.pin_hi[i] = commanded;
@@ -918,7 +961,8 @@ impl Allocator {
         }
         self.resolve_pinned(w, status);
         std::mem::swap(&mut self.dead_zone_best, &mut self.candidate);
-        if self.robot.thruster.dead_zone == DeadZone::RoundToMin {
+        let round_to_min = |m: &ThrusterModel| m.dead_zone() == DeadZone::RoundToMin;
+        if self.robot.thruster_models().iter().any(round_to_min) {
             // Rounding every small thrust up can overshoot a small demand by more than the
             // demand itself (seven thrusters at their smallest thrust for a 0.5 N surge), so
             // the same thrusts pinned at zero are tried too; of the candidates, the one with
@@ -981,8 +1025,9 @@ impl Allocator {
 
     /// The `pinned` corrector's thrust weights from the power model at `out.forces_n`.
     fn reweight(&mut self) {
-        for (weight, &f) in self.weights.iter_mut().zip(&self.out.forces_n) {
-            *weight = self.power.weight(f).sqrt();
+        let each = self.weights.iter_mut().zip(&self.power);
+        for ((weight, power), &f) in each.zip(&self.out.forces_n) {
+            *weight = power.weight(f).sqrt();
         }
         self.pinned.set_thrust_weights(&self.weights);
     }
@@ -1004,7 +1049,8 @@ impl Allocator {
 
     /// Table power of `forces` (W) plus the wrench error `||W_B (A F - w)||^2`.
     fn electrical_value(&self, forces: &[f64], w: &[f64; WRENCH]) -> f64 {
-        let power = self.robot.thruster.power_sum_w(forces);
+        // Every thruster has a table: `new` refuses `electrical` otherwise.
+        let power = self.robot.power_sum_w(forces).unwrap_or(f64::INFINITY);
         let made = wrench_made(&self.a, forces);
         let error: f64 = (0..WRENCH)
             .map(|k| (self.settings.wrench_weights[k] * (made[k] - w[k])).powi(2))
@@ -1046,17 +1092,18 @@ impl Allocator {
             self.settings.corrector_max_iterations,
         );
         status.count_corrector(outcome);
-        for f in &mut self.candidate {
-            *f = self.robot.thruster.compensate(*f);
+        for (f, model) in self.candidate.iter_mut().zip(self.robot.thruster_models()) {
+            *f = model.compensate(*f);
         }
     }
 
-    /// `pinv`: `F = A^T (A A^T + delta I)^-1 w`, clipped to the box, then compensated.
+    /// `pinv`: `F = W_F^-2 A^T (A W_F^-2 A^T + delta I)^-1 w` (the minimum of `||W_F F||` that
+    /// makes `w`, damped), clipped to the box, then compensated.
     fn pseudo_inverse(&mut self, wrench: &Vector6<f64>) {
         let mut gram = nalgebra::Matrix6::identity() * self.settings.pinv_damping;
         for i in 0..self.robot.thruster_count() {
             let col = Vector6::from_column_slice(&self.a[i * WRENCH..(i + 1) * WRENCH]);
-            gram += col * col.transpose();
+            gram += col * self.thrust_weights[i].powi(-2) * col.transpose();
         }
         // Positive definite: gram >= delta I with delta > 0 (validated).
         let y = gram
@@ -1065,8 +1112,9 @@ impl Allocator {
         let (lo, hi) = (&self.faults.thrust_lo, &self.faults.thrust_hi);
         for i in 0..self.robot.thruster_count() {
             let col = Vector6::from_column_slice(&self.a[i * WRENCH..(i + 1) * WRENCH]);
-            self.corrected[i] = col.dot(&y).clamp(lo[i], hi[i]);
-            self.out.forces_n[i] = self.robot.thruster.compensate(self.corrected[i]);
+            let f = self.thrust_weights[i].powi(-2) * col.dot(&y);
+            self.corrected[i] = f.clamp(lo[i], hi[i]);
+            self.out.forces_n[i] = self.robot.thruster_model(i).compensate(self.corrected[i]);
         }
     }
 
@@ -1098,7 +1146,7 @@ impl Allocator {
         out.alpha_rad.copy_from_slice(&self.alpha);
         let achieved = wrench_made(&self.a, &out.forces_n);
         for (i, &f) in out.forces_n.iter().enumerate() {
-            out.pwm_us[i] = self.robot.thruster.pwm_us(f);
+            out.pwm_us[i] = self.robot.thruster_model(i).pwm_us(f);
             out.saturated[i] =
                 !faults.out[i] && (f <= faults.thrust_lo[i] || f >= faults.thrust_hi[i]);
         }

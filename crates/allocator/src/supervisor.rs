@@ -198,14 +198,14 @@ fn points_per_joint(cap: usize, joints: usize) -> usize {
 /// all zero for `A W_F^-2 A^T` alone): its lower triangle and diagonal, the part that
 /// nalgebra's Cholesky factorisation and symmetric eigen-solver read; the upper triangle
 /// is zero. Each entry gets the terms `(W_F^-2 c_j) c_i` in column order, as
-/// `Matrix::ger` adds them.
+/// `Matrix::ger` adds them; `inv_thrust_sq` is each column's own `W_F^-2`.
 pub(crate) fn regularised_gram(
     columns: impl Iterator<Item = Vector6<f64>>,
-    inv_thrust_sq: f64,
+    inv_thrust_sq: impl Iterator<Item = f64>,
     inv_wrench_sq: &[f64; 6],
 ) -> Matrix6<f64> {
     let mut g = Matrix6::from_diagonal(&Vector6::from_column_slice(inv_wrench_sq));
-    for c in columns {
+    for (c, inv_thrust_sq) in columns.zip(inv_thrust_sq) {
         for j in 0..WRENCH {
             let scaled = inv_thrust_sq * c[j];
             for i in j..WRENCH {
@@ -224,7 +224,7 @@ fn gram(
 ) -> Matrix6<f64> {
     regularised_gram(
         columns.iter().map(|c| c.column),
-        inv_thrust_sq,
+        std::iter::repeat(inv_thrust_sq),
         inv_wrench_sq,
     )
 }
@@ -425,7 +425,7 @@ impl Supervisor {
         let per_joint = points_per_joint(s.max_map_points, nj);
         let step = s.map_step_deg.to_radians();
         let axes: Vec<Vec<f64>> = robot
-            .joints
+            .joints()
             .iter()
             .map(|j| {
                 if j.is_continuous() {
@@ -435,7 +435,7 @@ impl Supervisor {
                 }
             })
             .collect();
-        let continuous = robot.joints.iter().map(Joint::is_continuous).collect();
+        let continuous = robot.joints().iter().map(Joint::is_continuous).collect();
         let count: usize = axes.iter().map(Vec::len).product();
         let inv_thrust_sq = settings.thrust_weight.powi(-2);
         let rows = settings.controlled_dofs.rows();
@@ -475,14 +475,14 @@ impl Supervisor {
             target: alpha.to_vec(),
             travelling: false,
             here: None,
-            rate_rad_s: robot.joints.iter().map(|j| j.rate_max_rad_s).collect(),
+            rate_rad_s: robot.joints().iter().map(|j| j.rate_max_rad_s).collect(),
             step_limit_rad: robot
-                .joints
+                .joints()
                 .iter()
                 .map(|j| j.rate_max_rad_s * dt_s)
                 .collect(),
             joint_box_rad: robot
-                .joints
+                .joints()
                 .iter()
                 .map(|j| [j.min_rad, j.max_rad])
                 .collect(),
@@ -960,7 +960,8 @@ mod tests {
             for c in &columns {
                 full.ger(inv_thrust_sq, c, c, 1.0);
             }
-            let lower = regularised_gram(columns.iter().copied(), inv_thrust_sq, &inv_wrench_sq);
+            let each = std::iter::repeat(inv_thrust_sq);
+            let lower = regularised_gram(columns.iter().copied(), each, &inv_wrench_sq);
             for i in 0..WRENCH {
                 for j in 0..WRENCH {
                     let expected = if i >= j { full[(i, j)] } else { 0.0 };
@@ -1010,7 +1011,7 @@ mod tests {
         .expect("karst robot");
         let settings = Settings::default();
         let dt_s = 0.1;
-        let start: Vec<f64> = robot.joints.iter().map(|j| j.min_rad).collect();
+        let start: Vec<f64> = robot.joints().iter().map(|j| j.min_rad).collect();
         let mut skipping = Supervisor::new(&robot, &settings, dt_s, 103.0, &start).unwrap();
         let mut pricing = skipping.clone();
         pricing.price_every_sweep = true;
@@ -1024,7 +1025,7 @@ mod tests {
         let (mut skipped, mut moves, mut arrivals) = (0, 0, 0);
         for sample in 0..4000 {
             if sample % 400 == 0 {
-                for (a, j) in alpha.iter_mut().zip(&robot.joints) {
+                for (a, j) in alpha.iter_mut().zip(robot.joints()) {
                     *a = rng.uniform(j.min_rad, j.max_rad);
                 }
                 robot.columns_into(&alpha, &mut columns);
@@ -1045,7 +1046,7 @@ mod tests {
             skipped += usize::from(skipping.best.is_none() && pricing.best.is_some());
             moves += usize::from(planned.1);
             arrivals += usize::from(was_travelling && planned.0 == Plan::Refine);
-            for (j, joint) in robot.joints.iter().enumerate() {
+            for (j, joint) in robot.joints().iter().enumerate() {
                 let step = joint.rate_max_rad_s * dt_s;
                 let next = match planned.0 {
                     Plan::Travel => {

@@ -47,7 +47,7 @@ fn azimuths_go_the_short_way_through_180_degrees() {
     // Without the T200's dead zone, whose rounding of the idle tunnel thruster would leave
     // a residual of centinewtons.
     let robot = common::without_dead_zone(&free_azimuth_vessel());
-    assert!(robot.joints.iter().all(|j| j.is_continuous()));
+    assert!(robot.joints().iter().all(|j| j.is_continuous()));
     let heading = DEMAND_HEADING_DEG.to_radians();
     let (c, s) = (heading.cos(), heading.sin());
     // Both azimuths at `heading` with AZIMUTH_THRUST_N each (positions from the robot

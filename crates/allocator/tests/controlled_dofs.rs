@@ -111,12 +111,11 @@ fn fixed_angle_thrusts_are_the_reduced_optimum() {
         let out = allocator.step(&w).expect("a finite demand").clone();
         let optimum = FixedAngleProblem::new(&vessel, &settings, &w).optimum(&alpha);
         // The T200's dead zone rounds small thrusts: compare where none is inside it.
-        let [reverse, forward] = vessel.thruster.smallest_thrust_n();
-        if optimum
-            .forces_n
-            .iter()
-            .any(|&f| f != 0.0 && f > reverse && f < forward)
-        {
+        let in_dead_zone = optimum.forces_n.iter().enumerate().any(|(i, &f)| {
+            let [reverse, forward] = vessel.thruster_model(i).smallest_thrust_n();
+            f != 0.0 && f > reverse && f < forward
+        });
+        if in_dead_zone {
             continue;
         }
         for (f, g) in out.forces_n.iter().zip(&optimum.forces_n) {

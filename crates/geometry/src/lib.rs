@@ -7,8 +7,9 @@
 //! through its own hinge point by `alpha_j - reference_j`, so each column depends on one
 //! angle only and its derivatives have closed forms ([`Robot::column`]).
 //!
-//! The crate also holds the thruster model built from a bench table ([`ThrusterModel`]),
-//! and a generator of synthetic modular robots of any size for scaling studies
+//! The crate also holds each thruster's model ([`ThrusterModel`]: limits and dead zone,
+//! from a bench table with PWM and power, or given directly with
+//! [`ThrusterModel::limits`]), and a generator of synthetic modular robots of any size for scaling studies
 //! ([`ModularSpec`]).
 //!
 //! A robot built in code (a robot file, [`Robot::from_file`], gives the same): a thruster
@@ -24,7 +25,7 @@
 //! let turning = Mount::on_joint("turning", 0, origin, Vector3::z(), starboard, Vector3::x())?;
 //! let down = Mount::fixed("down", origin, Vector3::z())?;
 //! let t200 = ThrusterModel::t200_16v(DeadZone::RoundToZero);
-//! let robot = Robot::new("demo", vec![yaw], vec![turning, down], t200)?;
+//! let robot = Robot::new("demo", vec![yaw], vec![turning, down], vec![t200; 2])?;
 //!
 //! // Turned 90 deg about z, the turning thruster sits 1 m aft, r = (-1, 0, 0), and pushes
 //! // to starboard, u = (0, 1, 0): column (u ; r x u) = (0, 1, 0 ; 0, 0, -1).
@@ -50,7 +51,7 @@ pub use nalgebra;
 
 pub use error::{GeometryError, ThrusterError};
 pub use modular::ModularSpec;
-pub use robot::{ColumnDerivatives, Joint, Mount, Pose, Robot};
+pub use robot::{ColumnDerivatives, Hinge, Joint, Mount, Pose, Robot};
 pub use thruster::{DeadZone, TableRow, ThrusterModel};
 pub use toml_text::{
     parse_toml, read_text_file, read_text_file_up_to, toml_error_line, MAX_TEXT_FILE_BYTES,

@@ -2,7 +2,7 @@
 
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use rauv_allocator::{ControlledDofs, Settings};
+use rauv_allocator::{ConfigError, ControlledDofs, Settings};
 use rauv_geometry::Robot;
 
 use crate::error::OracleError;
@@ -100,8 +100,16 @@ impl Oracle {
         if allocator.controlled_dofs != ControlledDofs::ALL {
             return Err(OracleError::ReducedDofs);
         }
+        // Its QP and stages weigh every thrust by the one `thrust_weight`.
+        let weights = allocator.thrust_weights(&robot)?;
+        if let Some(i) = weights.iter().position(|&w| w != allocator.thrust_weight) {
+            return Err(OracleError::Allocator(ConfigError::ThrustWeight {
+                key: format!("thrust_weights_by_name.{}", robot.mounts()[i].name()),
+                reason: "the oracle takes one thrust_weight for every thruster".into(),
+            }));
+        }
         let rate_step = robot
-            .joints
+            .joints()
             .iter()
             .map(|j| j.rate_max_rad_s * dt_s)
             .collect();
@@ -129,7 +137,7 @@ impl Oracle {
                 let mut rest = index;
                 let angles: Vec<f64> = self
                     .robot
-                    .joints
+                    .joints()
                     .iter()
                     .map(|j| {
                         let t = ((rest % points) as f64 + 0.5) / points as f64;
@@ -266,7 +274,7 @@ impl Oracle {
     fn project(&self, mut alpha: Vec<f64>) -> Vec<f64> {
         let nj = self.robot.joint_count();
         for k in 0..alpha.len() / nj.max(1) {
-            for (j, joint) in self.robot.joints.iter().enumerate() {
+            for (j, joint) in self.robot.joints().iter().enumerate() {
                 let (mut lo, mut hi) = (joint.min_rad, joint.max_rad);
                 if k > 0 {
                     let before = alpha[(k - 1) * nj + j];

@@ -247,14 +247,14 @@ pub fn figures(scenario: &Scenario, results: &[CaseResult]) -> Vec<Figure> {
     });
     // The joint angles (paper Figures 8c, 11e, 12d).
     let (lo, hi) = robot
-        .joints
+        .joints()
         .iter()
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), j| {
             let [min, max] = j.span_rad();
             (lo.min(min.to_degrees()), hi.max(max.to_degrees()))
         });
     let angles: Vec<Chart> = robot
-        .joints
+        .joints()
         .iter()
         .enumerate()
         .map(|(j, joint)| Chart {
@@ -283,13 +283,13 @@ pub fn figures(scenario: &Scenario, results: &[CaseResult]) -> Vec<Figure> {
         let per_thruster =
             |series: fn(&Trace, usize) -> &[f64], y_label: &str, y_range: (f64, f64)| {
                 robot
-                    .mounts
+                    .mounts()
                     .iter()
                     .enumerate()
                     .map(|(i, mount)| Chart {
                         y_range: Some(y_range),
                         ..over_time(
-                            format!("thruster {}", mount.name),
+                            format!("thruster {}", mount.name()),
                             y_label.into(),
                             vec![Series::new(
                                 "",
@@ -316,17 +316,24 @@ pub fn figures(scenario: &Scenario, results: &[CaseResult]) -> Vec<Figure> {
                 (360.0, 240.0),
             ),
         });
-        // PWM of every thruster (paper Figures 6b, 7b, 8b, 10d, 11d).
-        let [pwm_lo, pwm_hi] = robot.thruster.pwm_range_us();
-        out.push(Figure {
-            file_name: format!("pwm-{}.svg", r.name),
-            svg: grid(
-                &title(&format!("{}: thruster PWM", r.name)),
-                &per_thruster(Trace::pwm_us, "PWM (us)", (pwm_lo, pwm_hi)),
-                4,
-                (360.0, 240.0),
-            ),
-        });
+        // PWM of every thruster (paper Figures 6b, 7b, 8b, 10d, 11d), over the range of
+        // every thruster's table (a robot of limits only has no PWM to plot).
+        let pwm_range = robot
+            .thruster_models()
+            .iter()
+            .filter_map(|m| m.pwm_range_us())
+            .reduce(|[a, b], [c, d]| [a.min(c), b.max(d)]);
+        if let Some([pwm_lo, pwm_hi]) = pwm_range {
+            out.push(Figure {
+                file_name: format!("pwm-{}.svg", r.name),
+                svg: grid(
+                    &title(&format!("{}: thruster PWM", r.name)),
+                    &per_thruster(Trace::pwm_us, "PWM (us)", (pwm_lo, pwm_hi)),
+                    4,
+                    (360.0, 240.0),
+                ),
+            });
+        }
         // Desired against achieved forces and torques (paper Figure 12b, c): the gap is
         // the allocation residual.
         let wrench: Vec<Chart> = [
