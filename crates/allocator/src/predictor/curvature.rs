@@ -4,6 +4,13 @@
 
 use super::kernels::smallest_eigenpair;
 
+/// The convexified `S`'s smallest eigenvalue is at least this fraction of its largest
+/// diagonal entry: a condition number of at most 1e10, at which its Cholesky factorisation
+/// keeps about six digits (the rounding of the factorisation is about 1e-16 of the
+/// largest entry). Below `min_eigenvalue` on the shipped robots (their entries stay below
+/// 1e7 N^2/rad^2), so it acts only on robots of much larger thrusts or arms.
+const SHIFT_RELATIVE_FLOOR: f64 = 1e-10;
+
 /// `S` and what the convexification found in it.
 #[derive(Clone, Debug)]
 pub(super) struct Curvature {
@@ -51,10 +58,17 @@ impl Curvature {
         for j in 0..nj {
             self.direction[j] = self.eigvec[lowest * nj + j];
         }
+        // At least a fraction of the largest diagonal entry too: `min_eigenvalue` is in the
+        // units of the Hessian, and on a robot of kilonewtons (entries of 1e13 N^2/rad^2) a
+        // shift to 1e-3 leaves a matrix whose Cholesky factorisation fails in rounding.
+        let largest = (0..nj)
+            .map(|j| self.schur[j * nj + j].abs())
+            .fold(0.0, f64::max);
+        let floor = min_eigenvalue.max(SHIFT_RELATIVE_FLOOR * largest);
         self.shift = 0.0;
-        self.convexified = smallest < min_eigenvalue;
+        self.convexified = smallest < floor;
         if self.convexified {
-            self.shift = min_eigenvalue - smallest;
+            self.shift = floor - smallest;
             for j in 0..nj {
                 self.schur[j * nj + j] += self.shift;
             }
