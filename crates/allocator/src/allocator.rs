@@ -334,7 +334,10 @@ impl Allocator {
             }
         }
         let corrector = Corrector::new(n, &thrust_weights, &settings.wrench_weights);
-        let columns: Vec<ColumnDerivatives> = (0..n).map(|i| robot.column(i, &alpha)).collect();
+        // Through the faults, as every column the step sees (the rows not controlled).
+        let faults = Faults::new(&robot, settings.controlled_dofs);
+        let mut columns: Vec<ColumnDerivatives> = (0..n).map(|i| robot.column(i, &alpha)).collect();
+        faults.columns_into(&robot, &alpha, &mut columns);
         // `2 W_F^2 max|F|`, the largest over the thrusters of each one's own.
         let slope = |i: usize| 2.0 * thrust_weights[i].powi(2) * min_n[i].abs().max(max_n[i]);
         let derived = (0..n).map(slope).fold(0.0, f64::max);
@@ -350,7 +353,7 @@ impl Allocator {
             predictor: Predictor::new(&robot),
             pinned: corrector.clone(),
             corrector,
-            faults: Faults::new(&robot, settings.controlled_dofs),
+            faults,
             target: alpha.clone(),
             alpha_new: alpha.clone(),
             out: Allocation {

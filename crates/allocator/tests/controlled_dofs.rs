@@ -18,6 +18,7 @@ use std::path::Path;
 
 use common::{hold, random_attainable_demand, shipped_robot, FixedAngleProblem, Rng};
 use nalgebra::Vector6;
+use rauv_allocator::predictor::{Linearisation, Predictor};
 use rauv_allocator::{Allocator, ControlledDofs, Dof, Mode, RunContext, Settings};
 use rauv_geometry::Robot;
 
@@ -199,4 +200,157 @@ fn the_set_is_parsed_from_names() {
         let error = parse(text).expect_err(text).to_string();
         assert!(error.contains(says), "{text}: {error}");
     }
+}
+
+/// The first step after `Allocator::new` (no `reset`) leaves the rows out too: it carries
+/// no multiplier on them (it did, from columns made before the masking, and the next step
+/// of a kilonewton vessel then overflowed).
+#[test]
+fn the_first_step_after_new_carries_nothing_on_rows_left_out() {
+    let vessel = shipped_robot("supply-vessel");
+    let mut rng = Rng(0x6e65_7721);
+    let mut checked = 0;
+    for mode in [Mode::Dynamic, Mode::Local, Mode::Converged] {
+        for _ in 0..DEMANDS / 4 {
+            let w = random_attainable_demand(&vessel, &mut rng).w * 3.0;
+            let mut allocator =
+                Allocator::new(vessel.clone(), run(mode), three_dof()).expect("valid settings");
+            allocator.step(&w).expect("a finite demand");
+            let lambda = allocator.multipliers();
+            assert_eq!(
+                [lambda[2], lambda[3], lambda[4]],
+                [0.0; 3],
+                "{mode}: {lambda:?}"
+            );
+            checked += 1;
+        }
+    }
+    assert_eq!(checked, 3 * (DEMANDS / 4));
+}
+
+/// The MSS supply vessel's layout and limits (799 kN azimuths, a 200 kN tunnel thruster,
+/// 4 m below the origin), as a robot file.
+const MSS_VESSEL: &str = r#"
+name = "mss-supply"
+[thruster_model]
+thrust_range_n = [-799e3, 799e3]
+[[joints]]
+name = "port"
+min_deg = -90.0
+max_deg = 90.0
+rate_max_deg_s = 12.0
+reference_deg = 0.0
+[[joints]]
+name = "starboard"
+min_deg = -90.0
+max_deg = 90.0
+rate_max_deg_s = 12.0
+reference_deg = 0.0
+[[thrusters]]
+name = "port"
+joint = "port"
+hinge_point_m = [-38.1, -8.0, 4.0]
+hinge_axis = [0.0, 0.0, 1.0]
+position_m = [-38.1, -8.0, 4.0]
+direction = [1.0, 0.0, 0.0]
+[[thrusters]]
+name = "starboard"
+joint = "starboard"
+hinge_point_m = [-38.1, 8.0, 4.0]
+hinge_axis = [0.0, 0.0, 1.0]
+position_m = [-38.1, 8.0, 4.0]
+direction = [1.0, 0.0, 0.0]
+[[thrusters]]
+name = "tunnel"
+position_m = [30.0, 0.0, 4.0]
+direction = [0.0, 1.0, 0.0]
+thrust_range_n = [-200e3, 200e3]
+"#;
+
+/// The angle step of a vessel of kilonewtons is finite where its Schur complement's
+/// entries reach 1e13 N^2/rad^2 and it is nearly singular (the second sample of a demand
+/// beyond reach, as the allocator linearised it): convexified to an absolute 1e-3 the
+/// matrix had a condition number of 1e16 and its factorisation gave NaN.
+#[test]
+fn the_angle_step_of_a_vessel_of_kilonewtons_is_finite() {
+    let vessel = Robot::from_toml_str(MSS_VESSEL, Path::new(".")).expect("the vessel loads");
+    let settings = three_dof();
+    let allocator =
+        Allocator::new(vessel.clone(), run(Mode::Local), settings.clone()).expect("valid settings");
+    // The allocator's state after the first sample (its bits: the matrix is so nearly
+    // singular that rounding the inputs moves it off the failing case).
+    let alpha = [-4.062_453_708_008_53e-9, 3.555_075_050_791_374_6e-9];
+    let forces = [-799e3, 604_606.233_684_835_4, 15_983.257_986_996_468];
+    let lambda = Vector6::new(
+        -31_555.140_077_971_442,
+        59_720.614_784_811_31,
+        0.0,
+        0.0,
+        0.0,
+        -67_231.982_953_202_52,
+    );
+    let w = Vector6::new(
+        -244_033.474_596_536_5,
+        202_132.164_032_442_73,
+        0.0,
+        0.0,
+        0.0,
+        -10_755_557.298_785_474,
+    );
+    // The columns as the allocator sees them: heave, roll and pitch left out.
+    let mut columns: Vec<_> = (0..3).map(|i| vessel.column(i, &alpha)).collect();
+    for c in &mut columns {
+        for k in [2, 3, 4] {
+            (c.column[k], c.first[k], c.second[k]) = (0.0, 0.0, 0.0);
+        }
+    }
+    let (lo, hi) = vessel.thrust_limits_n();
+    let reach = 1.2f64.to_radians();
+    let at = Linearisation {
+        alpha_rad: &alpha,
+        forces_n: &forces,
+        multipliers: &lambda,
+        wrench: &w,
+        dalpha_lo: &[-reach; 2],
+        dalpha_hi: &[reach; 2],
+        thrust_lo_n: &lo,
+        thrust_hi_n: &hi,
+        slack_weight: settings.slack_weight,
+        min_eigenvalue: settings.hessian_min_eigenvalue,
+        multiplier_limit: allocator.multiplier_limit(),
+    };
+    let mut predictor = Predictor::new(&vessel);
+    predictor.build_with_columns(&columns, &at);
+    let largest = predictor
+        .schur_complement()
+        .iter()
+        .fold(0.0f64, |m, v| m.max(v.abs()));
+    assert!(largest > 1e12, "the regime of the bug: {largest}");
+    predictor.solve(settings.predictor_max_iterations);
+    assert!(
+        predictor.step().iter().all(|d| d.is_finite()),
+        "{:?}",
+        predictor.step()
+    );
+    assert!(predictor.multipliers().iter().all(|l| l.is_finite()));
+}
+
+/// The same vessel holds demands up to beyond its reach in every mode without
+/// overflowing.
+#[test]
+fn a_vessel_of_kilonewtons_never_overflows() {
+    let vessel = Robot::from_toml_str(MSS_VESSEL, Path::new(".")).expect("the vessel loads");
+    let mut rng = Rng(0x6d73_7321);
+    let mut held = 0;
+    for mode in Mode::ALL {
+        for _ in 0..DEMANDS / 4 {
+            let made = random_attainable_demand(&vessel, &mut rng).w;
+            let w = made * rng.uniform(1.0, 6.0);
+            let start = [rng.uniform(-1.5, 1.5), rng.uniform(-1.5, 1.5)];
+            let out = hold(&vessel, run(mode), &three_dof(), &start, &w, HOLD_SAMPLES);
+            assert!(out.forces_n.iter().all(|f| f.is_finite()), "{mode}");
+            held += 1;
+        }
+    }
+    assert_eq!(held, Mode::ALL.len() * (DEMANDS / 4));
 }
