@@ -176,6 +176,31 @@ fn nearest_turn(angle: f64, near: f64) -> f64 {
     angle + turn * ((near - angle) / turn).round()
 }
 
+/// The direction floor's axis scales from the robot's reach (the most it makes along each
+/// axis at any grid point with every thruster at full thrust): forces in N; torques as
+/// forces at the robot's arm, its torque reach over its force reach, or at least
+/// [`FLOOR_MIN_ARM_M`]. Without an arm the floor's share of the demand's power would be
+/// counted in N and N m alike, and the yaw moments of a 76 m vessel (40 m arms) would
+/// price each of its force directions as if tens of kN were asked of it (held demands on
+/// the MSS supply vessel: 13 % within 1 % of the best configuration, 96 % with its arm).
+fn floor_axis_scale(reach: &Vector6<f64>) -> Vector6<f64> {
+    let force = reach.fixed_rows::<3>(0).max();
+    let torque = reach.fixed_rows::<3>(3).max();
+    let arm = if force > 0.0 && torque > 0.0 {
+        torque / force
+    } else {
+        FLOOR_MIN_ARM_M
+    };
+    let arm = arm.max(FLOOR_MIN_ARM_M);
+    Vector6::new(1.0, 1.0, 1.0, arm, arm, arm)
+}
+
+/// The shortest arm (m) the direction floor prices torques at. On the shipped robots (arms
+/// below a metre) the floor stays in N and N m: pricing karst's torques at its own, shorter
+/// arm shrinks their floor, and the ellipse's `dynamic` case then drifts toward the
+/// singular corner the floor keeps it from (648 instead of 602 N^2 s, measured).
+const FLOOR_MIN_ARM_M: f64 = 1.0;
+
 /// The largest `k` with `k^joints <= cap` (at least 1): grid points per joint.
 fn points_per_joint(cap: usize, joints: usize) -> usize {
     if joints == 0 {
@@ -237,7 +262,8 @@ fn price(gram: Matrix6<f64>) -> Option<[f64; PACKED]> {
 }
 
 /// The lower Cholesky factor `L` of the Gram matrix at some angles (`G = L L^T`), and
-/// `tr(G^-1) = ||L^-1||_F^2`: prices demands there without forming `P = G^-1`.
+/// `tr(S G^-1 S) = ||L^-1 S||_F^2` for the axis scales `S` (the price of the direction
+/// floor): prices demands there without forming `P = G^-1`.
 #[derive(Clone, Copy, Debug)]
 struct Factor {
     lower: Matrix6<f64>,
@@ -245,10 +271,10 @@ struct Factor {
 }
 
 impl Factor {
-    fn new(gram: Matrix6<f64>) -> Option<Self> {
+    fn new(gram: Matrix6<f64>, axis_scale: &Vector6<f64>) -> Option<Self> {
         let lower = gram.cholesky()?.unpack();
         let inverse_trace = lower
-            .solve_lower_triangular(&Matrix6::identity())?
+            .solve_lower_triangular(&Matrix6::from_diagonal(axis_scale))?
             .norm_squared();
         Some(Self {
             lower,
@@ -364,9 +390,13 @@ pub(crate) struct Supervisor {
     /// `sigma_factor` is that of this sample's `sigma`: it is factored only when a cost at
     /// off-grid angles is needed (a refined step, a decision), not in every sample.
     sigma_factored: bool,
-    /// The direction floor's demand power per direction, and the most it may cost.
+    /// The direction floor's demand power per direction in units of the axis scales, and
+    /// the most it may cost.
     floor_power: f64,
     floor_cap: f64,
+    /// The units the direction floor shares the demand's power in: 1 on the force axes,
+    /// the robot's arm on the torque axes ([`floor_axis_scale`]).
+    axis_scale: Vector6<f64>,
     /// Next grid point to scan, and the best of the sweep so far (index, cost).
     cursor: usize,
     best: Option<(usize, f64)>,
@@ -469,6 +499,7 @@ impl Supervisor {
             sigma_factored: false,
             floor_power: 0.0,
             floor_cap: 0.0,
+            axis_scale: Vector6::repeat(1.0),
             cursor: 0,
             best: None,
             first_sweep: true,
@@ -530,6 +561,7 @@ impl Supervisor {
     pub(crate) fn refit(&mut self, robot: &Robot, faults: &Faults, alpha: &[f64]) -> bool {
         let nj = alpha.len();
         self.faults.copy_from(faults);
+        let mut reach = Vector6::zeros();
         for index in 0..self.map.prices.len() {
             grid_point(&self.map.axes, index, &mut self.probe);
             faults.pin_stuck(&mut self.probe);
@@ -539,8 +571,22 @@ impl Supervisor {
             else {
                 return false;
             };
-            self.map.traces[index] = DIAGONAL.iter().map(|&k| p[k]).sum();
             self.map.prices[index] = p;
+            let made: Vector6<f64> = self
+                .columns
+                .iter()
+                .zip(faults.thrust_lo.iter().zip(&faults.thrust_hi))
+                .map(|(c, (lo, hi))| c.column.abs() * lo.abs().max(hi.abs()))
+                .sum();
+            reach = reach.sup(&made);
+        }
+        self.axis_scale = floor_axis_scale(&reach);
+        for (trace, p) in self.map.traces.iter_mut().zip(&self.map.prices) {
+            *trace = DIAGONAL
+                .iter()
+                .zip(self.axis_scale.iter())
+                .map(|(&k, s)| s * s * p[k])
+                .sum();
         }
         let window = self.window.clone();
         self.reset(alpha);
@@ -689,13 +735,26 @@ impl Supervisor {
         // which cannot make some direction at all is priced for the demands the window has
         // not seen lately (singularity avoidance in the units of the cost). Like any demand
         // while the joints travel, that share is priced at most `multiplier_limit` per unit.
-        // (The rows not controlled have no demand and their floor costs nothing.)
-        let trace: f64 = DIAGONAL.iter().map(|&k| self.sigma[k]).sum();
+        // In units of the axis scales. (The rows not controlled have no demand and their
+        // floor costs nothing.)
+        let scale = self.axis_scale;
+        let trace: f64 = DIAGONAL
+            .iter()
+            .zip(scale.iter())
+            .map(|(&k, s)| self.sigma[k] / (s * s))
+            .sum();
         let directions = self.faults.controlled.count() as f64;
         self.floor_power = self.settings.direction_floor * trace / directions;
-        self.floor_cap = directions * self.multiplier_limit * self.floor_power.sqrt();
-        for k in DIAGONAL {
-            self.sigma[k] += self.floor_power;
+        let rows = self.faults.controlled.rows();
+        let scale_sum: f64 = scale
+            .iter()
+            .zip(rows)
+            .filter(|(_, c)| *c)
+            .map(|(s, _)| s)
+            .sum();
+        self.floor_cap = scale_sum * self.multiplier_limit * self.floor_power.sqrt();
+        for (&k, s) in DIAGONAL.iter().zip(scale.iter()) {
+            self.sigma[k] += self.floor_power * s * s;
         }
         self.sigma_factored = false;
     }
@@ -749,7 +808,8 @@ impl Supervisor {
     /// The factor at the current angles (columns of A there), from the cache when valid.
     fn factor_here(&mut self, columns: &[ColumnDerivatives]) -> Option<Factor> {
         if self.here.is_none() {
-            self.here = Factor::new(gram(columns, self.inv_thrust_sq, &self.inv_wrench_sq));
+            let gram = gram(columns, self.inv_thrust_sq, &self.inv_wrench_sq);
+            self.here = Factor::new(gram, &self.axis_scale);
         }
         self.here
     }
@@ -768,8 +828,8 @@ impl Supervisor {
         let Some(here) = self.factor_here(columns) else {
             return false;
         };
-        let Some(there) = Factor::new(gram(proposed, self.inv_thrust_sq, &self.inv_wrench_sq))
-        else {
+        let proposed_gram = gram(proposed, self.inv_thrust_sq, &self.inv_wrench_sq);
+        let Some(there) = Factor::new(proposed_gram, &self.axis_scale) else {
             return false;
         };
         if self.factor_cost(&there) <= self.factor_cost(&here) {
@@ -943,6 +1003,7 @@ fn grid_point(axes: &[Vec<f64>], mut index: usize, out: &mut [f64]) {
 mod tests {
     use super::*;
     use crate::lsq::tests::Rng;
+    use nalgebra::Vector3;
 
     /// The Gram matrix's lower triangle is, bit for bit, the one `Matrix::ger` makes, its
     /// upper triangle zero, and the factorisations that read it give what they give on the
@@ -977,6 +1038,28 @@ mod tests {
                 (b.eigenvalues, b.eigenvectors)
             );
         }
+    }
+
+    /// The direction floor's torque scale is the robot's arm (torque reach over force
+    /// reach), at least a metre: karst keeps N and N m alike, a 76 m vessel's yaw is priced
+    /// at its tens of metres.
+    #[test]
+    fn the_floor_prices_torques_at_the_robots_arm() {
+        let karst = Robot::from_file(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../scenarios/robots/karst.toml"
+        ))
+        .expect("karst robot");
+        let settings = Settings::default();
+        let start = vec![std::f64::consts::FRAC_PI_4; 2];
+        let supervisor = Supervisor::new(&karst, &settings, 0.1, 103.0, &start).unwrap();
+        assert_eq!(supervisor.axis_scale, Vector6::repeat(1.0));
+        let reach = Vector6::new(1.6e6, 1.2e6, 0.0, 0.0, 0.0, 6.4e7);
+        let scale = floor_axis_scale(&reach);
+        assert_eq!(scale.fixed_rows::<3>(0), Vector3::repeat(1.0));
+        assert!((scale[5] - 40.0).abs() < 1e-12, "{scale:?}");
+        let short = Vector6::new(360.0, 360.0, 360.0, 100.0, 100.0, 100.0);
+        assert_eq!(floor_axis_scale(&short), Vector6::repeat(1.0));
     }
 
     /// A joint without limits: its axis covers one turn without repeating its start, and a
