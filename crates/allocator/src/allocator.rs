@@ -227,6 +227,12 @@ fn multiplier_gram(
     regularised_gram(columns, inv_thrust_sq, &inv_wrench_sq).cholesky()
 }
 
+/// `pinv`: thrusts below this fraction of the largest one are taken as zero: the damping
+/// `delta` moves a thrust that is zero in exact arithmetic by about `delta / s^2` relative
+/// (1e-11 of 10 N on the supply vessel at the default 1e-12), and no thruster resolves a
+/// billionth of another's thrust.
+const PINV_ROUNDING: f64 = 1e-9;
+
 /// Cap on the iterations of the 6 x 6 symmetric eigen-solver (it converges in well under
 /// 30 for any 6 x 6 matrix; the cap only bounds the work).
 const EIGEN_MAX_ITERATIONS: usize = 100;
@@ -292,7 +298,7 @@ enum QpSolver {
 impl Allocator {
     /// Validates `settings`, allocates every buffer and starts with each joint at its
     /// reference angle ([`rauv_geometry::Joint::reference_rad`]: 45/45 on karst, the
-    /// paper's initial guess; 0 for an azimuth rather than its -180 deg limit), `F = 0`,
+    /// paper's initial guess; 0 for an azimuth pointing forward), `F = 0`,
     /// `lambda = 0`. [`Allocator::reset`] starts anywhere else.
     ///
     /// # Errors
@@ -1112,12 +1118,23 @@ impl Allocator {
         let y = gram
             .cholesky()
             .map_or_else(Vector6::zeros, |c| c.solve(wrench));
-        let (lo, hi) = (&self.faults.thrust_lo, &self.faults.thrust_hi);
         for i in 0..self.robot.thruster_count() {
             let col = Vector6::from_column_slice(&self.a[i * WRENCH..(i + 1) * WRENCH]);
-            let f = self.thrust_weights[i].powi(-2) * col.dot(&y);
-            self.corrected[i] = f.clamp(lo[i], hi[i]);
-            self.out.forces_n[i] = self.robot.thruster_model(i).compensate(self.corrected[i]);
+            self.corrected[i] = self.thrust_weights[i].powi(-2) * col.dot(&y);
+        }
+        // A thrust that is zero in exact arithmetic comes out as a trace of the damping,
+        // which the dead zone's `round-to-min` would turn into the smallest thrust (0.39 N
+        // on a T200 that should be idle).
+        let largest = self.corrected.iter().fold(0.0, |m: f64, f| m.max(f.abs()));
+        let (lo, hi) = (&self.faults.thrust_lo, &self.faults.thrust_hi);
+        for (i, f) in self.corrected.iter_mut().enumerate() {
+            let exact = if f.abs() <= PINV_ROUNDING * largest {
+                0.0
+            } else {
+                *f
+            };
+            *f = exact.clamp(lo[i], hi[i]);
+            self.out.forces_n[i] = self.robot.thruster_model(i).compensate(*f);
         }
     }
 

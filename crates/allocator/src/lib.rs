@@ -25,8 +25,8 @@
 //! - faults at run time: [`Health`] per thruster ([`Allocator::set_thruster_health`]),
 //!   stuck joints ([`Allocator::set_joint_stuck`]) and measured angles
 //!   ([`Allocator::step_measured`]), through per-thruster thrust boxes.
-//! - [`Allocator`]: one sample per [`Allocator::step`] in the [`Mode`] chosen in
-//!   [`Settings`], returning an [`Allocation`]; see `docs/allocator.md`.
+//! - [`Allocator`]: one sample per [`Allocator::step`] in the [`Mode`] of its
+//!   [`RunContext`], returning an [`Allocation`]; see `docs/allocator.md`.
 //!
 //! Two fixed thrusters side by side, 0.2 m to port and to starboard, both pushing forward:
 //! 10 N of surge costs least as 5 N each (a hand check: equal thrusts meet the surge and

@@ -354,3 +354,24 @@ fn a_vessel_of_kilonewtons_never_overflows() {
     }
     assert_eq!(held, Mode::ALL.len() * (DEMANDS / 4));
 }
+
+/// `pinv` leaves idle a thruster whose exact thrust is zero: pure yaw at 0/0 is the two
+/// azimuths' +-10 N (their 0.10 m offsets) with the tunnel thruster idle, since any tunnel
+/// thrust would make sway nothing else cancels. The damping's trace on it (1e-11 N) was
+/// rounded up to the T200's smallest thrust, 0.39 N of sway that was not asked for.
+#[test]
+fn pinv_leaves_an_idle_thruster_idle() {
+    let vessel = shipped_robot("supply-vessel");
+    let mut allocator =
+        Allocator::new(vessel, run(Mode::Pinv), three_dof()).expect("valid settings");
+    allocator.reset(&[0.0, 0.0]).expect("angles in the box");
+    let yaw_n_m = 2.0;
+    let out = allocator
+        .step(&Vector6::new(0.0, 0.0, 0.0, 0.0, 0.0, yaw_n_m))
+        .expect("a finite demand");
+    let azimuth_y_m = 0.10;
+    let each = yaw_n_m / (2.0 * azimuth_y_m);
+    assert!((out.forces_n[0] - each).abs() < 1e-6, "{:?}", out.forces_n);
+    assert!((out.forces_n[1] + each).abs() < 1e-6, "{:?}", out.forces_n);
+    assert_eq!(out.forces_n[2], 0.0, "{:?}", out.forces_n);
+}
