@@ -7,6 +7,7 @@ use clap::Args;
 use nalgebra::Vector6;
 use rauv_allocator::{
     Allocator, ControlledDofs, DeadZoneSearch, Dof, Health, Mode, Objective, RunContext, Settings,
+    Status,
 };
 use serde::Serialize;
 
@@ -61,6 +62,8 @@ struct AllocateReport {
     dead_zone_search: String,
     /// The degrees of freedom allocated; the others read 0 in `wrench_achieved`.
     controlled_dofs: Vec<Dof>,
+    /// The robot's joint names, in the order of `alpha_deg`.
+    joints: Vec<String>,
     alpha_deg: Vec<f64>,
     /// The robot's thruster names, in the order of `forces_n` and `pwm_us`.
     thrusters: Vec<String>,
@@ -68,7 +71,11 @@ struct AllocateReport {
     /// Left out when a thruster has limits only (no bench table, so no PWM).
     #[serde(skip_serializing_if = "Option::is_none")]
     pwm_us: Option<Vec<f64>>,
+    /// The wrenches, each (Fx, Fy, Fz, Tx, Ty, Tz) in N and N m: the demand, `A F` with the
+    /// commanded thrusts, and their difference (the rows not in `controlled_dofs` read 0).
+    wrench_desired: Vec<f64>,
     wrench_achieved: Vec<f64>,
+    residual: Vec<f64>,
     /// Norm of the unallocated wrench `w - A F` (N and N m together).
     residual_norm: f64,
     /// `||F||^2` (N^2).
@@ -85,10 +92,10 @@ struct AllocateReport {
     /// (before dead-zone rounding; N and N m together).
     unattainable_norm: f64,
     steps: usize,
-    /// Box least-squares problems of the exact dead-zone search in the last sample.
-    dead_zone_nodes: usize,
-    /// The exact search stopped at its node cap in the last sample.
-    node_limit_hit: bool,
+    /// What the solvers did in the last sample (the allocator's `Status`: iterations,
+    /// `travelling`, `price_capped` when part of the demand was left out on purpose, the
+    /// exact dead-zone search's `dead_zone_nodes` and `node_limit_hit`, ...).
+    status: Status,
 }
 
 /// The comma-separated, trimmed items of an optional list.
@@ -134,6 +141,9 @@ pub fn allocate(args: AllocateArgs) -> Result<()> {
     let wrench = Vector6::from_column_slice(&parse_numbers("wrench", &args.wrench, 6)?);
     let controlled_dofs = match args.controlled_dofs.as_deref() {
         None => ControlledDofs::ALL,
+        Some(text) if text.trim().is_empty() => {
+            bail!("--controlled-dofs: the list is empty (e.g. surge,sway,yaw)")
+        }
         Some(text) => {
             let dofs = names(Some(text))
                 .iter()
@@ -231,21 +241,32 @@ pub fn allocate(args: AllocateArgs) -> Result<()> {
         objective: objective.name().to_string(),
         dead_zone_search: dead_zone_search.name().to_string(),
         controlled_dofs: controlled_dofs.into(),
+        joints: allocator
+            .robot()
+            .joints()
+            .iter()
+            .map(|j| j.name.clone())
+            .collect(),
         alpha_deg: out.alpha_rad.iter().map(|a| a.to_degrees()).collect(),
         thrusters,
         forces_n: out.forces_n.clone(),
         pwm_us: out.pwm_us.iter().copied().collect(),
+        wrench_desired: out.wrench_desired.iter().copied().collect(),
         wrench_achieved: out.wrench_achieved.iter().copied().collect(),
+        residual: out.residual.iter().copied().collect(),
         residual_norm: out.residual_norm(),
         energy_n2: out.energy,
-        power_w: allocator.robot().power_sum_w(&out.forces_n),
+        // (+ 0.0: every thruster failed sums -0.0 W.)
+        power_w: allocator
+            .robot()
+            .power_sum_w(&out.forces_n)
+            .map(|p| p + 0.0),
         saturated: out.saturated.clone(),
         failed_thrusters: failed,
         stuck_joints: stuck,
         unattainable_norm: out.unattainable.norm(),
         steps,
-        dead_zone_nodes: out.status.dead_zone_nodes,
-        node_limit_hit: out.status.node_limit_hit,
+        status: out.status,
     };
     crate::print_stdout(&(serde_json::to_string(&report)? + "\n"))
 }

@@ -28,13 +28,33 @@ fn json_shape() {
         "steps",
         "objective",
         "dead_zone_search",
-        "dead_zone_nodes",
-        "node_limit_hit",
+        "joints",
+        "wrench_desired",
+        "residual",
+        "status",
     ] {
         assert!(keys.contains(&key), "missing {key} in {keys:?}");
     }
     assert_eq!(v["mode"], "dynamic");
     assert_eq!(v["steps"], 5);
+    assert_eq!(v["joints"], serde_json::json!(["alpha_F", "alpha_B"]));
+    let (desired, made) = (
+        numbers(&v["wrench_desired"]),
+        numbers(&v["wrench_achieved"]),
+    );
+    assert_eq!(desired, [10.0, 1.0, 2.0, 0.1, 0.2, 0.3]);
+    for (k, r) in numbers(&v["residual"]).iter().enumerate() {
+        assert!((r - (desired[k] - made[k])).abs() < 1e-12, "row {k}");
+    }
+    let status = v["status"].as_object().unwrap();
+    for flag in [
+        "travelling",
+        "price_capped",
+        "slack_active",
+        "iteration_limit_hit",
+    ] {
+        assert!(status[flag].is_boolean(), "status.{flag}");
+    }
     assert_eq!(numbers(&v["alpha_deg"]).len(), 2);
     assert_eq!(numbers(&v["forces_n"]).len(), 7);
     assert_eq!(numbers(&v["pwm_us"]).len(), 7);
@@ -262,7 +282,7 @@ fn exact_and_electrical_meet_a_small_demand() {
     let electrical = run("exact", "electrical");
     assert!(residual(&candidates) > 1e-3, "{candidates}");
     assert!(residual(&exact) < 1e-4 && residual(&electrical) < 1e-4);
-    assert!(exact["dead_zone_nodes"].as_u64().unwrap() > 0);
+    assert!(exact["status"]["dead_zone_nodes"].as_u64().unwrap() > 0);
     assert!(power(&electrical) <= power(&exact) * (1.0 + 1e-6));
     let robot =
         Robot::from_file(Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/robots/karst.toml"))
@@ -398,6 +418,7 @@ fn controlled_dofs_from_the_command_line() {
     for (list, needle) in [
         ("surge,drift", "`drift`"),
         ("yaw,yaw", "`yaw` is listed twice"),
+        (" ", "the list is empty"),
     ] {
         let message = fails(&[
             "allocate",

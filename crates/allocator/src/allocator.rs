@@ -17,7 +17,7 @@ use crate::thrust_cost::{BranchAndBound, PowerModel, SearchOutcome};
 const WRENCH: usize = 6;
 
 /// What the solvers did during one step.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
 pub struct Status {
     /// Active-set iterations spent on predictor QPs (summed over the SQP iterations in
     /// `converged` mode; 0 in `fixed` and `pinv`).
