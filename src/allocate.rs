@@ -6,8 +6,7 @@ use anyhow::{bail, Context, Result};
 use clap::Args;
 use nalgebra::Vector6;
 use rauv_allocator::{
-    Allocator, ControlledDofs, DeadZoneSearch, Dof, Health, Mode, Objective, RunContext, Settings,
-    Status,
+    Allocator, DeadZoneSearch, Dof, Health, Mode, Objective, RunContext, Settings, Status,
 };
 use serde::Serialize;
 
@@ -139,20 +138,7 @@ pub fn allocate(args: AllocateArgs) -> Result<()> {
             )
         })?;
     let wrench = Vector6::from_column_slice(&parse_numbers("wrench", &args.wrench, 6)?);
-    let controlled_dofs = match args.controlled_dofs.as_deref() {
-        None => ControlledDofs::ALL,
-        Some(text) if text.trim().is_empty() => {
-            bail!("--controlled-dofs: the list is empty (e.g. surge,sway,yaw)")
-        }
-        Some(text) => {
-            let dofs = names(Some(text))
-                .iter()
-                .map(|name| name.parse::<Dof>())
-                .collect::<Result<Vec<_>, String>>()
-                .map_err(|e| anyhow::anyhow!("--controlled-dofs: {e}"))?;
-            ControlledDofs::new(&dofs).context("--controlled-dofs")?
-        }
-    };
+    let controlled_dofs = crate::parse_controlled_dofs(args.controlled_dofs.as_deref())?;
     let settings = Settings {
         objective,
         dead_zone_search,

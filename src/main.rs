@@ -110,6 +110,23 @@ fn load_robot(given: Option<PathBuf>) -> Result<Robot> {
     Ok(Robot::from_file(robot_path(given)?)?)
 }
 
+/// Parses `--controlled-dofs`: comma-separated degree-of-freedom names; all six when the
+/// option is not given.
+fn parse_controlled_dofs(text: Option<&str>) -> Result<rauv_allocator::ControlledDofs> {
+    let Some(text) = text else {
+        return Ok(rauv_allocator::ControlledDofs::ALL);
+    };
+    if text.trim().is_empty() {
+        bail!("--controlled-dofs: the list is empty (e.g. surge,sway,yaw)");
+    }
+    let dofs = text
+        .split(',')
+        .map(|name| name.trim().parse::<rauv_allocator::Dof>())
+        .collect::<Result<Vec<_>, String>>()
+        .map_err(|e| anyhow::anyhow!("--controlled-dofs: {e}"))?;
+    rauv_allocator::ControlledDofs::new(&dofs).context("--controlled-dofs")
+}
+
 /// Parses `count` comma-separated finite numbers given for option `name`.
 fn parse_numbers(name: &str, text: &str, count: usize) -> Result<Vec<f64>> {
     // An empty text is an empty list (a robot without joints), not one empty number.

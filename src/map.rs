@@ -31,6 +31,11 @@ pub struct MapArgs {
     /// the class's best (>= 1). Default 1.25.
     #[arg(long, allow_hyphen_values = true)]
     region_factor: Option<String>,
+    /// The degrees of freedom mapped, comma-separated names from surge, sway, heave, roll,
+    /// pitch, yaw (e.g. surge,sway,yaw for a surface vessel, whose thrusters below the hull
+    /// make no pure force otherwise). Default: all six.
+    #[arg(long, allow_hyphen_values = true)]
+    controlled_dofs: Option<String>,
     /// Output directory (replaced as a whole; an existing one must hold only a map's
     /// files). Default: out/map/.
     #[arg(long)]
@@ -68,6 +73,7 @@ pub fn map(args: MapArgs) -> Result<()> {
         Some(text) => number("region-factor", text)?,
         None => DEFAULT_REGION_FACTOR,
     };
+    let controlled = crate::parse_controlled_dofs(args.controlled_dofs.as_deref())?;
     // Every check before the computation, which takes seconds.
     let grid = Grid::new(&robot, step_deg, MAX_GRID_POINTS).context("--step-deg")?;
     config_map::check_region_factor(factor).context("--region-factor")?;
@@ -76,7 +82,7 @@ pub fn map(args: MapArgs) -> Result<()> {
         rauv_sim::OutputDir::claim(&out, rauv_sim::output::OutputKind::Map).context("--out")?;
     let threads = std::thread::available_parallelism().map_or(1, usize::from);
     let started = Instant::now();
-    let map = config_map::compute(&robot, grid, factor, threads)?;
+    let map = config_map::compute(&robot, grid, factor, controlled, threads)?;
     let elapsed_s = started.elapsed().as_secs_f64();
     rauv_report::write_map(claim, &map)
         .with_context(|| format!("writing the map to {}", out.display()))?;

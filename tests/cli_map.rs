@@ -305,3 +305,61 @@ fn a_closed_stdout_is_not_an_error() {
     assert_eq!(output.stdout, b"karst: 4 g");
     assert!(!String::from_utf8_lossy(&output.stderr).contains("panicked"));
 }
+
+/// `--controlled-dofs` on the supply vessel, whose thrusters below the origin make no pure
+/// force in six degrees of freedom: in surge, sway and yaw, both azimuths forward push
+/// twice the T200's largest thrust each way (a hand check), heave, roll and pitch read
+/// unattainable, and the sway-heave class is scored on sway alone. Without the option the
+/// same vessel has no pure surge at all.
+#[test]
+fn a_surface_vessel_is_mapped_in_its_own_degrees_of_freedom() {
+    let tmp = TempDir::new("map-vessel");
+    let vessel = root("scenarios/robots/supply-vessel.toml");
+    let vessel = vessel.to_str().unwrap();
+    let map_of = |extra: &[&str], out: &str| {
+        let args = [
+            &[
+                "map",
+                "--robot",
+                vessel,
+                "--step-deg",
+                "30",
+                "--out",
+                out,
+                "--json",
+            ][..],
+            extra,
+        ];
+        json(&args.concat());
+        read_json(&Path::new(out).join("map.json"))
+    };
+    let out = tmp.path("three");
+    let map = map_of(&["--controlled-dofs", "surge,sway,yaw"], &out);
+    let summary = read_json(&Path::new(&out).join("map.json"));
+    assert_eq!(
+        summary["controlled_dofs"],
+        serde_json::json!(["surge", "sway", "yaw"])
+    );
+    let (reverse, forward) = karst_thrust_limits_n();
+    let forwards = point(&map, &[0.0, 0.0]);
+    let max = &forwards["max_force_n"];
+    assert!(
+        (max["+x"].as_f64().unwrap() - 2.0 * forward).abs() < 1e-6,
+        "{max}"
+    );
+    assert!(
+        (max["-x"].as_f64().unwrap() + 2.0 * reverse).abs() < 1e-6,
+        "{max}"
+    );
+    for axis in ["+z", "-z"] {
+        assert!(forwards["effort_unit_force_n2"][axis].is_null(), "{axis}");
+    }
+    assert!(forwards["class_score"]["surge"].is_number());
+    assert!(map["points"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|p| p["class_score"]["sway_heave"].is_number()));
+    let six = map_of(&[], &tmp.path("six"));
+    assert_eq!(point(&six, &[0.0, 0.0])["max_force_n"]["+x"], 0.0);
+}

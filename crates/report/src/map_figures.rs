@@ -353,7 +353,14 @@ mod tests {
         let three =
             Robot::new("three", joints, mounts, karst.thruster_models().to_vec()).expect("robot");
         let grid = Grid::new(&three, 45.0, MAX_GRID_POINTS).expect("grid");
-        let map = compute(&three, grid, DEFAULT_REGION_FACTOR, 1).expect("map");
+        let map = compute(
+            &three,
+            grid,
+            DEFAULT_REGION_FACTOR,
+            rauv_sim::config_map::ControlledDofs::ALL,
+            1,
+        )
+        .expect("map");
         assert_eq!(map.points.len(), 8);
         let cells = Cells::new(&map);
         assert_eq!(cells.points.len(), 4);

@@ -15,7 +15,14 @@ fn jointless_map() -> ConfigMap {
     );
     let robot = Robot::from_file(path).expect("robot loads");
     let grid = Grid::new(&robot, 1.0, MAX_GRID_POINTS).expect("grid");
-    compute(&robot, grid, DEFAULT_REGION_FACTOR, 1).expect("map")
+    compute(
+        &robot,
+        grid,
+        DEFAULT_REGION_FACTOR,
+        rauv_sim::config_map::ControlledDofs::ALL,
+        1,
+    )
+    .expect("map")
 }
 
 /// A fresh directory under the system's temp dir, removed when dropped.

@@ -32,6 +32,7 @@
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::SupportedConeT;
 use nalgebra::{DMatrix, Vector6};
+pub use rauv_allocator::ControlledDofs;
 use rauv_geometry::Robot;
 
 use crate::error::SimError;
@@ -388,7 +389,12 @@ fn min_effort_qp(
 ///
 /// # Errors
 /// Clarabel's message when it fails on one of the programs.
-pub fn point_values(a: &DMatrix<f64>, lo: &[f64], hi: &[f64]) -> Result<PointValues, String> {
+pub fn point_values(
+    a: &DMatrix<f64>,
+    lo: &[f64],
+    hi: &[f64],
+    controlled: usize,
+) -> Result<PointValues, String> {
     let svd = a.clone().svd(true, true);
     let (Some(u), Some(v_t)) = (&svd.u, &svd.v_t) else {
         return Err("the SVD of A did not converge".into());
@@ -399,11 +405,13 @@ pub fn point_values(a: &DMatrix<f64>, lo: &[f64], hi: &[f64]) -> Result<PointVal
         .iter()
         .map(|&s| s > RANK_TOLERANCE * largest)
         .collect();
-    // sigma has min(6, n) entries; a robot with fewer than six thrusters misses the rest.
-    let min_singular_value = if sigma.len() < 6 {
-        0.0
-    } else {
-        sigma.iter().copied().fold(f64::INFINITY, f64::min)
+    // Of the `controlled` rows' (the others are zero): the controlled-th largest. sigma has
+    // min(6, n) entries; a robot with fewer thrusters than controlled rows misses the rest.
+    let mut sorted: Vec<f64> = sigma.iter().copied().collect();
+    sorted.sort_by(|x, y| y.total_cmp(x));
+    let min_singular_value = match controlled.checked_sub(1) {
+        Some(k) if k < sorted.len() => sorted[k],
+        _ => 0.0,
     };
     let mut values = PointValues {
         min_singular_value,
@@ -449,6 +457,8 @@ pub struct ConfigMap {
     /// The thrusters' limits (N): [the lowest reverse limit (negative), the highest forward
     /// one] (the map holds each thruster to its own).
     pub thrust_range_n: [f64; 2],
+    /// The degrees of freedom mapped (the others' rows left out, their axes unattainable).
+    pub controlled: ControlledDofs,
     /// The grid.
     pub grid: Grid,
     /// Values per grid point, in grid order.
@@ -498,11 +508,17 @@ impl Regions {
             .iter()
             .map(|p| {
                 DemandClass::ALL.map(|c| {
-                    let ratios: Option<Vec<f64>> = c
-                        .axes()
-                        .map(|s| Some(p.effort_n2[s]? / axis_best_n2[s]?))
+                    // Over the class's axes the robot makes somewhere (a vessel's heave,
+                    // not controlled, nowhere): none of them, no score.
+                    let axes: Vec<usize> =
+                        c.axes().filter(|&s| axis_best_n2[s].is_some()).collect();
+                    let ratios: Option<Vec<f64>> = axes
+                        .iter()
+                        .map(|&s| Some(p.effort_n2[s]? / axis_best_n2[s]?))
                         .collect();
-                    ratios.map(|r| r.iter().sum::<f64>() / r.len() as f64)
+                    ratios
+                        .filter(|r| !r.is_empty())
+                        .map(|r| r.iter().sum::<f64>() / r.len() as f64)
                 })
             })
             .collect();
@@ -553,6 +569,7 @@ pub fn compute(
     robot: &Robot,
     grid: Grid,
     region_factor: f64,
+    controlled: ControlledDofs,
     threads: usize,
 ) -> Result<ConfigMap, SimError> {
     check_region_factor(region_factor)?;
@@ -568,8 +585,14 @@ pub fn compute(
     let points = crate::run::parallel_map(&indices, threads, |&k| {
         let alpha_deg = grid.alpha_deg(k);
         let alpha: Vec<f64> = alpha_deg.iter().map(|d| d.to_radians()).collect();
-        let a = robot.configuration_matrix(&alpha);
-        point_values(&a, &lo, &hi).map_err(|message| SimError::MapSolver { alpha_deg, message })
+        let mut a = robot.configuration_matrix(&alpha);
+        // A row not controlled is no part of the problem (as in the allocator): a force
+        // along a controlled axis may make any wrench on it.
+        for k in (0..6).filter(|&k| !controlled.controls_row(k)) {
+            a.row_mut(k).fill(0.0);
+        }
+        point_values(&a, &lo, &hi, controlled.count())
+            .map_err(|message| SimError::MapSolver { alpha_deg, message })
     })
     .into_iter()
     .collect::<Result<Vec<_>, _>>()?;
@@ -580,6 +603,7 @@ pub fn compute(
             lo.iter().fold(0.0, |m: f64, &f| m.min(f)),
             hi.iter().fold(0.0, |m: f64, &f| m.max(f)),
         ],
+        controlled,
         grid,
         points,
         regions,
@@ -669,7 +693,7 @@ mod tests {
     fn lp_optimum_equals_vertex_enumeration() {
         for alpha in POINTS {
             let (a, lo, hi) = karst_at(alpha);
-            let values = point_values(&a, &lo, &hi).expect("solves");
+            let values = point_values(&a, &lo, &hi, 6).expect("solves");
             for (s, name) in AXIS_NAMES.iter().enumerate() {
                 let reference = max_along_by_vertices(&a, &lo, &hi, &axis_vector(s));
                 let got = values.max[s];
@@ -740,7 +764,7 @@ mod tests {
                 "row {row} of A is zero"
             );
         }
-        let values = point_values(&a, &lo, &hi).expect("solves");
+        let values = point_values(&a, &lo, &hi, 6).expect("solves");
         for s in [2, 3, 4, 5, 6, 7] {
             assert_eq!(values.max[s], 0.0, "{}", AXIS_NAMES[s]);
             assert_eq!(values.effort_n2[s], None, "{}", AXIS_NAMES[s]);
@@ -772,7 +796,7 @@ mod tests {
     #[test]
     fn unit_effort_matches_the_closed_form() {
         let (a, lo, hi) = karst_at([60.0, 80.0]);
-        let values = point_values(&a, &lo, &hi).expect("solves");
+        let values = point_values(&a, &lo, &hi, 6).expect("solves");
         let inverse = (&a * a.transpose()).try_inverse().expect("rank 6 at 60/80");
         for (s, name) in AXIS_NAMES.iter().enumerate() {
             let w = axis_vector(s);
@@ -799,7 +823,7 @@ mod tests {
             f0.iter().any(|&f| f < lo[0] || f > hi[0]),
             "the limits bind: {f0}"
         );
-        let values = point_values(&a, &lo, &hi).expect("solves");
+        let values = point_values(&a, &lo, &hi, 6).expect("solves");
         let effort = values.effort_n2[s].expect("attainable within the limits");
         assert!(effort > f0.norm_squared() * 1.01);
         let forces = min_effort_qp(&a, &lo, &hi, &w).expect("solves");
@@ -841,7 +865,8 @@ mod tests {
         let robot = robot("bluerov2-heavy.toml");
         let grid = Grid::new(&robot, DEFAULT_STEP_DEG, MAX_GRID_POINTS).expect("grid");
         assert_eq!(grid.len(), 1);
-        let map = compute(&robot, grid, DEFAULT_REGION_FACTOR, 1).expect("map");
+        let map =
+            compute(&robot, grid, DEFAULT_REGION_FACTOR, ControlledDofs::ALL, 1).expect("map");
         let p = &map.points[0];
         let (lo, hi) = (
             robot.thruster_model(0).min_thrust_n(),

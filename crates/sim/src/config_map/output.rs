@@ -132,6 +132,8 @@ pub struct MapSummary {
     pub grid_points: usize,
     /// Region factor (dimensionless).
     pub region_factor: f64,
+    /// The degrees of freedom mapped (the others' axes read unattainable).
+    pub controlled_dofs: Vec<rauv_allocator::Dof>,
     /// Per axis, the best values.
     pub best: BestValues,
     /// Per class, its best point and region sizes.
@@ -233,6 +235,7 @@ impl ConfigMap {
         MapSummary {
             robot: self.robot.clone(),
             thrust_range_n: self.thrust_range_n,
+            controlled_dofs: self.controlled.into(),
             step_deg: self.grid.step_deg,
             joints: self
                 .grid
