@@ -46,6 +46,12 @@ pub struct AllocateArgs {
     /// left out of the problem. Default: all six.
     #[arg(long, allow_hyphen_values = true)]
     controlled_dofs: Option<String>,
+    /// Override an allocator setting, KEY=VALUE with VALUE in TOML (e.g.
+    /// `multiplier_limit=1000`, `supervisor.horizon_s=30`; the keys of a scenario's
+    /// `[allocator]` section); repeatable, applied in order. The objective, the dead-zone
+    /// search and the controlled degrees of freedom have their own flags.
+    #[arg(long = "set", value_name = "KEY=VALUE", allow_hyphen_values = true)]
+    set: Vec<rauv_sim::Override>,
     /// Thrusters that have failed (no thrust), by name, comma-separated, e.g. 2,5.
     #[arg(long, allow_hyphen_values = true)]
     failed_thrusters: Option<String>,
@@ -104,6 +110,31 @@ fn names(text: Option<&str>) -> Vec<String> {
     })
 }
 
+/// The settings keys that have a flag of their own (one way to set each).
+const OWN_FLAGS: [(&str, &str); 3] = [
+    ("objective", "--objective"),
+    ("dead_zone_search", "--dead-zone-search"),
+    ("controlled_dofs", "--controlled-dofs"),
+];
+
+/// The allocator's default settings with `--set` overrides, each checked as the same key of
+/// a scenario's `[allocator]` section would be (the error names the key).
+fn settings_with(overrides: &[rauv_sim::Override]) -> Result<Settings> {
+    for o in overrides {
+        if let Some((_, flag)) = OWN_FLAGS.iter().find(|(key, _)| *key == o.key()) {
+            bail!("--set {}: use {flag} for it", o.key());
+        }
+    }
+    let text = rauv_sim::overrides::apply("", overrides)
+        .map_err(|(key, reason)| anyhow::anyhow!("--set {key}: {reason}"))?;
+    rauv_geometry::parse_toml(&text).map_err(|message| {
+        anyhow::anyhow!(
+            "--set: {}",
+            rauv_sim::overrides::name_the_key(&text, &message)
+        )
+    })
+}
+
 /// Most samples `allocate` holds a wrench for: 1e5 s at 0.1 s, far past any settling.
 const MAX_STEPS: usize = 1_000_000;
 /// A stuck joint's angle and its `--alpha-deg` start count as the same below this (rad):
@@ -143,7 +174,7 @@ pub fn allocate(args: AllocateArgs) -> Result<()> {
         objective,
         dead_zone_search,
         controlled_dofs,
-        ..Settings::default()
+        ..settings_with(&args.set)?
     };
 
     let thrusters = robot

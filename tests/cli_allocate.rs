@@ -475,3 +475,46 @@ fn a_robot_of_limits_only_has_no_pwm_or_power() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// `--set` overrides an allocator setting as a scenario's `[allocator]` key would: the
+/// supply vessel with its tunnel thruster failed must make 10 N of sway with the azimuths
+/// alone, which costs more per newton than the default `multiplier_limit` (103 N) pays,
+/// so the default leaves it unmet (`slack_active`) and 1000 meets it; bad keys and values
+/// are one-line errors naming the key, and a setting with its own flag says so.
+#[test]
+fn set_overrides_an_allocator_setting() {
+    let vessel = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/scenarios/robots/supply-vessel.toml"
+    );
+    let base = [
+        "allocate",
+        "--robot",
+        vessel,
+        "--controlled-dofs",
+        "surge,sway,yaw",
+        "--wrench",
+        "0,10,0,0,0,0",
+        "--failed-thrusters",
+        "tunnel",
+        "--steps",
+        "300",
+    ];
+    let default = json(&base);
+    assert!(
+        default["residual_norm"].as_f64().unwrap() > 1.0,
+        "{default}"
+    );
+    assert_eq!(default["status"]["slack_active"], true);
+    let raised = json(&[&base[..], &["--set", "multiplier_limit=1000"]].concat());
+    assert!(raised["residual_norm"].as_f64().unwrap() < 1e-2, "{raised}");
+    for (set, needle) in [
+        ("multiplier_limit=-1", "multiplier_limit"),
+        ("supervisor.nope=1", "supervisor.nope"),
+        ("objective=electrical", "use --objective"),
+        ("wrench_weights=[1,2]", "wrench_weights"),
+    ] {
+        let message = fails(&[&base[..], &["--set", set]].concat());
+        assert!(message.contains(needle), "{set}: {message}");
+    }
+}
