@@ -8,7 +8,7 @@ use crate::corrector::Corrector;
 use crate::error::{AllocError, ConfigError};
 use crate::faults::{Faults, Health};
 use crate::lsq::LsqOutcome;
-use crate::predictor::{Linearisation, Predictor};
+use crate::predictor::{Linearisation, Predictor, ThrustScaling};
 use crate::settings::{DeadZoneSearch, Mode, Objective, RunContext, Settings};
 use crate::supervisor::{fill_matrix, regularised_gram, travel_step, Plan, Supervisor};
 use crate::thrust_cost::{BranchAndBound, PowerModel, SearchOutcome};
@@ -151,6 +151,8 @@ pub struct Allocator {
     /// Target angles of `fixed` and `pinv` modes.
     target: Vec<f64>,
     predictor: Predictor,
+    /// The thrust weights as the predictor takes them (a change of variables).
+    scaling: ThrustScaling,
     /// `dynamic` mode's configuration supervisor (`None` in the other modes).
     supervisor: Option<Supervisor>,
     /// Columns of A and their derivatives at `alpha` (for the next predictor step) and at
@@ -322,23 +324,6 @@ impl Allocator {
         let (nj, n) = (robot.joint_count(), robot.thruster_count());
         let alpha: Vec<f64> = robot.joints().iter().map(|j| j.reference_rad).collect();
         let thrust_weights = settings.thrust_weights(&robot)?;
-        if matches!(run.mode, Mode::Dynamic | Mode::Converged) {
-            let differ = settings.thrust_weights_by_name.iter();
-            if let Some((name, w)) = differ
-                .into_iter()
-                .find(|(_, &w)| w != settings.thrust_weight)
-            {
-                return Err(ConfigError::ThrustWeight {
-                    key: format!("thrust_weights_by_name.{name}"),
-                    reason: format!(
-                        "{w} differs from thrust_weight {}: mode {} minimises one W_F for \
-                         every thruster (its predictor's Hessian); per-thruster weights need \
-                         mode fixed or pinv",
-                        settings.thrust_weight, run.mode
-                    ),
-                });
-            }
-        }
         let corrector = Corrector::new(n, &thrust_weights, &settings.wrench_weights);
         // Through the faults, as every column the step sees (the rows not controlled).
         let faults = Faults::new(&robot, settings.controlled_dofs);
@@ -352,11 +337,21 @@ impl Allocator {
             multiplier_limit,
             demand_met: false,
             supervisor: (run.mode == Mode::Dynamic)
-                .then(|| Supervisor::new(&robot, &settings, run.dt_s, multiplier_limit, &alpha))
+                .then(|| {
+                    Supervisor::new(
+                        &robot,
+                        &settings,
+                        &thrust_weights,
+                        run.dt_s,
+                        multiplier_limit,
+                        &alpha,
+                    )
+                })
                 .transpose()?,
             columns_new: columns.clone(),
             columns,
             predictor: Predictor::new(&robot),
+            scaling: ThrustScaling::new(&thrust_weights),
             pinned: corrector.clone(),
             corrector,
             faults,
@@ -803,28 +798,36 @@ impl Allocator {
                 self.dalpha_lo[j] = (lo - self.alpha_new[j]).min(0.0);
                 self.dalpha_hi[j] = (hi - self.alpha_new[j]).max(0.0);
             }
-            let at = Linearisation {
-                alpha_rad: &self.alpha_new,
-                forces_n: &self.iterate_forces,
-                multipliers: &self.lambda_new,
-                wrench,
-                dalpha_lo: &self.dalpha_lo,
-                dalpha_hi: &self.dalpha_hi,
-                thrust_lo_n: &self.faults.thrust_lo,
-                thrust_hi_n: &self.faults.thrust_hi,
-                slack_weight: rho,
-                min_eigenvalue: s.hessian_min_eigenvalue,
-                multiplier_limit: limit,
-            };
-            if iteration == 0 {
-                self.predictor.build_with_columns(&self.columns, &at);
+            let columns = if iteration == 0 {
+                &self.columns
             } else {
                 // Through the faults, as every column the step sees (thrusters out, rows
                 // not controlled); `columns_new` is scratch until the step's end.
                 self.faults
                     .columns_into(&self.robot, &self.alpha_new, &mut self.columns_new);
-                self.predictor.build_with_columns(&self.columns_new, &at);
-            }
+                &self.columns_new
+            };
+            // In the thrusts scaled by their weights (see `predictor::weights`).
+            let scaled = self.scaling.scale(
+                columns,
+                &self.iterate_forces,
+                &self.faults.thrust_lo,
+                &self.faults.thrust_hi,
+            );
+            let at = Linearisation {
+                alpha_rad: &self.alpha_new,
+                forces_n: scaled.forces_n,
+                multipliers: &self.lambda_new,
+                wrench,
+                dalpha_lo: &self.dalpha_lo,
+                dalpha_hi: &self.dalpha_hi,
+                thrust_lo_n: scaled.thrust_lo_n,
+                thrust_hi_n: scaled.thrust_hi_n,
+                slack_weight: rho,
+                min_eigenvalue: s.hessian_min_eigenvalue,
+                multiplier_limit: limit,
+            };
+            self.predictor.build_with_columns(scaled.columns, &at);
             status.convexified |= self.predictor.convexified();
             match solver {
                 QpSolver::Dense => {
@@ -851,7 +854,11 @@ impl Allocator {
                     .clamp(lo, hi);
             }
             let (lo, hi) = (&self.faults.thrust_lo, &self.faults.thrust_hi);
+            let tolerance = s.converged_step_tolerance;
+            small_step = step[..nj].iter().all(|d| d.abs() < tolerance);
             for (i, (f, d)) in self.iterate_forces.iter_mut().zip(&step[nj..]).enumerate() {
+                let d = self.scaling.thrust_step(i, *d);
+                small_step &= d.abs() < tolerance;
                 *f = (*f + d).clamp(lo[i], hi[i]);
             }
             self.lambda_new = *self.predictor.multipliers();
@@ -859,7 +866,6 @@ impl Allocator {
                 rho = self.predictor.slack_weight_used();
                 limit = f64::INFINITY;
             }
-            small_step = step.iter().all(|d| d.abs() < s.converged_step_tolerance);
             if small_step {
                 break;
             }

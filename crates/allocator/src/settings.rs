@@ -298,12 +298,11 @@ pub struct Settings {
     pub thrust_weight: f64,
     /// The degrees of freedom allocated. Default: all six.
     pub controlled_dofs: ControlledDofs,
-    /// Corrector thrust weights W_F of single thrusters, by thruster name, instead of
+    /// Thrust weights W_F of single thrusters, by thruster name, instead of
     /// `thrust_weight` (`[allocator.thrust_weights_by_name]` in a scenario file): a dearer
-    /// thruster (worn, noisy, near a sensor) is used less. Checked against the robot at
-    /// `Allocator::new` ([`Settings::thrust_weights`]). Only `fixed` and `pinv` take weights
-    /// that differ from `thrust_weight` (the predictor of `dynamic` and `converged` minimises
-    /// one W_F for all). Default: none.
+    /// thruster (worn, noisy, near a sensor) is used less, in every mode (the corrector,
+    /// `pinv`, the predictor's angle step and the supervisor's prices). Checked against the
+    /// robot at `Allocator::new` ([`Settings::thrust_weights`]). Default: none.
     // Left out of a written run summary when empty, so that it reads as before.
     #[serde(skip_serializing_if = "BTreeMap::is_empty")]
     pub thrust_weights_by_name: BTreeMap<String, f64>,

@@ -244,12 +244,12 @@ pub(crate) fn regularised_gram(
 /// [`regularised_gram`] of the columns of a [`ColumnDerivatives`] slice.
 fn gram(
     columns: &[ColumnDerivatives],
-    inv_thrust_sq: f64,
+    inv_thrust_sq: &[f64],
     inv_wrench_sq: &[f64; 6],
 ) -> Matrix6<f64> {
     regularised_gram(
         columns.iter().map(|c| c.column),
-        std::iter::repeat(inv_thrust_sq),
+        inv_thrust_sq.iter().copied(),
         inv_wrench_sq,
     )
 }
@@ -412,7 +412,8 @@ pub(crate) struct Supervisor {
     /// moves it while travelling ([`travel_step`]).
     step_limit_rad: Vec<f64>,
     joint_box_rad: Vec<[f64; 2]>,
-    inv_thrust_sq: f64,
+    /// Per thruster, `W_F^-2`.
+    inv_thrust_sq: Vec<f64>,
     inv_wrench_sq: [f64; WRENCH],
     // Exact check at the mean demand.
     corrector: Corrector,
@@ -445,6 +446,7 @@ impl Supervisor {
     pub(crate) fn new(
         robot: &Robot,
         settings: &Settings,
+        thrust_weights: &[f64],
         dt_s: f64,
         multiplier_limit: f64,
         alpha: &[f64],
@@ -467,7 +469,7 @@ impl Supervisor {
             .collect();
         let continuous = robot.joints().iter().map(Joint::is_continuous).collect();
         let count: usize = axes.iter().map(Vec::len).product();
-        let inv_thrust_sq = settings.thrust_weight.powi(-2);
+        let inv_thrust_sq: Vec<f64> = thrust_weights.iter().map(|w| w.powi(-2)).collect();
         let rows = settings.controlled_dofs.rows();
         let mut inv_wrench_sq = settings.wrench_weights.map(|w| w.powi(-2));
         for (inv, _) in inv_wrench_sq.iter_mut().zip(rows).filter(|(_, c)| !c) {
@@ -519,11 +521,7 @@ impl Supervisor {
                 .collect(),
             inv_thrust_sq,
             inv_wrench_sq,
-            corrector: Corrector::new(
-                n,
-                &vec![settings.thrust_weight; n],
-                &settings.wrench_weights,
-            ),
+            corrector: Corrector::new(n, thrust_weights, &settings.wrench_weights),
             a: vec![0.0; WRENCH * n],
             forces: vec![0.0; n],
             faults: faults.clone(),
@@ -567,8 +565,11 @@ impl Supervisor {
             faults.pin_stuck(&mut self.probe);
             self.map.points[index * nj..(index + 1) * nj].copy_from_slice(&self.probe);
             faults.columns_into(robot, &self.probe, &mut self.columns);
-            let Some(p) = price(gram(&self.columns, self.inv_thrust_sq, &self.inv_wrench_sq))
-            else {
+            let Some(p) = price(gram(
+                &self.columns,
+                &self.inv_thrust_sq,
+                &self.inv_wrench_sq,
+            )) else {
                 return false;
             };
             self.map.prices[index] = p;
@@ -808,7 +809,7 @@ impl Supervisor {
     /// The factor at the current angles (columns of A there), from the cache when valid.
     fn factor_here(&mut self, columns: &[ColumnDerivatives]) -> Option<Factor> {
         if self.here.is_none() {
-            let gram = gram(columns, self.inv_thrust_sq, &self.inv_wrench_sq);
+            let gram = gram(columns, &self.inv_thrust_sq, &self.inv_wrench_sq);
             self.here = Factor::new(gram, &self.axis_scale);
         }
         self.here
@@ -828,7 +829,7 @@ impl Supervisor {
         let Some(here) = self.factor_here(columns) else {
             return false;
         };
-        let proposed_gram = gram(proposed, self.inv_thrust_sq, &self.inv_wrench_sq);
+        let proposed_gram = gram(proposed, &self.inv_thrust_sq, &self.inv_wrench_sq);
         let Some(there) = Factor::new(proposed_gram, &self.axis_scale) else {
             return false;
         };
@@ -1052,7 +1053,7 @@ mod tests {
         .expect("karst robot");
         let settings = Settings::default();
         let start = vec![std::f64::consts::FRAC_PI_4; 2];
-        let supervisor = Supervisor::new(&karst, &settings, 0.1, 103.0, &start).unwrap();
+        let supervisor = Supervisor::new(&karst, &settings, &[1.0; 7], 0.1, 103.0, &start).unwrap();
         assert_eq!(supervisor.axis_scale, Vector6::repeat(1.0));
         let reach = Vector6::new(1.6e6, 1.2e6, 0.0, 0.0, 0.0, 6.4e7);
         let scale = floor_axis_scale(&reach);
@@ -1095,7 +1096,8 @@ mod tests {
         let settings = Settings::default();
         let dt_s = 0.1;
         let start: Vec<f64> = robot.joints().iter().map(|j| j.min_rad).collect();
-        let mut skipping = Supervisor::new(&robot, &settings, dt_s, 103.0, &start).unwrap();
+        let mut skipping =
+            Supervisor::new(&robot, &settings, &[1.0; 7], dt_s, 103.0, &start).unwrap();
         let mut pricing = skipping.clone();
         pricing.price_every_sweep = true;
         let mut rng = Rng::new(11);

@@ -315,3 +315,32 @@ fn limits_only_thrusters_allocate_nothing() {
         }
     }
 }
+
+/// Uneven thrust weights (the predictor's change of variables in use), in every mode.
+#[test]
+fn uneven_thrust_weights_allocate_nothing() {
+    let robot = common::karst();
+    let settings = Settings {
+        thrust_weights_by_name: [("1", 3.0), ("4", 0.5)]
+            .iter()
+            .map(|&(n, w)| (n.to_string(), w))
+            .collect(),
+        ..Settings::default()
+    };
+    for mode in Mode::ALL {
+        let run = RunContext {
+            mode,
+            ..RunContext::default()
+        };
+        let mut allocator = Allocator::new(robot.clone(), run, settings.clone()).unwrap();
+        allocator.step(&wrenches()[0]).unwrap();
+        let ws = wrenches();
+        let (count, ()) = rauv_testkit::allocations_during(|| {
+            for k in 0..120 {
+                let out = allocator.step(&ws[(k / 20) % ws.len()]).unwrap();
+                std::hint::black_box(out.energy);
+            }
+        });
+        assert_eq!(count, 0, "mode {mode} allocated");
+    }
+}

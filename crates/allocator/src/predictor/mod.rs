@@ -84,11 +84,13 @@ mod low_rank;
 mod qp;
 #[cfg(test)]
 mod tests;
+mod weights;
 
 use curvature::Curvature;
 use dense::DenseSolver;
 use low_rank::{LowRankQp, StructuredQp};
 use qp::StepQp;
+pub(crate) use weights::ThrustScaling;
 
 /// From this many thrusters on, and with at least [`LOW_RANK_THRUSTERS_PER_JOINT`]
 /// thrusters per joint, [`Predictor::new`] takes the [`PredictorPath::LowRank`] path: its
