@@ -263,23 +263,7 @@ fn reduced_dofs_allocate_nothing() {
         .unwrap(),
         ..Settings::default()
     };
-    let mut moves = 0;
-    for mode in Mode::ALL {
-        let run = RunContext {
-            mode,
-            ..RunContext::default()
-        };
-        let mut allocator = Allocator::new(robot.clone(), run, settings.clone()).unwrap();
-        allocator.step(&wrenches()[0]).unwrap();
-        let ws = wrenches();
-        let (count, ()) = rauv_testkit::allocations_during(|| {
-            for k in 0..300 {
-                let out = allocator.step(&ws[(k / 30) % ws.len()]).unwrap();
-                moves += usize::from(out.status.target_moved);
-            }
-        });
-        assert_eq!(count, 0, "mode {mode} allocated");
-    }
+    let moves = held_steps_allocate_nothing(&robot, &settings, 300, 30);
     assert!(moves > 0, "the supervisor moved the target");
 }
 
@@ -327,6 +311,18 @@ fn uneven_thrust_weights_allocate_nothing() {
             .collect(),
         ..Settings::default()
     };
+    held_steps_allocate_nothing(&robot, &settings, 120, 20);
+}
+
+/// In every mode, after one warm-up step: `steps` steps holding each of [`wrenches`] for
+/// `hold` samples allocate nothing. Returns the samples in which the supervisor moved.
+fn held_steps_allocate_nothing(
+    robot: &rauv_geometry::Robot,
+    settings: &Settings,
+    steps: usize,
+    hold: usize,
+) -> usize {
+    let mut moves = 0;
     for mode in Mode::ALL {
         let run = RunContext {
             mode,
@@ -336,11 +332,12 @@ fn uneven_thrust_weights_allocate_nothing() {
         allocator.step(&wrenches()[0]).unwrap();
         let ws = wrenches();
         let (count, ()) = rauv_testkit::allocations_during(|| {
-            for k in 0..120 {
-                let out = allocator.step(&ws[(k / 20) % ws.len()]).unwrap();
-                std::hint::black_box(out.energy);
+            for k in 0..steps {
+                let out = allocator.step(&ws[(k / hold) % ws.len()]).unwrap();
+                moves += usize::from(out.status.target_moved);
             }
         });
         assert_eq!(count, 0, "mode {mode} allocated");
     }
+    moves
 }
