@@ -627,8 +627,8 @@ impl Allocator {
         &self.forces
     }
 
-    /// The multipliers `lambda` of `A F = w` carried to the next step (see
-    /// [`crate::predictor`] for the sign convention).
+    /// The multipliers `lambda` of `A F = w` carried to the next step (the sign convention
+    /// is in the `predictor` module's docs, feature `internals`, and `docs/allocator.md`).
     pub fn multipliers(&self) -> &Vector6<f64> {
         &self.lambda
     }

@@ -8,17 +8,21 @@
 //! `min ||W_F F||^2 + ||W_B (A F - w)||^2  s.t.  F_min <= F <= F_max`
 //! for the thrusts at the new angles.
 //!
-//! - [`lsq`]: a warm-started active-set solver for box-constrained linear least squares
+//! The solvers, public with the `internals` cargo feature (off by default: a user needs
+//! only [`Allocator`]):
+//! - `lsq`: a warm-started active-set solver for box-constrained linear least squares
 //!   (QR on the free columns, no heap allocation per solve).
-//! - [`lsq_low_rank`]: the same method for eq. (15) through the 6 x 6 wrench space
+//! - `lsq_low_rank`: the same method for eq. (15) through the 6 x 6 wrench space
 //!   (Woodbury), `O(n)` per iteration, for many thrusters.
-//! - [`corrector`]: eq. (15) as such a problem, on the path its size calls for.
-//! - [`thrust_cost`]: the thruster-level cost: the exact dead zone (branch and bound over
+//! - `corrector`: eq. (15) as such a problem, on the path its size calls for.
+//! - `thrust_cost`: the thruster-level cost: the exact dead zone (branch and bound over
 //!   eq. 15 with each thrust off or outside the dead zone, [`DeadZoneSearch`]) and the
 //!   power model of the electrical objective ([`Objective`]).
-//! - `reference` (with the `reference` cargo feature, off by default): the same problem
-//!   through Clarabel, for tests and benchmarks.
-//! - [`predictor`]: the SQP step on the angles (exact Hessian, slack, convexification).
+//! - `predictor`: the SQP step on the angles (exact Hessian, slack, convexification).
+//! - `reference` (with the `reference` cargo feature, which implies `internals`): the same
+//!   problems through Clarabel, for tests and benchmarks.
+//!
+//! Inside the [`Allocator`]:
 //! - the configuration supervisor of [`Mode::Dynamic`] (private): a map of the joint box
 //!   priced by the demand regime chooses the basin the predictor refines in
 //!   ([`SupervisorSettings`]).
@@ -50,21 +54,34 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
-pub mod corrector;
-pub mod lsq;
-pub mod lsq_low_rank;
+/// The solvers inside the allocator, public with the `internals` cargo feature (for
+/// benchmarks, the project's tests and tools built on them), private otherwise.
+macro_rules! internal_modules {
+    ($($(#[$doc:meta])* $name:ident),+ $(,)?) => {
+        $(
+            $(#[$doc])*
+            #[cfg(feature = "internals")]
+            pub mod $name;
+            // Without the feature the parts of their API that only benchmarks and tests
+            // call are unused, by design.
+            #[cfg(not(feature = "internals"))]
+            #[allow(dead_code)]
+            mod $name;
+        )+
+    };
+}
+
+internal_modules!(corrector, lsq, lsq_low_rank, predictor, thrust_cost);
 #[cfg(feature = "reference")]
 pub mod reference;
 #[cfg(not(feature = "reference"))]
 #[path = "reference_off.rs"]
 mod reference;
-pub mod thrust_cost;
 
 // The allocator (predictor + corrector + modes) and its settings and errors.
 mod allocator;
 mod error;
 mod faults;
-pub mod predictor;
 mod settings;
 mod supervisor;
 

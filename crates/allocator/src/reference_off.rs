@@ -3,7 +3,9 @@
 
 use crate::lsq::LsqProblem;
 
-/// Always an error: the Clarabel reference needs the `reference` feature.
+/// Always an error: the Clarabel reference needs the `reference` feature. (Called only
+/// through the `internals` API: unused without it.)
+#[cfg_attr(not(feature = "internals"), allow(dead_code))]
 pub(crate) fn solve_with_clarabel(_: &LsqProblem) -> Result<Vec<f64>, String> {
     Err("rauv-allocator was built without its `reference` feature (Clarabel)".into())
 }
