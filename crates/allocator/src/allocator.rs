@@ -327,7 +327,7 @@ impl Allocator {
         let corrector = Corrector::new(n, &thrust_weights, &settings.wrench_weights);
         // Through the faults, as every column the step sees (the rows not controlled).
         let faults = Faults::new(&robot, settings.controlled_dofs);
-        let mut columns: Vec<ColumnDerivatives> = (0..n).map(|i| robot.column(i, &alpha)).collect();
+        let mut columns = vec![robot.column(0, &alpha); n];
         faults.columns_into(&robot, &alpha, &mut columns);
         // `2 W_F^2 max|F|`, the largest over the thrusters of each one's own.
         let slope = |i: usize| 2.0 * thrust_weights[i].powi(2) * min_n[i].abs().max(max_n[i]);

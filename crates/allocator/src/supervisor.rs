@@ -75,19 +75,26 @@ struct ConfigurationMap {
 }
 
 impl ConfigurationMap {
-    /// The time (s) joints at `alpha` moving at `rate_rad_s` take to reach point `k` (the
-    /// turn nearest them on a joint without limits).
+    /// Grid value `p` of joint `j` as a target for the joint at `a`: the turn of it nearest
+    /// `a` on a joint without limits (the short way), `p` itself otherwise.
+    fn target_angle(&self, j: usize, p: f64, a: f64) -> f64 {
+        if self.continuous[j] {
+            nearest_turn(p, a)
+        } else {
+            p
+        }
+    }
+
+    /// The time (s) joints at `alpha` moving at `rate_rad_s` take to reach point `k` (as
+    /// [`ConfigurationMap::target_angle`]).
     fn travel_s(&self, k: usize, alpha: &[f64], rate_rad_s: &[f64]) -> f64 {
         let nj = alpha.len();
         self.points[k * nj..(k + 1) * nj]
             .iter()
             .zip(alpha)
             .zip(rate_rad_s)
-            .zip(&self.continuous)
-            .map(|(((&p, &a), rate), &continuous)| {
-                let p = if continuous { nearest_turn(p, a) } else { p };
-                (p - a).abs() / rate
-            })
+            .enumerate()
+            .map(|(j, ((&p, &a), rate))| (self.target_angle(j, p, a) - a).abs() / rate)
             .fold(0.0, f64::max)
     }
 }
@@ -850,25 +857,16 @@ impl Supervisor {
         columns: &[ColumnDerivatives],
     ) -> bool {
         let nj = alpha.len();
-        self.candidate
-            .copy_from_slice(&self.map.points[index * nj..(index + 1) * nj]);
-        // A joint without limits goes the short way: to the turn of the grid point
-        // nearest where it is.
-        for ((c, a), _) in self
+        let point = &self.map.points[index * nj..(index + 1) * nj];
+        for (j, (c, (&p, &a))) in self
             .candidate
             .iter_mut()
-            .zip(alpha)
-            .zip(&self.map.continuous)
-            .filter(|(_, &continuous)| continuous)
+            .zip(point.iter().zip(alpha))
+            .enumerate()
         {
-            *c = nearest_turn(*c, *a);
+            *c = self.map.target_angle(j, p, a);
         }
-        let travel_s = alpha
-            .iter()
-            .zip(&self.candidate)
-            .zip(&self.rate_rad_s)
-            .map(|((a, c), rate)| (c - a).abs() / rate)
-            .fold(0.0, f64::max);
+        let travel_s = self.map.travel_s(index, alpha, &self.rate_rad_s);
         // A regime that has held longer than the horizon is expected to hold as long again.
         let horizon = self.settings.horizon_s.max(self.window.steady_s);
         if travel_s == 0.0 || travel_s >= horizon {
@@ -974,14 +972,8 @@ pub(crate) fn fill_matrix(columns: &[ColumnDerivatives], a: &mut [f64]) {
 /// the same angle on a joint without limits).
 fn nearest(map: &ConfigurationMap, alpha: &[f64]) -> usize {
     let mut index = 0;
-    for ((axis, &a), &continuous) in map.axes.iter().zip(alpha).zip(&map.continuous) {
-        let distance = |x: f64| {
-            if continuous {
-                (nearest_turn(x, a) - a).abs()
-            } else {
-                (x - a).abs()
-            }
-        };
+    for (j, (axis, &a)) in map.axes.iter().zip(alpha).enumerate() {
+        let distance = |x: f64| (map.target_angle(j, x, a) - a).abs();
         let k = axis
             .iter()
             .enumerate()

@@ -7,8 +7,8 @@ use super::kernels::smallest_eigenpair;
 /// The convexified `S`'s smallest eigenvalue is at least this fraction of its largest
 /// diagonal entry: a condition number of at most 1e10, at which its Cholesky factorisation
 /// keeps about six digits (the rounding of the factorisation is about 1e-16 of the
-/// largest entry). Below `min_eigenvalue` on the shipped robots (their entries stay below
-/// 1e7 N^2/rad^2), so it acts only on robots of much larger thrusts or arms.
+/// largest entry). It never binds in the shipped missions (their CSVs are the same with
+/// and without it), only on robots of much larger thrusts or arms.
 const SHIFT_RELATIVE_FLOOR: f64 = 1e-10;
 
 /// `S` and what the convexification found in it.
