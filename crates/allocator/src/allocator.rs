@@ -51,6 +51,10 @@ pub struct Status {
     /// `exact` dead-zone search: a search reached [`Settings::dead_zone_max_nodes`] and
     /// kept the best allocation it had found, which may not be the exact optimum.
     pub node_limit_hit: bool,
+    /// `dynamic` mode with the `electrical` objective: configurations the supervisor's
+    /// electrical pass priced this sample, each by one exact electrical allocation (at
+    /// most [`crate::SupervisorSettings::electrical_points_per_step`]).
+    pub configurations_priced: usize,
     /// Thrusters out of the allocation ([`Health::Failed`], or degraded to no thrust);
     /// which ones: [`Allocator::thruster_health`].
     pub thrusters_out: usize,
@@ -165,6 +169,8 @@ pub struct Allocator {
     pinned: Corrector,
     // Scratch.
     alpha_new: Vec<f64>,
+    /// Angles the supervisor's electrical pass prices.
+    probe_alpha: Vec<f64>,
     lambda_new: Vector6<f64>,
     iterate_forces: Vec<f64>,
     dalpha_lo: Vec<f64>,
@@ -357,6 +363,7 @@ impl Allocator {
             faults,
             target: alpha.clone(),
             alpha_new: alpha.clone(),
+            probe_alpha: alpha.clone(),
             out: Allocation {
                 alpha_rad: alpha.clone(),
                 forces_n: vec![0.0; n],
@@ -678,6 +685,8 @@ impl Allocator {
                 &self.columns,
             )
         });
+        status.configurations_priced = self.price_electrical_probes();
+        let mut held = false;
         match (self.run.mode, plan) {
             (Mode::Dynamic, Some((plan, moved))) => {
                 status.target_moved = moved;
@@ -687,6 +696,10 @@ impl Allocator {
                         self.move_toward(Target::Supervisor);
                     }
                     Plan::Refine => self.predict(wrench, solver, 1, true, &mut status)?,
+                    Plan::Hold => {
+                        held = true;
+                        self.alpha_new.copy_from_slice(&self.alpha);
+                    }
                 }
             }
             (Mode::Dynamic | Mode::Local, _) => {
@@ -703,8 +716,8 @@ impl Allocator {
         // The filter holds the angles only once the corrector meets the demand: while it
         // does not, the predictor's step is how the angles find where it can be made.
         // (While travelling, `plan` has already forgotten its factor at the current angles.)
-        let mut held = false;
         match &mut self.supervisor {
+            Some(_) if held => {}
             Some(supervisor) if !status.travelling && self.demand_met => {
                 held = !supervisor.accepts(&self.columns, &self.columns_new);
                 if held {
@@ -723,6 +736,12 @@ impl Allocator {
             self.pseudo_inverse(wrench);
         } else {
             self.correct(wrench, &mut status);
+        }
+        if held && self.settings.objective == Objective::Electrical {
+            let value = self.electrical_value(&self.out.forces_n, &(*wrench).into());
+            if let Some(supervisor) = &mut self.supervisor {
+                supervisor.record_held(value);
+            }
         }
         // Where the predictor's step was not taken, its multipliers are not those of the
         // angles kept: estimated from the corrector's thrusts instead (while travelling,
@@ -913,16 +932,65 @@ impl Allocator {
                 self.lambda_new = multiplier_estimate(gram, &self.a, &self.corrected);
             }
         }
+        self.unpin_thrusts();
+        self.continuous.copy_from_slice(&self.corrected);
+        self.thrust_level(&w, status);
+    }
+
+    /// The `pinned` corrector at the thrust weights, on the whole thrust box.
+    fn unpin_thrusts(&mut self) {
         self.weights.copy_from_slice(&self.thrust_weights);
         self.pinned.set_thrust_weights(&self.weights);
         self.base_lo.copy_from_slice(&self.faults.thrust_lo);
         self.base_hi.copy_from_slice(&self.faults.thrust_hi);
-        self.continuous.copy_from_slice(&self.corrected);
-        self.dead_zone(&w, status);
+    }
+
+    /// From the continuous optimum in `continuous` (at the matrix in `a`): the dead zone,
+    /// and with the `electrical` objective the re-weighted solves, into `out.forces_n`.
+    fn thrust_level(&mut self, w: &[f64; WRENCH], status: &mut Status) {
+        self.dead_zone(w, status);
         self.out.forces_n.copy_from_slice(&self.dead_zone_best);
         if self.settings.objective == Objective::Electrical {
-            self.electrical(&w, status);
+            self.electrical(w, status);
         }
+    }
+
+    /// With the `electrical` objective in `dynamic` mode: prices this sample's share of
+    /// the supervisor's pass ([`Supervisor::electrical_probe`]), at most
+    /// `electrical_points_per_step` configurations. Runs before this sample's own
+    /// allocation, whose buffers it uses: every one of them is written afresh after it.
+    /// Returns how many it priced.
+    fn price_electrical_probes(&mut self) -> usize {
+        let budget = self.settings.supervisor.electrical_points_per_step;
+        for priced in 0..budget {
+            let Some(supervisor) = &mut self.supervisor else {
+                return priced;
+            };
+            let Some(demand) = supervisor.electrical_probe(&self.alpha, &mut self.probe_alpha)
+            else {
+                return priced;
+            };
+            let value = self.electrical_value_at_probe(&demand);
+            if let Some(supervisor) = &mut self.supervisor {
+                supervisor.record_electrical(value);
+            }
+        }
+        budget
+    }
+
+    /// The exact electrical allocation's value (table power plus wrench error, W) of
+    /// `demand` at the angles `probe_alpha`, from zero thrust.
+    fn electrical_value_at_probe(&mut self, demand: &Vector6<f64>) -> f64 {
+        self.faults
+            .columns_into(&self.robot, &self.probe_alpha, &mut self.columns_new);
+        fill_matrix(&self.columns_new, &mut self.a);
+        let w: [f64; WRENCH] = (*demand).into();
+        let mut status = Status::default();
+        self.unpin_thrusts();
+        self.corrected.fill(0.0);
+        self.solve_continuous(&w, &mut status);
+        self.thrust_level(&w, &mut status);
+        self.electrical_value(&self.out.forces_n, &w)
     }
 
     /// The dead zone, from `continuous` (the optimum within `base_lo..base_hi` at the

@@ -366,6 +366,10 @@ pub struct SupervisorSettings {
     /// Grid points priced per sample: the supervisor's work budget (the whole map on the
     /// first sample after a start). Default 25.
     pub scan_points_per_step: usize,
+    /// With the `electrical` objective: configurations priced per sample by the exact
+    /// electrical allocation of the window's mean demand (each costs about one corrector
+    /// step with the electrical objective). Default 2.
+    pub electrical_points_per_step: usize,
     /// The predictor refines within this distance (deg) of the supervisor's target, per
     /// joint. Default 10.
     pub basin_radius_deg: f64,
@@ -396,6 +400,7 @@ impl Default for SupervisorSettings {
             map_step_deg: 5.0,
             max_map_points: 400,
             scan_points_per_step: 25,
+            electrical_points_per_step: 2,
             basin_radius_deg: 10.0,
             steady_tolerance: 0.1,
         }
@@ -632,6 +637,10 @@ impl Settings {
             });
         }
         at_least_one("supervisor.scan_points_per_step", sup.scan_points_per_step)?;
+        at_least_one(
+            "supervisor.electrical_points_per_step",
+            sup.electrical_points_per_step,
+        )?;
         Ok(())
     }
 }
@@ -659,7 +668,7 @@ mod tests {
 
     #[test]
     fn bad_values_are_rejected() {
-        let cases: [fn(&mut Settings); 17] = [
+        let cases: [fn(&mut Settings); 18] = [
             |s| s.supervisor.steady_tolerance = -0.1,
             |s| s.supervisor.steady_tolerance = f64::NAN,
             |s| s.dead_zone_max_nodes = 0,
@@ -679,6 +688,7 @@ mod tests {
             |s| s.supervisor.demand_window_s = 1e300,
             |s| s.supervisor.demand_window_s = 0.01,
             |s| s.supervisor.scan_points_per_step = 0,
+            |s| s.supervisor.electrical_points_per_step = 0,
         ];
         for spoil in cases {
             let mut s = Settings::default();

@@ -24,6 +24,23 @@
 //! mean demand. While the joints travel, the allocator moves them toward the target at the
 //! rate limit; then the predictor refines within `basin_radius_deg` of the target.
 //!
+//! # The `electrical` objective
+//! Watts are not a quadratic form: the T200's power floor (0.8 W per working thruster up to
+//! about 1 N) makes the best configuration the one where the fewest thrusters work, which
+//! `tr(P_g Sigma)` cannot see. The effort prices above still take the joints out of the
+//! singular corner and through changes of regime; once a regime has held for `horizon_s`
+//! and the joints have stood still as long, the supervisor runs a *pass*: the allocator
+//! prices `electrical_points_per_step` map points per sample by the exact electrical
+//! allocation (dead zone and table power) of the window's mean demand, and meanwhile the
+//! joints hold (the predictor's gradient is that of `||F||^2`, not of watts). With the pass
+//! complete and `horizon_s` held, the value measured where the joints stand replaces the
+//! price there, and the supervisor moves to the point of least expected value (ties within
+//! `hysteresis` go to the lower effort price) when the saving over `horizon_s` pays for the
+//! travel. A mean demand can hide samples whose small components fall in a configuration's
+//! dead zone: what a move's target turned out to cost beyond its price is learnt and added
+//! to every price of the regime, and the measured value stays with that point, so a poor
+//! trial is left and not repeated.
+//!
 //! # Memory
 //! [`Supervisor::new`] allocates the map and every buffer; the rest allocates nothing.
 
@@ -33,7 +50,7 @@ use rauv_geometry::{ColumnDerivatives, Joint, Robot};
 use crate::corrector::Corrector;
 use crate::error::ConfigError;
 use crate::faults::Faults;
-use crate::settings::{Settings, SupervisorSettings};
+use crate::settings::{Objective, Settings, SupervisorSettings};
 
 /// Rows of a wrench.
 const WRENCH: usize = 6;
@@ -381,6 +398,69 @@ pub(crate) enum Plan {
     Travel,
     /// The predictor refines within [`Supervisor::basin`] of the target.
     Refine,
+    /// The joints stay where they are: with the `electrical` objective in a long regime
+    /// while the demand is met (its prices, not the predictor's effort gradient, choose
+    /// the angles then).
+    Hold,
+}
+
+/// The `electrical` objective's state (see the module docs).
+#[derive(Clone, Debug)]
+struct Electrical {
+    /// Exact electrical value (table power plus wrench error, W) of map points
+    /// `0..priced` at `demand`, the window's mean when the pass began (`None` before).
+    values: Vec<f64>,
+    priced: usize,
+    demand: Option<Vector6<f64>>,
+    /// This sample's plan is [`Plan::Hold`]; the allocator's value in the samples held
+    /// since the joints last moved, their sum and count.
+    holding: bool,
+    held_sum: f64,
+    held_samples: usize,
+    /// The price of the last move's target, until the value there is measured.
+    trial: Option<f64>,
+    /// By how much (W) this regime's prices proved too low: the largest measured minus
+    /// priced value of a move's target. It is added to every price of the regime.
+    optimism: f64,
+    /// The value measured this regime where the joints held, per map point (nearest to
+    /// the angles held; NaN where they have not): it replaces the price there.
+    measured: Vec<f64>,
+    /// Something was learnt this regime (`optimism` or `measured`).
+    learnt: bool,
+}
+
+impl Electrical {
+    /// A new pass: nothing priced.
+    fn clear_pass(&mut self) {
+        self.priced = 0;
+        self.demand = None;
+    }
+
+    /// A new regime: no pass, nothing learnt.
+    fn clear_regime(&mut self) {
+        self.clear_pass();
+        self.trial = None;
+        if self.learnt {
+            self.optimism = 0.0;
+            self.measured.fill(f64::NAN);
+            self.learnt = false;
+        }
+    }
+
+    /// What a move to map point `k` is expected to cost there (W).
+    fn expected(&self, k: usize) -> f64 {
+        let measured = self.measured[k];
+        if measured.is_nan() {
+            self.values[k] + self.optimism
+        } else {
+            measured
+        }
+    }
+
+    /// The joints moved: nothing measured where they are.
+    fn clear_held(&mut self) {
+        (self.held_sum, self.held_samples) = (0.0, 0);
+    }
 }
 
 /// The configuration supervisor (see the module docs).
@@ -411,6 +491,8 @@ pub(crate) struct Supervisor {
     first_sweep: bool,
     target: Vec<f64>,
     travelling: bool,
+    /// How long (s) the joints have not travelled.
+    still_s: f64,
     /// `P` at the current angles, once computed (kept while the angles only move through
     /// [`Supervisor::accepts`]).
     here: Option<Factor>,
@@ -436,6 +518,8 @@ pub(crate) struct Supervisor {
     probe: Vec<f64>,
     candidate: Vec<f64>,
     columns: Vec<ColumnDerivatives>,
+    /// With the `electrical` objective (`None` with `effort`).
+    electrical: Option<Electrical>,
     /// Tests only: price every sweep, the reference the skipped sweeps are checked against,
     /// and the best point of the last sweep that ended with the joints not travelling.
     #[cfg(test)]
@@ -514,6 +598,7 @@ impl Supervisor {
             first_sweep: true,
             target: alpha.to_vec(),
             travelling: false,
+            still_s: 0.0,
             here: None,
             rate_rad_s: robot.joints().iter().map(|j| j.rate_max_rad_s).collect(),
             step_limit_rad: robot
@@ -534,6 +619,18 @@ impl Supervisor {
             faults: faults.clone(),
             max_iterations: settings.corrector_max_iterations,
             multiplier_limit,
+            electrical: (settings.objective == Objective::Electrical).then(|| Electrical {
+                values: vec![f64::INFINITY; count],
+                priced: 0,
+                demand: None,
+                holding: false,
+                held_sum: 0.0,
+                held_samples: 0,
+                trial: None,
+                optimism: 0.0,
+                measured: vec![f64::NAN; count],
+                learnt: false,
+            }),
             candidate: probe.clone(),
             probe,
             columns,
@@ -606,11 +703,16 @@ impl Supervisor {
     pub(crate) fn reset(&mut self, alpha: &[f64]) {
         self.target.copy_from_slice(alpha);
         self.travelling = false;
+        self.still_s = 0.0;
         self.here = None;
         self.window.clear();
         self.cursor = 0;
         self.best = None;
         self.first_sweep = true;
+        if let Some(electrical) = &mut self.electrical {
+            electrical.clear_regime();
+            electrical.clear_held();
+        }
         self.forces.fill(0.0);
         self.corrector.forget_active_set();
     }
@@ -661,10 +763,13 @@ impl Supervisor {
         columns: &[ColumnDerivatives],
     ) -> (Plan, bool) {
         self.window.observe(wrench);
+        let mut demand_met = demand_met;
         if self.travelling {
             let arrived = alpha.iter().zip(&self.target).all(|(a, t)| a == t);
             if arrived {
                 self.travelling = false;
+                // The last sample travelled: what it left unmet says nothing of here.
+                demand_met = true;
             }
         }
         let len = self.map_len();
@@ -717,21 +822,178 @@ impl Supervisor {
             // A move waits until the window holds one time constant of demand (a first
             // sample says little about the regime), unless the demand is not being met
             // here: then the joints must go where it can be.
+            // With the `electrical` objective a long regime's configuration is its pass's
+            // (`decide_electrical`): the map's effort prices then only take the joints to
+            // where an unmet demand can be made.
             let settled = self.window.weight >= WINDOW_FILLED;
+            let effort_moves = settled && !self.electrical_regime();
             if let Some((index, _)) = self.best.take() {
-                if !self.travelling && (settled || !demand_met) {
+                if !self.travelling && (effort_moves || !demand_met) {
                     moved = self.consider(robot, index, alpha, columns);
                 }
+            }
+        }
+        self.still_s = if self.travelling {
+            0.0
+        } else {
+            self.still_s + self.window.dt_s
+        };
+        if !moved && !self.travelling {
+            moved = self.decide_electrical(alpha);
+        }
+        let regime = self.electrical_regime();
+        let pricing = self.electrical_pricing();
+        if let Some(electrical) = &mut self.electrical {
+            if !regime {
+                electrical.clear_regime();
+            } else if !pricing {
+                electrical.clear_pass();
             }
         }
         let plan = if self.travelling {
             // The angles move without `accepts`: price them afresh after the travel.
             self.here = None;
             Plan::Travel
+        } else if regime && demand_met {
+            Plan::Hold
         } else {
             Plan::Refine
         };
+        if let Some(electrical) = &mut self.electrical {
+            electrical.holding = plan == Plan::Hold;
+            if !electrical.holding {
+                electrical.clear_held();
+            }
+        }
         (plan, moved)
+    }
+
+    /// With the `electrical` objective, whether the regime has held for `horizon_s`: then
+    /// the electrical prices choose the configuration and the joints hold it while the
+    /// demand is met.
+    fn electrical_regime(&self) -> bool {
+        self.electrical.is_some() && self.window.steady_s >= self.settings.horizon_s
+    }
+
+    /// Whether the map is priced (electrically) this sample: in a long regime, with the
+    /// joints still for `horizon_s` too, so that the window's mean is the demand of the
+    /// regime at these angles, not the transient of the last travel.
+    fn electrical_pricing(&self) -> bool {
+        self.electrical_regime() && self.still_s >= self.settings.horizon_s
+    }
+
+    /// With the `electrical` objective: the next map point to price (into `angles`) and the
+    /// demand to price it at. `None` when there is none this sample: the regime is not
+    /// long or the joints have not been still for `horizon_s` (see
+    /// [`Supervisor::electrical_pricing`]), or the pass is complete.
+    pub(crate) fn electrical_probe(
+        &mut self,
+        alpha: &[f64],
+        angles: &mut [f64],
+    ) -> Option<Vector6<f64>> {
+        let pricing = self.electrical_pricing();
+        let electrical = self.electrical.as_mut()?;
+        if !pricing {
+            return None;
+        }
+        let demand = *electrical.demand.get_or_insert_with(|| self.window.mean());
+        let nj = alpha.len();
+        let k = electrical.priced;
+        let point = self.map.points.get(k * nj..(k + 1) * nj)?;
+        for (j, (out, (&p, &a))) in angles.iter_mut().zip(point.iter().zip(alpha)).enumerate() {
+            *out = self.map.target_angle(j, p, a);
+        }
+        Some(demand)
+    }
+
+    /// The value (W) of the map point [`Supervisor::electrical_probe`] gave last.
+    pub(crate) fn record_electrical(&mut self, value: f64) {
+        if let Some(electrical) = &mut self.electrical {
+            electrical.values[electrical.priced] = value;
+            electrical.priced += 1;
+        }
+    }
+
+    /// With the `electrical` objective: the allocator's value (W) in this sample, taken
+    /// in when the joints hold ([`Plan::Hold`]).
+    pub(crate) fn record_held(&mut self, value: f64) {
+        if let Some(electrical) = self.electrical.as_mut().filter(|e| e.holding) {
+            electrical.held_sum += value;
+            electrical.held_samples += 1;
+        }
+    }
+
+    /// Once a pass is complete and the joints have held for `horizon_s`: what the last
+    /// move's target measured teaches about the prices (`optimism`), then a move to the
+    /// cheapest map point if it pays (as [`Supervisor::consider`]) against the value
+    /// measured where the joints hold. Starts the next pass. `true` when the target moved.
+    fn decide_electrical(&mut self, alpha: &[f64]) -> bool {
+        let dt_s = self.window.dt_s;
+        let horizon_s = self.settings.horizon_s;
+        let Some(electrical) = &mut self.electrical else {
+            return false;
+        };
+        let held_s = electrical.held_samples as f64 * dt_s;
+        if electrical.priced < electrical.values.len() || held_s < horizon_s {
+            return false;
+        }
+        let stay = electrical.held_sum / electrical.held_samples as f64;
+        if let Some(priced) = electrical.trial.take() {
+            electrical.optimism = electrical.optimism.max(stay - priced);
+        }
+        electrical.clear_pass();
+        electrical.measured[nearest(&self.map, alpha)] = stay;
+        electrical.learnt = true;
+        let Some(electrical) = &self.electrical else {
+            return false;
+        };
+        // Of the points within the hysteresis of the cheapest (the table's power is a
+        // staircase: many configurations run the same thrusters at the same steps), the
+        // one the effort map prices lowest for the regime, direction floor included: the
+        // one that makes the directions the mean demand lacks the most cheaply.
+        let len = electrical.values.len();
+        let cheapest = (0..len)
+            .map(|k| electrical.expected(k))
+            .fold(f64::INFINITY, f64::min);
+        let within = cheapest + self.settings.hysteresis * cheapest.abs();
+        let mut best: Option<(usize, f64)> = None;
+        for k in 0..len {
+            if electrical.expected(k) > within {
+                continue;
+            }
+            let effort = self.grid_cost(k);
+            if best.is_none_or(|(_, c)| effort < c) {
+                best = Some((k, effort));
+            }
+        }
+        let Some((index, _)) = best else {
+            return false;
+        };
+        let (priced, there) = (electrical.values[index], electrical.expected(index));
+        let travel_s = self.map.travel_s(index, alpha, &self.rate_rad_s);
+        let horizon = horizon_s.max(self.window.steady_s);
+        if travel_s == 0.0 || travel_s >= horizon {
+            return false;
+        }
+        self.set_candidate(index, alpha);
+        let mut along = stay + there;
+        for fraction in PATH_FRACTIONS {
+            let k = self.path_point(alpha, travel_s, fraction);
+            along += self
+                .electrical
+                .as_ref()
+                .map_or(f64::INFINITY, |e| e.expected(k));
+        }
+        along /= (PATH_FRACTIONS.len() + 2) as f64;
+        if !self.pays([stay, along, there], travel_s, horizon) {
+            return false;
+        }
+        if let Some(electrical) = &mut self.electrical {
+            electrical.trial = Some(priced);
+        }
+        self.target.copy_from_slice(&self.candidate);
+        self.travelling = true;
+        true
     }
 
     /// This sample's second moment with the direction floor, packed, and the floor's power
@@ -856,16 +1118,7 @@ impl Supervisor {
         alpha: &[f64],
         columns: &[ColumnDerivatives],
     ) -> bool {
-        let nj = alpha.len();
-        let point = &self.map.points[index * nj..(index + 1) * nj];
-        for (j, (c, (&p, &a))) in self
-            .candidate
-            .iter_mut()
-            .zip(point.iter().zip(alpha))
-            .enumerate()
-        {
-            *c = self.map.target_angle(j, p, a);
-        }
+        self.set_candidate(index, alpha);
         let travel_s = self.map.travel_s(index, alpha, &self.rate_rad_s);
         // A regime that has held longer than the horizon is expected to hold as long again.
         let horizon = self.settings.horizon_s.max(self.window.steady_s);
@@ -888,26 +1141,11 @@ impl Supervisor {
         let capped = self.multiplier_limit * diagonal_trace.sqrt();
         let mut along = stay.min(capped) + there.min(capped);
         for fraction in PATH_FRACTIONS {
-            for (((p, a), c), rate) in self
-                .probe
-                .iter_mut()
-                .zip(alpha)
-                .zip(&self.candidate)
-                .zip(&self.rate_rad_s)
-            {
-                let reach = rate * travel_s * fraction;
-                *p = a + (c - a).clamp(-reach, reach);
-            }
-            let k = nearest(&self.map, &self.probe);
+            let k = self.path_point(alpha, travel_s, fraction);
             along += self.grid_cost(k).min(capped);
         }
         along /= (PATH_FRACTIONS.len() + 2) as f64;
-        let hysteresis = self.settings.hysteresis;
-        let pays = |stay: f64, along: f64, there: f64| {
-            let moving = travel_s * along + (horizon - travel_s) * there;
-            horizon * stay - moving > hysteresis * horizon * stay
-        };
-        if !pays(stay, along, there) {
+        if !self.pays([stay, along, there], travel_s, horizon) {
             return false;
         }
         // Thrust limits: price both ends by the exact corrector at the mean demand.
@@ -924,12 +1162,49 @@ impl Supervisor {
         let excess_there = self.limit_excess(&mean, bound_there);
         let (stay, there) = (stay + excess_here, there + excess_there);
         let along = along + 0.5 * (excess_here + excess_there);
-        if !pays(stay, along, there) {
+        if !self.pays([stay, along, there], travel_s, horizon) {
             return false;
         }
         self.target.copy_from_slice(&self.candidate);
         self.travelling = true;
         true
+    }
+
+    /// Grid point `index` as a target from `alpha`, into `candidate`.
+    fn set_candidate(&mut self, index: usize, alpha: &[f64]) {
+        let nj = alpha.len();
+        let point = &self.map.points[index * nj..(index + 1) * nj];
+        for (j, (c, (&p, &a))) in self
+            .candidate
+            .iter_mut()
+            .zip(point.iter().zip(alpha))
+            .enumerate()
+        {
+            *c = self.map.target_angle(j, p, a);
+        }
+    }
+
+    /// The grid point nearest to where joints moving from `alpha` toward `candidate` at
+    /// their rates are after `fraction` of `travel_s`.
+    fn path_point(&mut self, alpha: &[f64], travel_s: f64, fraction: f64) -> usize {
+        for (((p, a), c), rate) in self
+            .probe
+            .iter_mut()
+            .zip(alpha)
+            .zip(&self.candidate)
+            .zip(&self.rate_rad_s)
+        {
+            let reach = rate * travel_s * fraction;
+            *p = a + (c - a).clamp(-reach, reach);
+        }
+        nearest(&self.map, &self.probe)
+    }
+
+    /// Whether a move pays over `horizon` (s): the costs per second of staying, along the
+    /// way (for `travel_s`) and there; the saving must beat `hysteresis` of staying.
+    fn pays(&self, [stay, along, there]: [f64; 3], travel_s: f64, horizon: f64) -> bool {
+        let moving = travel_s * along + (horizon - travel_s) * there;
+        horizon * stay - moving > self.settings.hysteresis * horizon * stay
     }
 
     /// Exact corrector cost at the mean demand for the matrix in `self.a`, minus its
@@ -1135,6 +1410,8 @@ mod tests {
                         }
                     }
                     Plan::Refine => alpha[j] + rng.uniform(-step, step),
+                    // Only with the `electrical` objective.
+                    Plan::Hold => unreachable!("effort settings hold no joint"),
                 };
                 alpha[j] = next.clamp(joint.min_rad, joint.max_rad);
             }

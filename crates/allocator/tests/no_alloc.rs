@@ -183,6 +183,22 @@ fn thrust_cost_paths_allocate_nothing() {
     }
 }
 
+/// The electrical objective's configuration passes allocate nothing: demands held long
+/// enough for the regime to settle, a pass to price the map and the held value to be
+/// measured, in every mode.
+#[test]
+fn electrical_configuration_passes_allocate_nothing() {
+    use rauv_allocator::{DeadZoneSearch, Objective};
+    let settings = Settings {
+        dead_zone_search: DeadZoneSearch::Exact,
+        objective: Objective::Electrical,
+        ..Settings::default()
+    };
+    let (_, priced) = held_steps_allocate_nothing(&common::karst(), &settings, 1800, 450);
+    // A pass prices the whole map (100 points on karst) per regime that holds.
+    assert!(priced >= 200, "{priced} configurations priced");
+}
+
 /// Every fault state allocates nothing, nor do the calls that set it: a failed, a
 /// degraded and a repaired thruster, a stuck and a freed joint, measured angles; in every
 /// mode, with both dead-zone searches (the exact one branches within a degraded box), on
@@ -263,7 +279,7 @@ fn reduced_dofs_allocate_nothing() {
         .unwrap(),
         ..Settings::default()
     };
-    let moves = held_steps_allocate_nothing(&robot, &settings, 300, 30);
+    let (moves, _) = held_steps_allocate_nothing(&robot, &settings, 300, 30);
     assert!(moves > 0, "the supervisor moved the target");
 }
 
@@ -315,14 +331,15 @@ fn uneven_thrust_weights_allocate_nothing() {
 }
 
 /// In every mode, after one warm-up step: `steps` steps holding each of [`wrenches`] for
-/// `hold` samples allocate nothing. Returns the samples in which the supervisor moved.
+/// `hold` samples allocate nothing. Returns the samples in which the supervisor moved and
+/// the configurations its electrical passes priced.
 fn held_steps_allocate_nothing(
     robot: &rauv_geometry::Robot,
     settings: &Settings,
     steps: usize,
     hold: usize,
-) -> usize {
-    let mut moves = 0;
+) -> (usize, usize) {
+    let (mut moves, mut priced) = (0, 0);
     for mode in Mode::ALL {
         let run = RunContext {
             mode,
@@ -335,9 +352,10 @@ fn held_steps_allocate_nothing(
             for k in 0..steps {
                 let out = allocator.step(&ws[(k / hold) % ws.len()]).unwrap();
                 moves += usize::from(out.status.target_moved);
+                priced += out.status.configurations_priced;
             }
         });
         assert_eq!(count, 0, "mode {mode} allocated");
     }
-    moves
+    (moves, priced)
 }

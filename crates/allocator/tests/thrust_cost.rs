@@ -442,3 +442,88 @@ fn electrical_objective_is_near_the_exact_minimum_many() {
     let median = gaps[gaps.len() / 2];
     assert!(median <= 0.005, "median gap {median}");
 }
+
+/// The electrical power (W) of the allocation of `w` at `alpha` in `fixed` mode with the
+/// exact electrical objective, where it meets `w` (residual <= 1e-4 N).
+fn fixed_electrical_power(robot: &Robot, alpha: &[f64], w: &Vector6<f64>) -> Option<f64> {
+    let out = allocate(
+        robot,
+        settings(DeadZoneSearch::Exact, Objective::Electrical),
+        alpha,
+        w,
+    );
+    (out.residual_norm() <= 1e-4).then(|| robot.power_sum_w(&out.forces_n).expect("tables"))
+}
+
+/// The least of [`fixed_electrical_power`] over a grid of `step_deg` on karst's joint box.
+fn grid_electrical_minimum(robot: &Robot, w: &Vector6<f64>, step_deg: f64) -> f64 {
+    let [front, back] = [0, 1].map(|j| {
+        let joint = &robot.joints()[j];
+        let count = ((joint.max_rad - joint.min_rad).to_degrees() / step_deg).round() as usize;
+        (0..=count)
+            .map(|k| joint.min_rad + (joint.max_rad - joint.min_rad) * k as f64 / count as f64)
+            .collect::<Vec<_>>()
+    });
+    front
+        .iter()
+        .flat_map(|&f| back.iter().map(move |&b| [f, b]))
+        .filter_map(|alpha| fixed_electrical_power(robot, &alpha, w))
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// Held cruise-like demands from 45/45 in `dynamic` mode with the electrical objective:
+/// the power where the configuration settles against the least fixed-angle electrical
+/// allocation over a 5 deg grid of the joint box (the supervisor's map) and a 1 deg one.
+/// Returns the ratios to the 5 deg and 1 deg minima.
+fn held_electrical_ratios(demands: usize, seed: u64) -> Vec<[f64; 2]> {
+    let robot = karst();
+    let dynamic = RunContext {
+        mode: Mode::Dynamic,
+        ..RunContext::default()
+    };
+    let mut rng = Rng(seed);
+    let mut ratios = Vec::new();
+    for _ in 0..demands {
+        // A surge of 1-8 N plus a force and torque of random direction up to 1 N.
+        let surge = rng.uniform(1.0, 8.0);
+        let w = Vector6::new(surge, 0.0, 0.0, 0.0, 0.0, 0.0) + random_demand(&mut rng, 0.1, 1.0);
+        let settings = settings(DeadZoneSearch::Exact, Objective::Electrical);
+        let mut allocator = Allocator::new(robot.clone(), dynamic, settings).unwrap();
+        allocator.reset(&[45f64.to_radians(); 2]).unwrap();
+        let mut out = allocator.step(&w).unwrap().clone();
+        for _ in 0..800 {
+            out = allocator.step(&w).unwrap().clone();
+        }
+        let coarse = grid_electrical_minimum(&robot, &w, 5.0);
+        if !coarse.is_finite() {
+            continue; // no grid point meets it
+        }
+        assert!(out.residual_norm() <= 1e-4, "{w:?} left unmet");
+        let power = robot.power_sum_w(&out.forces_n).expect("tables");
+        let fine = grid_electrical_minimum(&robot, &w, 1.0);
+        eprintln!(
+            "{:?}: {power:.3} W at {:.1}/{:.1} deg; grid minimum 5 deg {coarse:.3} W, \
+             1 deg {fine:.3} W",
+            w.as_slice(),
+            out.alpha_rad[0].to_degrees(),
+            out.alpha_rad[1].to_degrees()
+        );
+        ratios.push([power / coarse, power / fine]);
+    }
+    ratios
+}
+
+#[test]
+fn held_electrical_configuration_finds_the_least_power() {
+    let ratios = held_electrical_ratios(8, 0xC0F1);
+    assert!(
+        ratios.len() >= 6,
+        "only {} demands attainable",
+        ratios.len()
+    );
+    let worst = ratios.iter().map(|r| r[0]).fold(0.0, f64::max);
+    let worst_fine = ratios.iter().map(|r| r[1]).fold(0.0, f64::max);
+    eprintln!("worst: {worst:.4} of the 5 deg grid's minimum, {worst_fine:.4} of the 1 deg");
+    // The supervisor settles on its map's points: the 5 deg grid is what it can reach.
+    assert!(worst <= 1.01, "worst {worst} of the 5 deg grid's minimum");
+}
