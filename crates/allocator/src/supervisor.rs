@@ -36,7 +36,7 @@
 //! complete and `horizon_s` held, the value measured where the joints stand replaces the
 //! price there, and the supervisor moves to the point of least expected value (ties within
 //! `hysteresis` go to the lower effort price) when the saving over `horizon_s` pays for the
-//! travel. A mean demand can hide samples whose small components fall in a configuration's
+//! travel; the next pass waits another `horizon_s`. A mean demand can hide samples whose small components fall in a configuration's
 //! dead zone: what a move's target turned out to cost beyond its price is learnt and added
 //! to every price of the regime, and the measured value stays with that point, so a poor
 //! trial is left and not repeated.
@@ -491,7 +491,8 @@ pub(crate) struct Supervisor {
     first_sweep: bool,
     target: Vec<f64>,
     travelling: bool,
-    /// How long (s) the joints have not travelled.
+    /// How long (s) the joints have not travelled, nor the electrical configuration been
+    /// decided: an electrical pass starts once this reaches `horizon_s`.
     still_s: f64,
     /// `P` at the current angles, once computed (kept while the angles only move through
     /// [`Supervisor::accepts`]).
@@ -942,8 +943,11 @@ impl Supervisor {
             electrical.optimism = electrical.optimism.max(stay - priced);
         }
         electrical.clear_pass();
+        electrical.clear_held();
         electrical.measured[nearest(&self.map, alpha)] = stay;
         electrical.learnt = true;
+        // Decided: the next pass waits another horizon, priced on the demand then.
+        self.still_s = 0.0;
         let Some(electrical) = &self.electrical else {
             return false;
         };
