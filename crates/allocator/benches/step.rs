@@ -11,6 +11,11 @@
 //! to 4 N (torques of a few tenths of N m, turning slowly in direction), where thrusts
 //! fall in the dead zone: the dead-zone searches and objectives side by side (`rauv
 //! bench`'s random demands are mostly large, so there the exact search rarely runs).
+//!
+//! `held-cruise/*`: `dynamic` from 45/45 on one demand held for good (4 N of surge with a
+//! little heave and yaw, the ellipse's cruise), with each objective: the supervisor's
+//! electrical passes (a whole map every `horizon_s` and a half) priced at their share of
+//! the samples, which the 20-sample sequences of `rauv bench` never reach.
 
 use std::f64::consts::TAU;
 use std::hint::black_box;
@@ -55,6 +60,9 @@ fn small_demands() -> Vec<Vector6<f64>> {
         .collect()
 }
 
+/// The cruise demand of `held-cruise/*`.
+const CRUISE: [f64; 6] = [4.0, 0.0, 0.3, 0.0, 0.0, 0.05];
+
 /// Times `step` over the sequence `ws` in a loop, as `name`.
 fn bench_steps(c: &mut Criterion, name: &str, mode: Mode, settings: Settings, ws: &[Vector6<f64>]) {
     let robot = Robot::from_file(concat!(
@@ -76,7 +84,7 @@ fn bench_steps(c: &mut Criterion, name: &str, mode: Mode, settings: Settings, ws
     let mut k = 0;
     c.bench_function(name, |b| {
         b.iter(|| {
-            k = (k + 1) % SAMPLES;
+            k = (k + 1) % ws.len();
             black_box(allocator.step(black_box(&ws[k])).expect("finite").energy)
         })
     });
@@ -105,6 +113,19 @@ fn step(c: &mut Criterion) {
             settings,
             &ws,
         );
+    }
+    let cruise = [Vector6::from(CRUISE)];
+    for (name, objective) in [
+        ("effort", Objective::Effort),
+        ("electrical", Objective::Electrical),
+    ] {
+        let settings = Settings {
+            dead_zone_search: DeadZoneSearch::Exact,
+            objective,
+            ..Settings::default()
+        };
+        let name = format!("held-cruise/{name}");
+        bench_steps(c, &name, Mode::Dynamic, settings, &cruise);
     }
 }
 
