@@ -367,8 +367,9 @@ pub struct SupervisorSettings {
     /// first sample after a start). Default 25.
     pub scan_points_per_step: usize,
     /// With the `electrical` objective: configurations priced per sample by the exact
-    /// electrical allocation of the window's mean demand (each costs about one corrector
-    /// step with the electrical objective). Default 2.
+    /// electrical allocation of the window's mean demand (each one such allocation from
+    /// zero thrust: up to `1 + electrical_iterations + n` dead-zone searches). The map's
+    /// size bounds it (a larger value prices the whole map in one sample). Default 2.
     pub electrical_points_per_step: usize,
     /// The predictor refines within this distance (deg) of the supervisor's target, per
     /// joint. Default 10.

@@ -28,11 +28,12 @@
 //! Watts are not a quadratic form: the T200's power floor (0.8 W per working thruster up to
 //! about 1 N) makes the best configuration the one where the fewest thrusters work, which
 //! `tr(P_g Sigma)` cannot see. The effort prices above still take the joints out of the
-//! singular corner and through changes of regime; once a regime has held for `horizon_s`
-//! and the joints have stood still as long, the supervisor runs a *pass*: the allocator
-//! prices `electrical_points_per_step` map points per sample by the exact electrical
-//! allocation (dead zone and table power) of the window's mean demand, and meanwhile the
-//! joints hold (the predictor's gradient is that of `||F||^2`, not of watts). With the pass
+//! singular corner and through changes of regime. Once a regime has held for `horizon_s`
+//! the joints hold wherever the demand is met (the predictor's gradient is that of
+//! `||F||^2`, not of watts), and once they have not travelled for as long either, the
+//! supervisor runs a *pass*: the allocator prices `electrical_points_per_step` map points
+//! per sample by the exact electrical allocation (dead zone and table power) of the
+//! window's mean demand. With the pass
 //! complete and `horizon_s` held, the value measured where the joints stand replaces the
 //! price there, and the supervisor moves to the point of least expected value (ties within
 //! `hysteresis` go to the lower effort price) when the saving over `horizon_s` pays for the
@@ -417,8 +418,9 @@ struct Electrical {
     holding: bool,
     held_sum: f64,
     held_samples: usize,
-    /// The price of the last move's target, until the value there is measured.
-    trial: Option<f64>,
+    /// The map point of the last move's target and its price, until the value there is
+    /// measured.
+    trial: Option<(usize, f64)>,
     /// By how much (W) this regime's prices proved too low: the largest measured minus
     /// priced value of a move's target. It is added to every price of the regime.
     optimism: f64,
@@ -620,17 +622,20 @@ impl Supervisor {
             faults: faults.clone(),
             max_iterations: settings.corrector_max_iterations,
             multiplier_limit,
-            electrical: (settings.objective == Objective::Electrical).then(|| Electrical {
-                values: vec![f64::INFINITY; count],
-                priced: 0,
-                demand: None,
-                holding: false,
-                held_sum: 0.0,
-                held_samples: 0,
-                trial: None,
-                optimism: 0.0,
-                measured: vec![f64::NAN; count],
-                learnt: false,
+            // Without joints there is no configuration to choose.
+            electrical: (settings.objective == Objective::Electrical && nj > 0).then(|| {
+                Electrical {
+                    values: vec![f64::INFINITY; count],
+                    priced: 0,
+                    demand: None,
+                    holding: false,
+                    held_sum: 0.0,
+                    held_samples: 0,
+                    trial: None,
+                    optimism: 0.0,
+                    measured: vec![f64::NAN; count],
+                    learnt: false,
+                }
             }),
             candidate: probe.clone(),
             probe,
@@ -839,7 +844,8 @@ impl Supervisor {
         } else {
             self.still_s + self.window.dt_s
         };
-        if !moved && !self.travelling {
+        // A pass decides for the regime it priced, never for the one that replaces it.
+        if !moved && !self.travelling && self.electrical_regime() {
             moved = self.decide_electrical(alpha);
         }
         let regime = self.electrical_regime();
@@ -939,12 +945,17 @@ impl Supervisor {
             return false;
         }
         let stay = electrical.held_sum / electrical.held_samples as f64;
-        if let Some(priced) = electrical.trial.take() {
-            electrical.optimism = electrical.optimism.max(stay - priced);
+        let here = nearest(&self.map, alpha);
+        // Learnt only where the trial's target is what was measured (the joints may have
+        // left it for an unmet demand since).
+        if let Some((target, priced)) = electrical.trial.take() {
+            if target == here {
+                electrical.optimism = electrical.optimism.max(stay - priced);
+            }
         }
         electrical.clear_pass();
         electrical.clear_held();
-        electrical.measured[nearest(&self.map, alpha)] = stay;
+        electrical.measured[here] = stay;
         electrical.learnt = true;
         // Decided: the next pass waits another horizon, priced on the demand then.
         self.still_s = 0.0;
@@ -993,7 +1004,7 @@ impl Supervisor {
             return false;
         }
         if let Some(electrical) = &mut self.electrical {
-            electrical.trial = Some(priced);
+            electrical.trial = Some((index, priced));
         }
         self.target.copy_from_slice(&self.candidate);
         self.travelling = true;

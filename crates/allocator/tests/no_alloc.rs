@@ -185,7 +185,8 @@ fn thrust_cost_paths_allocate_nothing() {
 
 /// The electrical objective's configuration passes allocate nothing: demands held long
 /// enough for the regime to settle, a pass to price the map and the held value to be
-/// measured, in every mode.
+/// measured, in every mode; on a robot without joints there is nothing to price (and
+/// nothing to fail).
 #[test]
 fn electrical_configuration_passes_allocate_nothing() {
     use rauv_allocator::{DeadZoneSearch, Objective};
@@ -197,6 +198,9 @@ fn electrical_configuration_passes_allocate_nothing() {
     let (_, priced) = held_steps_allocate_nothing(&common::karst(), &settings, 1800, 450);
     // A pass prices the whole map (100 points on karst) per regime that holds.
     assert!(priced >= 200, "{priced} configurations priced");
+    let jointless = common::shipped_robot("bluerov2-heavy");
+    let (_, priced) = held_steps_allocate_nothing(&jointless, &settings, 1800, 450);
+    assert_eq!(priced, 0, "configurations priced without joints");
 }
 
 /// Every fault state allocates nothing, nor do the calls that set it: a failed, a

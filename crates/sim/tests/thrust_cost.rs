@@ -51,11 +51,12 @@ fn exact_meets_more_and_electrical_spends_no_more() {
             exact_rms <= candidates_rms,
             "{label}: residual RMS exact {exact_rms} vs candidates {candidates_rms}"
         );
-        // The electrical configuration learns by trying: a configuration priced on the
-        // window's mean demand can fail to make some of the samples' small components
+        // The dynamic electrical configuration learns by trying: a configuration priced on
+        // the window's mean demand can fail to make some of the samples' small components
         // within the dead zone, and its residual counts until it is measured and left.
+        let tolerance = if base == "dynamic" { 1.01 } else { 1.0 };
         assert!(
-            electrical_rms <= candidates_rms * 1.01,
+            electrical_rms <= candidates_rms * tolerance,
             "{label}: residual RMS electrical {electrical_rms} vs candidates {candidates_rms}"
         );
         assert!(
