@@ -945,18 +945,27 @@ impl Supervisor {
             return false;
         }
         let stay = electrical.held_sum / electrical.held_samples as f64;
+        // A measurement belongs to a map point only where the joints stand on it: the
+        // predictor may have held them elsewhere (and its value there, say with a demand
+        // left unmet, says nothing of the point's).
         let here = nearest(&self.map, alpha);
-        // Learnt only where the trial's target is what was measured (the joints may have
-        // left it for an unmet demand since).
+        let nj = alpha.len();
+        let on_point = self.map.points[here * nj..(here + 1) * nj]
+            .iter()
+            .zip(alpha)
+            .enumerate()
+            .all(|(j, (&p, &a))| self.map.target_angle(j, p, a) == a);
         if let Some((target, priced)) = electrical.trial.take() {
-            if target == here {
+            if on_point && target == here {
                 electrical.optimism = electrical.optimism.max(stay - priced);
             }
         }
         electrical.clear_pass();
         electrical.clear_held();
-        electrical.measured[here] = stay;
-        electrical.learnt = true;
+        if on_point {
+            electrical.measured[here] = stay;
+            electrical.learnt = true;
+        }
         // Decided: the next pass waits another horizon, priced on the demand then.
         self.still_s = 0.0;
         let Some(electrical) = &self.electrical else {

@@ -527,3 +527,42 @@ fn held_electrical_configuration_finds_the_least_power() {
     // The supervisor settles on its map's points: the 5 deg grid is what it can reach.
     assert!(worst <= 1.01, "worst {worst} of the 5 deg grid's minimum");
 }
+
+/// Regression: where the predictor had held the joints off the map's points (a vessel's
+/// azimuths drifted to -0.8 deg, leaving 0.06 N of sway unmet), the value measured there
+/// replaced the price of the nearest point, 0/0, the best configuration, and the
+/// electrical supervisor went to -35/0 at 7.6 W. A measurement now belongs to a point only
+/// where the joints stand on it: the vessel reaches 0/0 and the least power.
+#[test]
+fn electrical_measurements_stay_with_their_point() {
+    use rauv_allocator::{ControlledDofs, Dof};
+    let vessel = shipped_robot("supply-vessel");
+    let mut settings = settings(DeadZoneSearch::Exact, Objective::Electrical);
+    settings.controlled_dofs = ControlledDofs::new(&[Dof::Surge, Dof::Sway, Dof::Yaw])
+        .expect("three distinct degrees of freedom");
+    // A grid with 0 deg on both axes (37 x 37 points over +-90 deg).
+    settings.supervisor.max_map_points = 1369;
+    let w = Vector6::new(4.0, 0.0, 0.0, 0.0, 0.0, 0.05);
+    let dynamic = RunContext {
+        mode: Mode::Dynamic,
+        ..RunContext::default()
+    };
+    let mut allocator = Allocator::new(vessel.clone(), dynamic, settings.clone()).unwrap();
+    let mut out = allocator.step(&w).unwrap().clone();
+    for _ in 0..1500 {
+        out = allocator.step(&w).unwrap().clone();
+    }
+    let power = vessel.power_sum_w(&out.forces_n).expect("tables");
+    let fixed = allocate(&vessel, settings, &[0.0, 0.0], &w);
+    let best = vessel.power_sum_w(&fixed.forces_n).expect("tables");
+    assert!(fixed.residual_norm() <= 1e-4, "0/0 meets the demand");
+    assert!(
+        out.residual_norm() <= 1e-4,
+        "left {} unmet",
+        out.residual_norm()
+    );
+    assert!(
+        power <= best * (1.0 + 1e-9),
+        "{power} W against {best} W at 0/0"
+    );
+}
