@@ -33,14 +33,15 @@ fn report(label: &str, times: &mut [f64]) {
 }
 
 fn main() {
-    let args: Vec<f64> = std::env::args()
-        .skip(1)
-        .map(|a| a.parse().expect("numbers"))
-        .collect();
-    let steps = args.first().map_or(6000, |&s| s as usize);
-    let demand = match args.get(1..7) {
-        Some(w) => Vector6::from_column_slice(w),
-        None => Vector6::new(4.0, 0.0, 0.3, 0.0, 0.0, 0.05),
+    let args: Result<Vec<f64>, _> = std::env::args().skip(1).map(|a| a.parse()).collect();
+    let (steps, demand) = match args.as_deref() {
+        Ok([]) => (6000, Vector6::new(4.0, 0.0, 0.3, 0.0, 0.0, 0.05)),
+        Ok([steps]) => (*steps as usize, Vector6::new(4.0, 0.0, 0.3, 0.0, 0.0, 0.05)),
+        Ok([steps, w @ ..]) if w.len() == 6 => (*steps as usize, Vector6::from_column_slice(w)),
+        _ => {
+            eprintln!("usage: held_step_times [STEPS [FX FY FZ TX TY TZ]] (numbers)");
+            std::process::exit(2);
+        }
     };
     let robot = Robot::from_file(concat!(
         env!("CARGO_MANIFEST_DIR"),
@@ -75,7 +76,11 @@ fn main() {
                 if priced > 0 { &mut pass } else { &mut other }.push(ns);
             }
         }
-        report(&format!("{objective} pass"), &mut pass);
-        report(&format!("{objective} other"), &mut other);
+        if objective == Objective::Electrical {
+            report("electrical, pass", &mut pass);
+            report("electrical, other", &mut other);
+        } else {
+            report("effort", &mut other);
+        }
     }
 }
