@@ -33,14 +33,14 @@
 //! `||F||^2`, not of watts), and once they have not travelled for as long either, the
 //! supervisor runs a *pass*: the allocator prices `electrical_points_per_step` map points
 //! per sample by the exact electrical allocation (dead zone and table power) of the
-//! window's mean demand. With the pass
-//! complete and `horizon_s` held, the value measured where the joints stand replaces the
-//! price there (if they stand on a map point), and the supervisor moves to the point of least expected value (ties within
-//! `hysteresis` go to the lower effort price) when the saving over `horizon_s` pays for the
-//! travel; the next pass waits another `horizon_s`. A mean demand can hide samples whose small components fall in a configuration's
-//! dead zone: what a move's target turned out to cost beyond its price is learnt and added
-//! to every price of the regime, and the measured value stays with that point, so a poor
-//! trial is left and not repeated.
+//! window's mean demand. With the pass complete and `horizon_s` held, the value measured
+//! where the joints stand replaces the price there (if they stand on a map point), and the
+//! supervisor moves to the point of least expected value (ties within `hysteresis` go to
+//! the lower effort price) when the saving over `horizon_s` pays for the travel; the next
+//! pass waits another `horizon_s`. A mean demand can hide samples whose small components
+//! fall in a configuration's dead zone: what a move's target turned out to cost beyond its
+//! price is learnt and added to every price of the regime, and the measured value stays
+//! with that point, so a poor trial is left and not repeated.
 //!
 //! # Memory
 //! [`Supervisor::new`] allocates the map and every buffer; the rest allocates nothing.
