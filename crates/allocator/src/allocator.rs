@@ -686,7 +686,9 @@ impl Allocator {
             )
         });
         status.configurations_priced = self.price_electrical_probes();
-        let mut held = false;
+        // The supervisor holds the joints for the `electrical` objective's measurements.
+        let holding = matches!(plan, Some((Plan::Hold, _)));
+        let mut held = holding;
         match (self.run.mode, plan) {
             (Mode::Dynamic, Some((plan, moved))) => {
                 status.target_moved = moved;
@@ -696,10 +698,7 @@ impl Allocator {
                         self.move_toward(Target::Supervisor);
                     }
                     Plan::Refine => self.predict(wrench, solver, 1, true, &mut status)?,
-                    Plan::Hold => {
-                        held = true;
-                        self.alpha_new.copy_from_slice(&self.alpha);
-                    }
+                    Plan::Hold => self.alpha_new.copy_from_slice(&self.alpha),
                 }
             }
             (Mode::Dynamic | Mode::Local, _) => {
@@ -717,7 +716,7 @@ impl Allocator {
         // does not, the predictor's step is how the angles find where it can be made.
         // (While travelling, `plan` has already forgotten its factor at the current angles.)
         match &mut self.supervisor {
-            Some(_) if held => {}
+            Some(_) if holding => {}
             Some(supervisor) if !status.travelling && self.demand_met => {
                 held = !supervisor.accepts(&self.columns, &self.columns_new);
                 if held {
@@ -737,7 +736,7 @@ impl Allocator {
         } else {
             self.correct(wrench, &mut status);
         }
-        if held && self.settings.objective == Objective::Electrical {
+        if holding {
             let value = self.electrical_value(&self.out.forces_n, &(*wrench).into());
             if let Some(supervisor) = &mut self.supervisor {
                 supervisor.record_held(value);

@@ -103,6 +103,16 @@ impl ConfigurationMap {
         }
     }
 
+    /// Point `k` as targets for joints at `alpha` ([`ConfigurationMap::target_angle`]),
+    /// into `out`.
+    fn target_angles(&self, k: usize, alpha: &[f64], out: &mut [f64]) {
+        let nj = alpha.len();
+        let point = &self.points[k * nj..(k + 1) * nj];
+        for (j, (o, (&p, &a))) in out.iter_mut().zip(point.iter().zip(alpha)).enumerate() {
+            *o = self.target_angle(j, p, a);
+        }
+    }
+
     /// The time (s) joints at `alpha` moving at `rate_rad_s` take to reach point `k` (as
     /// [`ConfigurationMap::target_angle`]).
     fn travel_s(&self, k: usize, alpha: &[f64], rate_rad_s: &[f64]) -> f64 {
@@ -413,9 +423,8 @@ struct Electrical {
     values: Vec<f64>,
     priced: usize,
     demand: Option<Vector6<f64>>,
-    /// This sample's plan is [`Plan::Hold`]; the allocator's value in the samples held
-    /// since the joints last moved, their sum and count.
-    holding: bool,
+    /// The allocator's value in the samples held ([`Plan::Hold`]) since the joints last
+    /// moved: their sum and count.
     held_sum: f64,
     held_samples: usize,
     /// The map point of the last move's target and its price, until the value there is
@@ -628,7 +637,6 @@ impl Supervisor {
                     values: vec![f64::INFINITY; count],
                     priced: 0,
                     demand: None,
-                    holding: false,
                     held_sum: 0.0,
                     held_samples: 0,
                     trial: None,
@@ -866,11 +874,8 @@ impl Supervisor {
         } else {
             Plan::Refine
         };
-        if let Some(electrical) = &mut self.electrical {
-            electrical.holding = plan == Plan::Hold;
-            if !electrical.holding {
-                electrical.clear_held();
-            }
+        if let Some(electrical) = self.electrical.as_mut().filter(|_| plan != Plan::Hold) {
+            electrical.clear_held();
         }
         (plan, moved)
     }
@@ -903,13 +908,11 @@ impl Supervisor {
         if !pricing {
             return None;
         }
-        let demand = *electrical.demand.get_or_insert_with(|| self.window.mean());
-        let nj = alpha.len();
-        let k = electrical.priced;
-        let point = self.map.points.get(k * nj..(k + 1) * nj)?;
-        for (j, (out, (&p, &a))) in angles.iter_mut().zip(point.iter().zip(alpha)).enumerate() {
-            *out = self.map.target_angle(j, p, a);
+        if electrical.priced == electrical.values.len() {
+            return None;
         }
+        let demand = *electrical.demand.get_or_insert_with(|| self.window.mean());
+        self.map.target_angles(electrical.priced, alpha, angles);
         Some(demand)
     }
 
@@ -921,10 +924,10 @@ impl Supervisor {
         }
     }
 
-    /// With the `electrical` objective: the allocator's value (W) in this sample, taken
-    /// in when the joints hold ([`Plan::Hold`]).
+    /// With the `electrical` objective: the allocator's value (W) in a sample whose plan
+    /// was [`Plan::Hold`].
     pub(crate) fn record_held(&mut self, value: f64) {
-        if let Some(electrical) = self.electrical.as_mut().filter(|e| e.holding) {
+        if let Some(electrical) = &mut self.electrical {
             electrical.held_sum += value;
             electrical.held_samples += 1;
         }
@@ -937,6 +940,12 @@ impl Supervisor {
     fn decide_electrical(&mut self, alpha: &[f64]) -> bool {
         let dt_s = self.window.dt_s;
         let horizon_s = self.settings.horizon_s;
+        // A measurement belongs to a map point only where the joints stand on it: the
+        // predictor may have held them elsewhere (and its value there, say with a demand
+        // left unmet, says nothing of the point's).
+        let here = nearest(&self.map, alpha);
+        self.map.target_angles(here, alpha, &mut self.probe);
+        let on_point = self.probe == alpha;
         let Some(electrical) = &mut self.electrical else {
             return false;
         };
@@ -945,16 +954,6 @@ impl Supervisor {
             return false;
         }
         let stay = electrical.held_sum / electrical.held_samples as f64;
-        // A measurement belongs to a map point only where the joints stand on it: the
-        // predictor may have held them elsewhere (and its value there, say with a demand
-        // left unmet, says nothing of the point's).
-        let here = nearest(&self.map, alpha);
-        let nj = alpha.len();
-        let on_point = self.map.points[here * nj..(here + 1) * nj]
-            .iter()
-            .zip(alpha)
-            .enumerate()
-            .all(|(j, (&p, &a))| self.map.target_angle(j, p, a) == a);
         if let Some((target, priced)) = electrical.trial.take() {
             if on_point && target == here {
                 electrical.optimism = electrical.optimism.max(stay - priced);
@@ -1196,16 +1195,7 @@ impl Supervisor {
 
     /// Grid point `index` as a target from `alpha`, into `candidate`.
     fn set_candidate(&mut self, index: usize, alpha: &[f64]) {
-        let nj = alpha.len();
-        let point = &self.map.points[index * nj..(index + 1) * nj];
-        for (j, (c, (&p, &a))) in self
-            .candidate
-            .iter_mut()
-            .zip(point.iter().zip(alpha))
-            .enumerate()
-        {
-            *c = self.map.target_angle(j, p, a);
-        }
+        self.map.target_angles(index, alpha, &mut self.candidate);
     }
 
     /// The grid point nearest to where joints moving from `alpha` toward `candidate` at
