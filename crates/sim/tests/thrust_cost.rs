@@ -75,23 +75,20 @@ fn dynamic_electrical_spends_less_than_every_fixed_case() {
         let progress: Vec<AtomicUsize> =
             scenario.cases.iter().map(|_| AtomicUsize::new(0)).collect();
         let results = run_cases(&scenario, 2, &progress);
-        let wh = |case: &str| {
-            let c = scenario
-                .cases
-                .iter()
-                .position(|c| c.name == case)
-                .expect("case");
-            results[c]
-                .as_ref()
-                .expect("runs")
-                .summary
-                .electrical_energy_wh
-        };
-        let dynamic = wh("dynamic-electrical");
+        // Each case with the electrical energy it spent, in the scenario's order.
+        let spent: Vec<_> = scenario
+            .cases
+            .iter()
+            .zip(&results)
+            .map(|(case, r)| (case, r.as_ref().expect("runs").summary.electrical_energy_wh))
+            .collect();
+        let (_, dynamic) = spent
+            .iter()
+            .find(|(case, _)| case.name == "dynamic-electrical")
+            .expect("case");
         let mut compared = 0;
-        for case in &scenario.cases {
+        for (case, fixed) in &spent {
             if matches!(case.mode, CaseMode::Fixed | CaseMode::Scheduled) {
-                let fixed = wh(&case.name);
                 assert!(
                     dynamic < fixed,
                     "{name}: dynamic-electrical {dynamic} Wh vs {} {fixed} Wh",
