@@ -81,6 +81,56 @@ fn ellipse_dynamic_beats_fixed_70_for_every_wrench_weight() {
     assert!(hi <= 1.01 * lo, "dynamic energies over W_B: {seen:?}");
 }
 
+/// The shipped ellipse with its commented-out disturbance windows (the paper's section 4.2:
+/// 2 N and 0.2 N m per axis from 23.4 to 27.6 s, a 40 N and 4 N m pulse for one sample at
+/// 46.8 s) turned on.
+fn with_disturbance_windows(text: String) -> String {
+    let keys = [
+        "# [[controller_disturbances]]",
+        "# start_s",
+        "# end_s",
+        "# wrench_body",
+    ];
+    let mut windows = 0;
+    let edited: Vec<&str> = text
+        .lines()
+        .map(|line| {
+            if keys.iter().any(|k| line.starts_with(k)) {
+                windows += usize::from(line == keys[0]);
+                &line[2..]
+            } else {
+                line
+            }
+        })
+        .collect();
+    assert_eq!(windows, 2, "the ellipse scenario's two disturbance windows");
+    edited.join("\n")
+}
+
+/// With the paper's disturbance windows the dynamic case spends no more than the better
+/// fixed case (seen 1520.1 N^2 s against fixed-90's 1585.8 and fixed-70's 1625.0), while
+/// the windows cost every case (each spends more than without them).
+#[test]
+fn ellipse_dynamic_is_no_worse_than_the_better_fixed_case_with_disturbances() {
+    let calm = run("ellipse", |t| t);
+    let disturbed = run("ellipse", with_disturbance_windows);
+    for case in ["fixed-70", "fixed-90", "dynamic"] {
+        let (with, without) = (total(&disturbed, case).0, total(&calm, case).0);
+        assert!(
+            with > without,
+            "{case}: {with} with the windows, {without} without"
+        );
+    }
+    let (dynamic, _) = total(&disturbed, "dynamic");
+    let better_fixed = total(&disturbed, "fixed-70")
+        .0
+        .min(total(&disturbed, "fixed-90").0);
+    assert!(
+        dynamic <= better_fixed,
+        "dynamic {dynamic} vs the better fixed case {better_fixed}"
+    );
+}
+
 /// Regression: with a low corrector weight the corrector leaves about `|lambda| / (2 W_B^2)`
 /// of the demand on purpose; read as an unmet demand, it turned the supervisor's filter of
 /// the predictor's steps off and the joints chattered (1222 deg on the ellipse at W_B = 30;
