@@ -19,7 +19,9 @@
 //! energy, none above 1.05 times it, and none is left unmet where the reference meets it.
 //! The supervised `dynamic` mode does not reach that yet (karst: 94.1 % within 1 %,
 //! worst 1.23, none unmet; tilt3: about 30 % within 1 %): the tests of the issue's bounds
-//! are ignored, and karst is held to what it reaches ([`KARST_REACHED`]). The other tests
+//! are ignored, and karst is held to what it reaches ([`KARST_REACHED`]); karst's run also
+//! prints the numbers with a direction floor a hundred times lower ([`KARST_LOW_FLOOR`]),
+//! which reach the share but not the worst ratio. The other tests
 //! check the reference itself, and that no settled point beats it (so a wrong reference
 //! would show). Run with `--nocapture` for the measured numbers, `-- --include-ignored`
 //! for the issue's bounds.
@@ -38,7 +40,9 @@ use common::{
 use nalgebra::Vector6;
 use proptest::prelude::*;
 use proptest::test_runner::{FileFailurePersistence, TestRunner};
-use rauv_allocator::{Allocator, ControlledDofs, Dof, Mode, RunContext, Settings};
+use rauv_allocator::{
+    Allocator, ControlledDofs, Dof, Mode, RunContext, Settings, SupervisorSettings,
+};
 use rauv_geometry::Robot;
 
 /// The mode under test: the supervised configuration (the paper's scheme alone is
@@ -102,8 +106,8 @@ struct Yardstick {
     demands: usize,
     random_starts: usize,
     seed: u64,
-    /// Other settings whose numbers are printed too, not asserted.
-    baseline: Option<Settings>,
+    /// Other settings whose numbers are printed too, not asserted, and what they are.
+    baseline: Option<(&'static str, Settings)>,
 }
 
 /// A residual above this (N, N m) is a demand left unmet with `settings`. At a settled
@@ -116,6 +120,11 @@ fn unmet_above(robot: &Robot, settings: &Settings) -> f64 {
         Allocator::new(robot.clone(), mode_run(), settings.clone()).expect("valid settings");
     allocator.multiplier_limit() / settings.slack_weight
 }
+
+/// A direction floor a hundred times below the default: karst's held demands then settle
+/// at their optimum (seen 99.6 % within 1 %, worst 1.073), and the ellipse loses (648.0
+/// against 602.4 N^2 s at the default).
+const KARST_LOW_FLOOR: f64 = 1e-6;
 
 fn karst_yardstick() -> Yardstick {
     Yardstick {
@@ -132,7 +141,18 @@ fn karst_yardstick() -> Yardstick {
         demands: 600,
         random_starts: 2,
         seed: 0x006b_6172_7374,
-        baseline: None,
+        // The direction floor is what keeps the default settings from the target here
+        // (docs/results.md, "Targets of the global configuration").
+        baseline: Some((
+            "direction_floor 1e-6",
+            Settings {
+                supervisor: SupervisorSettings {
+                    direction_floor: KARST_LOW_FLOOR,
+                    ..SupervisorSettings::default()
+                },
+                ..Settings::default()
+            },
+        )),
     }
 }
 
@@ -178,7 +198,7 @@ fn tilt3_yardstick() -> Yardstick {
         random_starts: 2,
         seed: 0x0074_696c_7433,
         // Today's scheme with the defaults, as the issue ran it.
-        baseline: Some(Settings::default()),
+        baseline: Some(("the default settings", Settings::default())),
     }
 }
 
@@ -270,7 +290,7 @@ fn run(y: &Yardstick) -> Run {
             outcomes.push(settle(y, &demand.w, start, &reference));
         }
         mode_time += clock.elapsed();
-        if let Some(settings) = &y.baseline {
+        if let Some((_, settings)) = &y.baseline {
             for start in &starts {
                 baseline.push(settle_with(y, settings, &demand.w, start, &reference));
             }
@@ -374,11 +394,10 @@ fn report(y: &Yardstick, run: Run) -> Run {
         run.reference_time.as_secs_f64(),
         run.mode_time.as_secs_f64(),
     );
-    if y.baseline.is_some() {
+    if let Some((what, _)) = &y.baseline {
         let b = summarise(&run.baseline);
         eprintln!(
-            "  with the default settings: {} within 1 % ({:.1} %), worst met ratio {:.3}, \
-             {} unmet",
+            "  with {what}: {} within 1 % ({:.1} %), worst met ratio {:.3}, {} unmet",
             b.within,
             100.0 * b.within as f64 / b.cases as f64,
             b.worst,
