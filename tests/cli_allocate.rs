@@ -156,6 +156,19 @@ fn bad_input_is_a_one_line_error() {
     assert!(fails(&["allocate", "--wrench", w, "--steps", "-3"]).contains("--steps"));
     assert!(fails(&["allocate", "--wrench", w, "--robot", "no/such.toml"]).contains("no/such"));
     assert!(fails(&["bench", "--cases", "0"]).contains("--cases"));
+    let pinv = fails(&[
+        "allocate",
+        "--wrench",
+        w,
+        "--mode",
+        "pinv",
+        "--objective",
+        "electrical",
+    ]);
+    assert!(
+        pinv.contains("objective") && pinv.contains("pinv"),
+        "{pinv}"
+    );
 }
 
 /// The bench's JSON shape (timings themselves are never asserted).

@@ -310,10 +310,27 @@ impl Allocator {
     /// `lambda = 0`. [`Allocator::reset`] starts anywhere else.
     ///
     /// # Errors
-    /// [`ConfigError`] for an invalid setting, or [`ConfigError::NoPowerTable`] for the
-    /// `electrical` objective on a robot with a thruster of limits only.
+    /// [`ConfigError`] for an invalid setting, [`ConfigError::NotInMode`] for an objective
+    /// or dead-zone search other than the default in `pinv` mode, or
+    /// [`ConfigError::NoPowerTable`] for the `electrical` objective on a robot with a
+    /// thruster of limits only.
     pub fn new(robot: Robot, run: RunContext, settings: Settings) -> Result<Self, ConfigError> {
         settings.validate(run.dt_s)?;
+        if !run.mode.uses_corrector() {
+            let ignored = [
+                (settings.objective != Objective::default())
+                    .then(|| ("objective", settings.objective.name())),
+                (settings.dead_zone_search != DeadZoneSearch::default())
+                    .then(|| ("dead_zone_search", settings.dead_zone_search.name())),
+            ];
+            if let Some((setting, value)) = ignored.into_iter().flatten().next() {
+                return Err(ConfigError::NotInMode {
+                    mode: run.mode,
+                    setting,
+                    value,
+                });
+            }
+        }
         let models = robot.thruster_models();
         // Only the electrical objective reads power; the others run on limits alone.
         let power = if settings.objective == Objective::Electrical {

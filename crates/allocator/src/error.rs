@@ -31,6 +31,20 @@ pub enum ConfigError {
         /// What is wrong.
         reason: String,
     },
+    /// A setting was given a value that the mode cannot honour: `pinv` has no corrector,
+    /// so neither the `electrical` objective nor the `exact` dead-zone search acts in it.
+    #[error(
+        "setting `{setting}` = \"{value}\" has no effect in mode `{mode}` (its damped \
+         pseudo-inverse has no corrector); use mode `fixed` for the same angles with it"
+    )]
+    NotInMode {
+        /// The mode.
+        mode: crate::Mode,
+        /// The setting's field name.
+        setting: &'static str,
+        /// The value given.
+        value: &'static str,
+    },
     /// The `electrical` objective was asked of a robot with a thruster whose model has no
     /// bench table, so no power to weigh.
     #[error(

@@ -46,6 +46,13 @@ impl Mode {
         Mode::Converged,
     ];
 
+    /// Whether the mode's thrusts come from the corrector (eq. (15), then the dead zone and
+    /// the objective): every mode but `pinv`, whose damped pseudo-inverse has neither, so
+    /// that [`Settings::objective`] and [`Settings::dead_zone_search`] cannot act in it.
+    pub fn uses_corrector(self) -> bool {
+        self != Mode::Pinv
+    }
+
     /// The name used in files and on the command line (kebab-case).
     pub fn name(self) -> &'static str {
         match self {

@@ -334,6 +334,62 @@ fn a_new_allocator_starts_at_the_reference_angles() {
     }
 }
 
+/// `pinv` has no corrector: it refuses an objective or a dead-zone search it cannot honour,
+/// naming the setting, the value and the mode, and every mode with a corrector takes both.
+#[test]
+fn pinv_refuses_what_it_cannot_honour() {
+    use rauv_allocator::{Allocator, ConfigError, DeadZoneSearch, Objective, RunContext, Settings};
+    let given = [
+        (
+            Settings {
+                objective: Objective::Electrical,
+                ..Settings::default()
+            },
+            ("objective", "electrical"),
+        ),
+        (
+            Settings {
+                dead_zone_search: DeadZoneSearch::Exact,
+                ..Settings::default()
+            },
+            ("dead_zone_search", "exact"),
+        ),
+    ];
+    let mut refused = 0;
+    for (settings, (setting, value)) in given {
+        for mode in Mode::ALL {
+            let run = RunContext {
+                mode,
+                ..RunContext::default()
+            };
+            match Allocator::new(karst(), run, settings.clone()) {
+                Ok(_) => assert!(mode.uses_corrector(), "{mode} took {setting}"),
+                Err(e) => {
+                    assert!(!mode.uses_corrector(), "{mode}: {e}");
+                    let expected = ConfigError::NotInMode {
+                        mode,
+                        setting,
+                        value,
+                    };
+                    assert_eq!(e, expected);
+                    let text = e.to_string();
+                    assert!(
+                        text.contains(setting) && text.contains(value) && text.contains("pinv")
+                    );
+                    refused += 1;
+                }
+            }
+        }
+    }
+    assert_eq!(refused, 2);
+    // At the defaults pinv is built as before.
+    let run = RunContext {
+        mode: Mode::Pinv,
+        ..RunContext::default()
+    };
+    assert!(Allocator::new(karst(), run, Settings::default()).is_ok());
+}
+
 /// Fixed mode moves toward a scheduled target at exactly the rate limit, then holds it.
 #[test]
 fn fixed_mode_follows_its_target_at_the_rate_limit() {

@@ -4,7 +4,7 @@
 mod common;
 
 use nalgebra::Vector6;
-use rauv_allocator::{Allocator, Mode, RunContext, Settings};
+use rauv_allocator::{Allocator, DeadZoneSearch, Mode, Objective, RunContext, Settings};
 
 #[global_allocator]
 static ALLOCATOR: rauv_testkit::CountingAllocator = rauv_testkit::CountingAllocator;
@@ -21,22 +21,26 @@ fn wrenches() -> Vec<Vector6<f64>> {
     ]
 }
 
+/// The modes that take `objective` and `search`: all of them at the defaults, the ones with
+/// a corrector otherwise (`pinv` refuses the others).
+fn modes_taking(objective: Objective, search: DeadZoneSearch) -> impl Iterator<Item = Mode> {
+    let defaults = objective == Objective::default() && search == DeadZoneSearch::default();
+    Mode::ALL
+        .into_iter()
+        .filter(move |mode| defaults || mode.uses_corrector())
+}
+
 /// An allocator for `robot` in `mode` after one warm-up step on the first wrench times
 /// `scale`, so that warm-up stays out of the count.
 fn warm_allocator(robot: &rauv_geometry::Robot, mode: Mode, scale: f64) -> Allocator {
-    searching_allocator(
-        robot,
-        mode,
-        rauv_allocator::DeadZoneSearch::default(),
-        scale,
-    )
+    searching_allocator(robot, mode, DeadZoneSearch::default(), scale)
 }
 
 /// [`warm_allocator`] with the dead-zone search `search`.
 fn searching_allocator(
     robot: &rauv_geometry::Robot,
     mode: Mode,
-    search: rauv_allocator::DeadZoneSearch,
+    search: DeadZoneSearch,
     scale: f64,
 ) -> Allocator {
     let run = RunContext {
@@ -130,7 +134,6 @@ fn low_rank_steps_allocate_nothing_in_any_mode() {
 /// (with a node cap that stops it), the electrical objective with either search.
 #[test]
 fn thrust_cost_paths_allocate_nothing() {
-    use rauv_allocator::{DeadZoneSearch, Objective};
     assert!(rauv_testkit::counter_works());
     let robot = common::karst();
     let variants = [
@@ -189,7 +192,6 @@ fn thrust_cost_paths_allocate_nothing() {
 /// nothing to fail).
 #[test]
 fn electrical_configuration_passes_allocate_nothing() {
-    use rauv_allocator::{DeadZoneSearch, Objective};
     let settings = Settings {
         dead_zone_search: DeadZoneSearch::Exact,
         objective: Objective::Electrical,
@@ -211,7 +213,7 @@ fn electrical_configuration_passes_allocate_nothing() {
 #[test]
 fn fault_states_allocate_nothing() {
     use rauv_allocator::corrector::LOW_RANK_MIN_THRUSTERS;
-    use rauv_allocator::{DeadZoneSearch, Health};
+    use rauv_allocator::Health;
     assert!(rauv_testkit::counter_works());
     let n = 2 * LOW_RANK_MIN_THRUSTERS;
     let modular = rauv_geometry::ModularSpec::new(n, 4)
@@ -224,7 +226,7 @@ fn fault_states_allocate_nothing() {
         (modular, n as f64 / 7.0, DeadZoneSearch::Candidates),
     ];
     for (robot, scale, search) in variants {
-        for mode in Mode::ALL {
+        for mode in modes_taking(Objective::Effort, search) {
             let settings = Settings {
                 dead_zone_search: search,
                 ..Settings::default()
@@ -291,7 +293,6 @@ fn reduced_dofs_allocate_nothing() {
 /// geometry): no step allocates in any mode, with either dead-zone search.
 #[test]
 fn limits_only_thrusters_allocate_nothing() {
-    use rauv_allocator::DeadZoneSearch;
     use rauv_geometry::{DeadZone, Robot, ThrusterModel};
     assert!(rauv_testkit::counter_works());
     let karst = common::karst();
@@ -305,7 +306,7 @@ fn limits_only_thrusters_allocate_nothing() {
     let (joints, mounts) = (karst.joints().to_vec(), karst.mounts().to_vec());
     let robot = Robot::new("karst-limits", joints, mounts, models).unwrap();
     for search in [DeadZoneSearch::Candidates, DeadZoneSearch::Exact] {
-        for mode in Mode::ALL {
+        for mode in modes_taking(Objective::Effort, search) {
             let mut allocator = searching_allocator(&robot, mode, search, 1.0);
             let ws = wrenches();
             let (count, ()) = rauv_testkit::allocations_during(|| {
@@ -344,7 +345,7 @@ fn held_steps_allocate_nothing(
     hold: usize,
 ) -> (usize, usize) {
     let (mut moves, mut priced) = (0, 0);
-    for mode in Mode::ALL {
+    for mode in modes_taking(settings.objective, settings.dead_zone_search) {
         let run = RunContext {
             mode,
             ..RunContext::default()
