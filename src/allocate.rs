@@ -6,7 +6,8 @@ use anyhow::{bail, Context, Result};
 use clap::Args;
 use nalgebra::Vector6;
 use rauv_allocator::{
-    Allocator, DeadZoneSearch, Dof, Health, Mode, Objective, RunContext, Settings, Status,
+    Allocation, Allocator, DeadZoneSearch, Dof, Health, Mode, Objective, RunContext, Settings,
+    Status,
 };
 use serde::Serialize;
 
@@ -101,6 +102,40 @@ struct AllocateReport {
     /// `travelling`, `price_capped` when part of the demand was left out on purpose, the
     /// exact dead-zone search's `dead_zone_nodes` and `node_limit_hit`, ...).
     status: Status,
+    /// What the joints and the supervisor did over all the steps.
+    over_steps: OverSteps,
+}
+
+/// Sums over the steps of `rauv allocate` (the last sample's `status` alone does not say
+/// how the joints got where they are).
+#[derive(Serialize, Default)]
+struct OverSteps {
+    /// Sum over the steps and the joints of the change of the angles (deg), from the start.
+    joint_travel_deg: f64,
+    /// Samples in which the joints travelled toward the supervisor's target.
+    travelling_samples: usize,
+    /// Samples in which the supervisor moved its target.
+    target_moves: usize,
+    /// Configurations priced by the `electrical` objective's passes.
+    configurations_priced: usize,
+    /// Samples in which part of the demand was left out on purpose (`price_capped`).
+    price_capped_samples: usize,
+}
+
+impl OverSteps {
+    /// Adds a sample whose angles went from `before` to `out.alpha_rad`.
+    fn add(&mut self, before: &[f64], out: &Allocation) {
+        self.joint_travel_deg += before
+            .iter()
+            .zip(&out.alpha_rad)
+            .map(|(a, b)| (b - a).abs().to_degrees())
+            .sum::<f64>();
+        let status = &out.status;
+        self.travelling_samples += usize::from(status.travelling);
+        self.target_moves += usize::from(status.target_moved);
+        self.configurations_priced += status.configurations_priced;
+        self.price_capped_samples += usize::from(status.price_capped);
+    }
 }
 
 /// The comma-separated, trimmed items of an optional list.
@@ -249,10 +284,15 @@ pub fn allocate(args: AllocateArgs) -> Result<()> {
             .set_joint_stuck(j, angle)
             .context("--stuck-joint")?;
     }
+    let mut over_steps = OverSteps::default();
+    let mut before = allocator.alpha_rad().to_vec();
     for _ in 1..steps {
-        allocator.step(&wrench)?;
+        let out = allocator.step(&wrench)?;
+        over_steps.add(&before, out);
+        before.copy_from_slice(&out.alpha_rad);
     }
     let out = allocator.step(&wrench)?.clone();
+    over_steps.add(&before, &out);
     let report = AllocateReport {
         mode: mode.name().to_string(),
         objective: objective.name().to_string(),
@@ -284,6 +324,7 @@ pub fn allocate(args: AllocateArgs) -> Result<()> {
         unattainable_norm: out.unattainable.norm(),
         steps,
         status: out.status,
+        over_steps,
     };
     crate::print_stdout(&(serde_json::to_string(&report)? + "\n"))
 }

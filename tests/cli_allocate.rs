@@ -32,6 +32,7 @@ fn json_shape() {
         "wrench_desired",
         "residual",
         "status",
+        "over_steps",
     ] {
         assert!(keys.contains(&key), "missing {key} in {keys:?}");
     }
@@ -65,6 +66,58 @@ fn json_shape() {
     assert!(saturated.iter().all(Value::is_boolean));
     let energy: f64 = numbers(&v["forces_n"]).iter().map(|f| f * f).sum();
     assert!((v["energy_n2"].as_f64().unwrap() - energy).abs() < 1e-9 * energy);
+}
+
+/// `over_steps` sums the run: the joints' travel is at least the distance from the start
+/// to where they end (and nothing in `fixed` mode), the supervisor's moves and travelling
+/// samples are counted, and the electrical passes' pricing adds up although the last
+/// sample prices nothing.
+#[test]
+fn over_steps_sums_the_run() {
+    // An issue-7 demand that takes the joints from 45/45 to about 52.7/90.
+    let w = "-4.45,-1.87,-0.76,-0.30,-0.40,0.15";
+    let v = json(&["allocate", "--wrench", w, "--steps", "400"]);
+    let over = &v["over_steps"];
+    let moved: f64 = numbers(&v["alpha_deg"])
+        .iter()
+        .map(|a| (a - 45.0).abs())
+        .sum();
+    assert!(moved > 40.0, "the joints stayed near 45/45: {moved} deg");
+    let travel = over["joint_travel_deg"].as_f64().unwrap();
+    assert!(
+        travel >= moved - 1e-9,
+        "travel {travel} below the distance {moved}"
+    );
+    let travelling = over["travelling_samples"].as_u64().unwrap();
+    assert!(
+        (1..=400).contains(&travelling),
+        "{travelling} travelling samples"
+    );
+    assert!(over["target_moves"].as_u64().unwrap() >= 1);
+    let fixed = json(&[
+        "allocate", "--wrench", w, "--steps", "50", "--mode", "fixed",
+    ]);
+    let fixed = &fixed["over_steps"];
+    assert_eq!(fixed["joint_travel_deg"].as_f64(), Some(0.0));
+    assert_eq!(fixed["travelling_samples"].as_u64(), Some(0));
+    assert_eq!(fixed["target_moves"].as_u64(), Some(0));
+    // The ellipse's cruise held for a minute: a pass prices the map (100 points on karst).
+    let cruise = json(&[
+        "allocate",
+        "--wrench",
+        "4,0,0.3,0,0,0.05",
+        "--steps",
+        "600",
+        "--objective",
+        "electrical",
+        "--dead-zone-search",
+        "exact",
+    ]);
+    assert_eq!(cruise["status"]["configurations_priced"].as_u64(), Some(0));
+    let priced = cruise["over_steps"]["configurations_priced"]
+        .as_u64()
+        .unwrap();
+    assert!(priced >= 100, "{priced} configurations priced");
 }
 
 /// Pure surge at 45/45 (all thrusters along +x, A of rank 3): the minimum-norm thrusts
