@@ -16,6 +16,17 @@ pub enum ConfigError {
         /// What a valid value is.
         reason: &'static str,
     },
+    /// A whole-number setting (an iteration or node cap, a number of map points) is out of
+    /// its valid range.
+    #[error("setting `{name}` = {value}: {reason}")]
+    InvalidCount {
+        /// The setting's field name.
+        name: &'static str,
+        /// The value given.
+        value: usize,
+        /// What a valid value is.
+        reason: &'static str,
+    },
     /// `controlled_dofs` is empty or names a degree of freedom twice.
     #[error("setting `controlled_dofs`: {reason}")]
     ControlledDofs {

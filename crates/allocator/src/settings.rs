@@ -572,9 +572,9 @@ impl Settings {
             if value >= 1 {
                 Ok(())
             } else {
-                Err(ConfigError::InvalidSetting {
+                Err(ConfigError::InvalidCount {
                     name,
-                    value: value as f64,
+                    value,
                     reason: "must be at least 1",
                 })
             }
@@ -638,9 +638,9 @@ impl Settings {
         )?;
         at_least_one("supervisor.max_map_points", sup.max_map_points)?;
         if sup.max_map_points > MAX_MAP_POINTS {
-            return Err(ConfigError::InvalidSetting {
+            return Err(ConfigError::InvalidCount {
                 name: "supervisor.max_map_points",
-                value: sup.max_map_points as f64,
+                value: sup.max_map_points,
                 reason: "must be at most 100000 (about 18 MB and the first sample's work)",
             });
         }
@@ -703,9 +703,17 @@ mod tests {
             spoil(&mut s);
             assert!(matches!(
                 s.validate(0.1),
-                Err(ConfigError::InvalidSetting { .. })
+                Err(ConfigError::InvalidSetting { .. } | ConfigError::InvalidCount { .. })
             ));
         }
+        // A whole number is printed as one, not as `0.0`.
+        let mut s = Settings::default();
+        s.supervisor.electrical_points_per_step = 0;
+        let message = s.validate(0.1).unwrap_err().to_string();
+        assert_eq!(
+            message,
+            "setting `supervisor.electrical_points_per_step` = 0: must be at least 1"
+        );
         for dt_s in [0.0, -0.1, f64::NAN] {
             assert!(Settings::default().validate(dt_s).is_err(), "dt_s = {dt_s}");
         }
