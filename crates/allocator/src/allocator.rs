@@ -16,8 +16,10 @@ use crate::thrust_cost::{BranchAndBound, PowerModel, SearchOutcome};
 /// Rows of a wrench.
 const WRENCH: usize = 6;
 
-/// What the solvers did during one step.
+/// What the solvers did during one step. Non-exhaustive: new counts are added without a
+/// breaking change (read its fields; only the crate builds it).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+#[non_exhaustive]
 pub struct Status {
     /// Active-set iterations spent on predictor QPs (summed over the SQP iterations in
     /// `converged` mode; 0 in `fixed` and `pinv`).
@@ -71,8 +73,9 @@ impl Status {
 }
 
 /// The result of one step. Its vectors are allocated in [`Allocator::new`] and overwritten
-/// by each step.
+/// by each step. Non-exhaustive, as [`Status`].
 #[derive(Clone, Debug, PartialEq)]
+#[non_exhaustive]
 pub struct Allocation {
     /// Joint angles reached this sample (rad), after the rate limit.
     pub alpha_rad: Vec<f64>,
