@@ -99,9 +99,158 @@ pub fn toml_error_line(text: &str, e: &toml::de::Error) -> String {
             let before = text.get(..span.start).unwrap_or(text);
             let line = before.matches('\n').count() + 1;
             let column = before.len() - before.rfind('\n').map_or(0, |k| k + 1) + 1;
-            format!("line {line}, column {column}: {message}")
+            match key_at(text, span.start) {
+                Some(key) => format!("line {line}, column {column}, key `{key}`: {message}"),
+                None => format!("line {line}, column {column}: {message}"),
+            }
         }
         None => message,
+    }
+}
+
+/// The dotted path (`cases[2].alpha_deg`) of the key or innermost value of `text` whose
+/// span holds byte `at`; `None` when `text` does not parse or `at` is in neither (a table
+/// header, a comment).
+fn key_at(text: &str, at: usize) -> Option<String> {
+    let document = toml_edit::ImDocument::parse(text).ok()?;
+    let mut path = Vec::new();
+    in_table(document.as_table(), at, &mut path).then(|| path.concat())
+}
+
+/// Whether a key or value of `table` holds `at`, its path pushed onto `path` if so.
+fn in_table(table: &toml_edit::Table, at: usize, path: &mut Vec<String>) -> bool {
+    table.iter().any(|(key, item)| {
+        let on_key = table
+            .get_key_value(key)
+            .is_some_and(|(k, _)| holds(k.span(), at));
+        let part = key_path_part(path, key);
+        descend(path, part, |path| {
+            on_key
+                || match item {
+                    toml_edit::Item::Value(value) => in_value(value, at, path),
+                    toml_edit::Item::Table(inner) => in_table(inner, at, path),
+                    toml_edit::Item::ArrayOfTables(tables) => {
+                        tables.iter().enumerate().any(|(k, t)| {
+                            descend(path, format!("[{k}]"), |path| in_table(t, at, path))
+                        })
+                    }
+                    toml_edit::Item::None => false,
+                }
+        })
+    })
+}
+
+/// Whether `value` holds `at`, the path of the innermost value inside it that does pushed
+/// onto `path`.
+fn in_value(value: &toml_edit::Value, at: usize, path: &mut Vec<String>) -> bool {
+    if !holds(value.span(), at) {
+        return false;
+    }
+    match value {
+        toml_edit::Value::Array(array) => {
+            array
+                .iter()
+                .enumerate()
+                .any(|(k, v)| descend(path, format!("[{k}]"), |path| in_value(v, at, path)));
+        }
+        toml_edit::Value::InlineTable(table) => {
+            table.iter().any(|(key, v)| {
+                let on_key = table
+                    .get_key_value(key)
+                    .is_some_and(|(k, _)| holds(k.span(), at));
+                let part = key_path_part(path, key);
+                descend(path, part, |path| on_key || in_value(v, at, path))
+            });
+        }
+        _ => {}
+    }
+    true
+}
+
+/// Whether a span (of a key or a value) holds byte `at`.
+fn holds(span: Option<std::ops::Range<usize>>, at: usize) -> bool {
+    span.is_some_and(|span| span.contains(&at))
+}
+
+/// Runs `inside` with `part` pushed onto `path`, and pops it again unless `inside` found
+/// the byte there.
+fn descend(
+    path: &mut Vec<String>,
+    part: String,
+    inside: impl FnOnce(&mut Vec<String>) -> bool,
+) -> bool {
+    path.push(part);
+    let found = inside(path);
+    if !found {
+        path.pop();
+    }
+    found
+}
+
+/// `key` as the next part of a dotted path (no dot at the start).
+fn key_path_part(path: &[String], key: &str) -> String {
+    if path.is_empty() {
+        key.to_string()
+    } else {
+        format!(".{key}")
+    }
+}
+
+#[cfg(test)]
+mod key_tests {
+    use super::*;
+    use serde::Deserialize;
+
+    #[derive(Debug, Deserialize, Serialize)]
+    #[serde(deny_unknown_fields)]
+    struct File {
+        duration_s: f64,
+        cases: Vec<Case>,
+    }
+
+    #[derive(Debug, Deserialize, Serialize)]
+    #[serde(deny_unknown_fields)]
+    struct Case {
+        alpha_deg: Vec<f64>,
+        schedule: Option<Vec<Entry>>,
+    }
+
+    #[derive(Debug, Deserialize, Serialize)]
+    #[serde(deny_unknown_fields)]
+    struct Entry {
+        time_s: f64,
+    }
+
+    /// A value of the wrong type is named by its whole path, however deep: top-level key,
+    /// array of tables, array element, inline table.
+    #[test]
+    fn a_wrong_type_names_its_key() {
+        let named = |text: &str| parse_toml::<File>(text).unwrap_err();
+        let cases = "[[cases]]\nalpha_deg = [45.0]\n";
+        assert_eq!(
+            named(&format!("duration_s = \"abc\"\n{cases}")),
+            "line 1, column 14, key `duration_s`: invalid type: string \"abc\", expected f64"
+        );
+        let e = named(&format!(
+            "duration_s = 1.0\n{cases}[[cases]]\nalpha_deg = [45.0, \"x\"]\n"
+        ));
+        assert!(
+            e.starts_with("line 5, column 20, key `cases[1].alpha_deg[1]`:"),
+            "{e}"
+        );
+        let e = named(&format!(
+            "duration_s = 1.0\n{cases}schedule = [{{ time_s = 1.0 }}, {{ time_s = true }}]\n"
+        ));
+        assert!(e.contains("key `cases[0].schedule[1].time_s`"), "{e}");
+        // A key the file should not have is named with its table.
+        let e = named("duration_s = 1.0\n[[cases]]\nalpha = [1.0]\n");
+        assert!(
+            e.starts_with("line 3, column 1, key `cases[0].alpha`: unknown field"),
+            "{e}"
+        );
+        // A key it lacks has no place in the file: line and column only.
+        let e = named("[[cases]]\nalpha_deg = [1.0]\n");
+        assert!(e.starts_with("line ") && !e.contains("key `"), "{e}");
     }
 }
 
@@ -190,7 +339,7 @@ mod tests {
     #[test]
     fn short_arrays_and_syntax_errors_stay_serde_errors_on_one_line() {
         let e = parse_toml::<Sample>("v = [1, 2]\npoints = []\n").unwrap_err();
-        assert!(e.starts_with("line 1, column 5:"), "{e}");
+        assert!(e.starts_with("line 1, column 5, key `v`:"), "{e}");
         let e = parse_toml::<Sample>("v = [1,\n").unwrap_err();
         assert!(e.starts_with("line 2,") && !e.contains('\n'), "{e}");
     }

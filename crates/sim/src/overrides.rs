@@ -104,36 +104,20 @@ pub fn apply(text: &str, overrides: &[Override]) -> Result<String, (String, Stri
     toml::to_string(&root).map_err(|e| (String::new(), e.to_string()))
 }
 
-/// Rewrites a parse error of the text [`apply`] returned (`line L, column C: ...`, lines of
-/// the rewritten text, which the user never sees) to name the key on that line instead.
-pub fn name_the_key(edited: &str, message: &str) -> String {
-    let line = message
+/// Rewrites a parse error of the text [`apply`] returned (`line L, column C, key `K`: ...`
+/// from [`rauv_geometry::toml_error_line`], with lines of the rewritten text, which the
+/// user never sees) to name only the key, marked as read with the overrides applied.
+pub fn name_the_key(message: &str) -> String {
+    let Some((location, reason)) = message
         .strip_prefix("line ")
-        .and_then(|rest| rest.split_once(','))
-        .and_then(|(n, _)| n.parse::<usize>().ok());
-    let Some(line) = line else {
+        .and_then(|rest| rest.split_once(": "))
+    else {
         return message.to_string();
     };
-    let lines: Vec<&str> = edited.lines().collect();
-    let Some(text) = lines.get(line.saturating_sub(1)) else {
-        return message.to_string();
-    };
-    // The table the line is in: the line itself when it is a `[header]` or `[[header]]`,
-    // else the last header above it.
-    let table = lines[..line]
-        .iter()
-        .rev()
-        .find(|l| l.starts_with('['))
-        .map(|l| l.trim_matches(|c| c == '[' || c == ']').to_string());
-    let key = text.split_once('=').map(|(k, _)| k.trim().to_string());
-    let dotted = match (table, key) {
-        (Some(t), Some(k)) => format!("{t}.{k}"),
-        (None, Some(k)) => k,
-        (Some(t), None) => t,
-        (None, None) => return message.to_string(),
-    };
-    let reason = message.split_once(": ").map_or(message, |(_, r)| r);
-    format!("key `{dotted}` (with the overrides applied): {reason}")
+    match location.split_once(", key ") {
+        Some((_, key)) => format!("key {key} (with the overrides applied): {reason}"),
+        None => format!("{reason} (with the overrides applied)"),
+    }
 }
 
 fn set(node: &mut toml::Value, path: &[Segment], value: toml::Value) -> Result<(), String> {
@@ -218,20 +202,29 @@ mod tests {
 
     #[test]
     fn a_parse_error_of_the_rewritten_text_names_its_key() {
-        let edited = apply(TEXT, &["allocator.wrench_weights=[1]".parse().unwrap()]).unwrap();
-        let line = edited
-            .lines()
-            .position(|l| l.starts_with("wrench_weights"))
-            .unwrap()
-            + 1;
-        assert_eq!(
-            name_the_key(
-                &edited,
-                &format!("line {line}, column 18: invalid length 1")
-            ),
-            "key `allocator.wrench_weights` (with the overrides applied): invalid length 1"
+        #[derive(Debug, serde::Deserialize, serde::Serialize)]
+        struct Weights {
+            wrench_weights: [f64; 6],
+        }
+        #[derive(Debug, serde::Deserialize, serde::Serialize)]
+        struct File {
+            allocator: Weights,
+        }
+        let text = "[allocator]\nwrench_weights = [1, 1, 1, 1, 1, 1]\n";
+        let edited = apply(text, &["allocator.wrench_weights=[1]".parse().unwrap()]).unwrap();
+        let message = rauv_geometry::parse_toml::<File>(&edited).unwrap_err();
+        assert!(message.starts_with("line "), "{message}");
+        let named = name_the_key(&message);
+        assert!(
+            named.starts_with("key `allocator.wrench_weights` (with the overrides applied): "),
+            "{named}"
         );
-        assert_eq!(name_the_key(&edited, "no line here"), "no line here");
+        assert!(named.contains("invalid length 1"), "{named}");
+        assert_eq!(name_the_key("no line here"), "no line here");
+        assert_eq!(
+            name_the_key("line 3, column 1: missing field `x`"),
+            "missing field `x` (with the overrides applied)"
+        );
     }
 
     #[test]

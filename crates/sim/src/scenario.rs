@@ -527,7 +527,7 @@ impl Scenario {
         let mut scenario = Self::from_toml_str(&edited, path).map_err(|e| match e {
             SimError::Parse { path, message } if !overrides.is_empty() => SimError::Parse {
                 path,
-                message: crate::overrides::name_the_key(&edited, &message),
+                message: crate::overrides::name_the_key(&message),
             },
             other => other,
         })?;
