@@ -255,7 +255,7 @@ fn unknown_key_in_a_nested_table_names_it() {
 #[test]
 fn bad_values_name_the_key() {
     let dir = TempDir::new("sim-cli-bad-values");
-    let cases: [(&str, &str, &str); 11] = [
+    let cases: [(&str, &str, &str); 12] = [
         // Regression: a gain block the mission does not use was silently accepted.
         (
             "damping_feedforward_n_s2_m2 = [1.0, 1.0, 1.0]",
@@ -304,6 +304,12 @@ fn bad_values_name_the_key() {
             "[control.attitude]",
             "[control.attitude]\nquaternion = { kp_n_m = [8.0, 8.0, 8.0], kd_n_m_s = [4.0, 4.0, 4.0] }",
             "keep exactly one",
+        ),
+        // Refused at load, not when the case starts: pinv has no corrector to honour it.
+        (
+            "name = \"fixed-70-electrical\"\nmode = \"fixed\"",
+            "name = \"fixed-70-electrical\"\nmode = \"pinv\"",
+            "cases[6]`: setting `objective` = \"electrical\" has no effect in mode `pinv`",
         ),
     ];
     for (from, to, key) in cases {

@@ -319,21 +319,7 @@ impl Allocator {
     /// thruster of limits only.
     pub fn new(robot: Robot, run: RunContext, settings: Settings) -> Result<Self, ConfigError> {
         settings.validate(run.dt_s)?;
-        if !run.mode.uses_corrector() {
-            let ignored = [
-                (settings.objective != Objective::default())
-                    .then(|| ("objective", settings.objective.name())),
-                (settings.dead_zone_search != DeadZoneSearch::default())
-                    .then(|| ("dead_zone_search", settings.dead_zone_search.name())),
-            ];
-            if let Some((setting, value)) = ignored.into_iter().flatten().next() {
-                return Err(ConfigError::NotInMode {
-                    mode: run.mode,
-                    setting,
-                    value,
-                });
-            }
-        }
+        settings.check_mode(run.mode)?;
         let models = robot.thruster_models();
         // Only the electrical objective reads power; the others run on limits alone.
         let power = if settings.objective == Objective::Electrical {

@@ -521,6 +521,29 @@ impl Settings {
             .collect())
     }
 
+    /// Whether `mode` can honour the objective and the dead-zone search: `pinv` has no
+    /// corrector ([`Mode::uses_corrector`]), so it takes only their defaults.
+    /// # Errors
+    /// [`ConfigError::NotInMode`] naming the first setting it cannot honour.
+    pub fn check_mode(&self, mode: Mode) -> Result<(), ConfigError> {
+        if mode.uses_corrector() {
+            return Ok(());
+        }
+        let ignored = [
+            (self.objective != Objective::default()).then(|| ("objective", self.objective.name())),
+            (self.dead_zone_search != DeadZoneSearch::default())
+                .then(|| ("dead_zone_search", self.dead_zone_search.name())),
+        ];
+        match ignored.into_iter().flatten().next() {
+            Some((setting, value)) => Err(ConfigError::NotInMode {
+                mode,
+                setting,
+                value,
+            }),
+            None => Ok(()),
+        }
+    }
+
     /// Checks every value for a run at a sample time of `dt_s` seconds (which must be
     /// positive, and bounds the demand window in samples): positive and finite where a
     /// scale, at least one iteration.

@@ -96,10 +96,8 @@ pub fn run_case(
         time_s,
         message,
     };
-    let mut settings = scenario.allocator.clone();
+    let settings = case.settings(&scenario.allocator);
     let run = RunContext::new(allocator_mode(case.mode), dt);
-    settings.objective = case.objective.unwrap_or(settings.objective);
-    settings.dead_zone_search = case.dead_zone_search.unwrap_or(settings.dead_zone_search);
     let mut allocator =
         Allocator::new(robot.clone(), run, settings).map_err(|e| fail(0.0, e.to_string()))?;
     allocator

@@ -413,6 +413,17 @@ pub struct Case {
     pub dead_zone_search: Option<DeadZoneSearch>,
 }
 
+impl Case {
+    /// The allocator settings the case runs with: the scenario's, with the case's own
+    /// objective and dead-zone search where it sets them.
+    pub fn settings(&self, scenario: &AllocatorSettings) -> AllocatorSettings {
+        let mut settings = scenario.clone();
+        settings.objective = self.objective.unwrap_or(settings.objective);
+        settings.dead_zone_search = self.dead_zone_search.unwrap_or(settings.dead_zone_search);
+        settings
+    }
+}
+
 /// The mission the scenario defines (exactly one per file).
 #[derive(Clone, Debug)]
 pub enum Mission {
@@ -643,6 +654,10 @@ impl Scenario {
         for (k, spec) in file.cases.iter().enumerate() {
             let case = check_case(spec, &robot, &mission)
                 .map_err(|(key, reason)| invalid(&format!("cases[{k}].{key}"), reason))?;
+            // Before any case runs: a mode that cannot honour the case's objective or search.
+            case.settings(&allocator)
+                .check_mode(crate::run::allocator_mode(case.mode))
+                .map_err(|e| invalid(&format!("cases[{k}]"), e.to_string()))?;
             if cases.iter().any(|c: &Case| c.name == case.name) {
                 return Err(invalid(
                     &format!("cases[{k}].name"),
