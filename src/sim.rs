@@ -116,8 +116,13 @@ pub fn sim(args: SimArgs) -> Result<()> {
     crate::print_stdout(&report)?;
     if !failed.is_empty() {
         let names: Vec<String> = failed.iter().map(|f| f.error.clone()).collect();
+        let written = if finished.is_empty() {
+            "no case's outputs are written"
+        } else {
+            "the others' outputs are written"
+        };
         anyhow::bail!(
-            "{} of {} cases failed (the others' outputs are written): {}",
+            "{} of {} cases failed ({written}): {}",
             failed.len(),
             scenario.cases.len(),
             names.join("; ")

@@ -319,6 +319,41 @@ fn bad_values_name_the_key() {
     }
 }
 
+/// A case that fails while it runs (the plant diverges from an absurd initial speed) is
+/// reported with its time and reason, the summary records it, and when no case finished
+/// the message does not speak of other cases' outputs.
+#[test]
+fn a_case_failing_at_run_time_is_reported_and_recorded() {
+    let dir = TempDir::new("sim-cli-run-failure");
+    let out = dir.0.join("out");
+    let output = rauv(&[
+        "sim",
+        "ellipse",
+        "--case",
+        "dynamic",
+        "--duration-s",
+        "1",
+        "--set",
+        "initial.velocity_body_m_s=[1e300,0,0]",
+        "--out",
+        out.to_str().expect("utf-8"),
+    ]);
+    fails_clearly(
+        &output,
+        &[
+            "1 of 1 cases failed (no case's outputs are written)",
+            "case `dynamic` at t = 0.00 s",
+            "not finite",
+        ],
+    );
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).expect("summary"))
+            .expect("JSON");
+    assert_eq!(summary["cases"], serde_json::json!([]));
+    assert_eq!(summary["failed"].as_array().map(Vec::len), Some(1));
+    assert!(!out.join("dynamic.csv").exists());
+}
+
 #[test]
 fn missing_robot_file_names_both_files_and_the_key() {
     let dir = TempDir::new("sim-cli-missing-robot");
