@@ -1,15 +1,8 @@
 //! `rauv sim --set` and `rauv sweep`: overrides take effect, are recorded and are checked
 //! like the keys they replace.
 
-use serde_json::Value;
-
 mod common;
-use common::{fails, rauv, TempDir};
-
-fn summary(dir: &std::path::Path) -> Value {
-    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).expect("reads"))
-        .expect("JSON")
-}
+use common::{fails, rauv, summary, TempDir};
 
 #[test]
 fn overrides_take_effect_and_are_recorded() {

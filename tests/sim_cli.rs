@@ -7,7 +7,7 @@ use std::process::Output;
 use serde_json::Value;
 
 mod common;
-use common::{rauv, TempDir};
+use common::{rauv, summary, TempDir};
 
 fn stderr(output: &Output) -> String {
     String::from_utf8_lossy(&output.stderr).into_owned()
@@ -91,10 +91,7 @@ fn writes_the_table_summary_csv_and_figures() {
     assert!(thrust.contains("thruster 7") && thrust.contains("thrust (N)"));
     let wrench = std::fs::read_to_string(dir.0.join("wrench-dynamic.svg")).expect("svg");
     assert!(wrench.contains(">desired<") && wrench.contains(">achieved<"));
-    let summary: Value = serde_json::from_str(
-        &std::fs::read_to_string(dir.0.join("summary.json")).expect("summary"),
-    )
-    .expect("JSON");
+    let summary: Value = summary(&dir.0);
     let top: Vec<&String> = summary.as_object().expect("object").keys().collect();
     assert_eq!(top, ["cases", "failed", "run", "scenario"]);
     let mut run: Vec<&String> = summary["run"].as_object().expect("run").keys().collect();
@@ -346,9 +343,7 @@ fn a_case_failing_at_run_time_is_reported_and_recorded() {
             "not finite",
         ],
     );
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).expect("summary"))
-            .expect("JSON");
+    let summary = summary(&out);
     assert_eq!(summary["cases"], serde_json::json!([]));
     assert_eq!(summary["failed"].as_array().map(Vec::len), Some(1));
     assert!(!out.join("dynamic.csv").exists());
@@ -414,10 +409,7 @@ fn shipped_scenarios_run_without_the_source_tree() {
     };
     let output = run(&["sim", "pool", "--duration-s", "1"]);
     assert!(output.status.success(), "{}", stderr(&output));
-    let summary: Value = serde_json::from_str(
-        &std::fs::read_to_string(cwd.join("out/pool/summary.json")).expect("summary"),
-    )
-    .expect("JSON");
+    let summary: Value = summary(&cwd.join("out/pool"));
     let file = summary["run"]["scenario_file"].as_str().expect("path");
     assert!(file.starts_with(cache.to_str().unwrap()), "{file}");
     let matrix = run(&["matrix", "--alpha-deg", "60,80"]);
@@ -437,8 +429,7 @@ fn unfinished_legs_are_reported() {
         stdout.contains("legs completed: dynamic 0/4 (unfinished)"),
         "{stdout}"
     );
-    let summary: Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let summary: Value = summary(&out);
     assert_eq!(
         summary["cases"][0]["legs"],
         serde_json::json!({"completed": 0, "total": 4})

@@ -113,3 +113,9 @@ impl Drop for TempDir {
         let _ = std::fs::remove_dir_all(&self.0);
     }
 }
+
+/// The `summary.json` a run wrote into `dir`, parsed.
+pub fn summary(dir: &Path) -> Value {
+    let text = std::fs::read_to_string(dir.join("summary.json")).expect("reads summary.json");
+    serde_json::from_str(&text).expect("summary.json is JSON")
+}
