@@ -94,6 +94,7 @@ pub fn toml_error_line(text: &str, e: &toml::de::Error) -> String {
                    (docs/scenarios.md lists the kinds)"
             .into();
     }
+    message = plain_types(&message);
     match e.span() {
         Some(span) => {
             let before = text.get(..span.start).unwrap_or(text);
@@ -106,6 +107,23 @@ pub fn toml_error_line(text: &str, e: &toml::de::Error) -> String {
         }
         None => message,
     }
+}
+
+/// serde's Rust type names in an error (`expected f64`, `expected usize`, `expected struct
+/// SupervisorSettings`) in the words of a TOML file.
+fn plain_types(message: &str) -> String {
+    let mut plain = message
+        .replace("expected f64", "expected a number")
+        .replace("expected usize", "expected a whole number, at least 0")
+        .replace("expected u64", "expected a whole number, at least 0");
+    while let Some(start) = plain.find("expected struct ") {
+        let name_start = start + "expected struct ".len();
+        let name_end = plain[name_start..]
+            .find(|c: char| !c.is_alphanumeric() && c != '_')
+            .map_or(plain.len(), |k| name_start + k);
+        plain.replace_range(start..name_end, "expected a table");
+    }
+    plain
 }
 
 /// The dotted path (`cases[2].alpha_deg`) of the key or innermost value of `text` whose
@@ -221,6 +239,24 @@ mod key_tests {
         time_s: f64,
     }
 
+    /// serde's Rust type names read as TOML words.
+    #[test]
+    fn types_are_named_in_toml_words() {
+        assert_eq!(
+            plain_types("invalid type: string \"x\", expected f64"),
+            "invalid type: string \"x\", expected a number"
+        );
+        assert_eq!(
+            plain_types("invalid value: integer `-1`, expected usize"),
+            "invalid value: integer `-1`, expected a whole number, at least 0"
+        );
+        assert_eq!(
+            plain_types("invalid type: integer `1`, expected struct SupervisorSettings"),
+            "invalid type: integer `1`, expected a table"
+        );
+        assert_eq!(plain_types("missing field `x`"), "missing field `x`");
+    }
+
     /// A value of the wrong type is named by its whole path, however deep: top-level key,
     /// array of tables, array element, inline table.
     #[test]
@@ -229,7 +265,7 @@ mod key_tests {
         let cases = "[[cases]]\nalpha_deg = [45.0]\n";
         assert_eq!(
             named(&format!("duration_s = \"abc\"\n{cases}")),
-            "line 1, column 14, key `duration_s`: invalid type: string \"abc\", expected f64"
+            "line 1, column 14, key `duration_s`: invalid type: string \"abc\", expected a number"
         );
         let e = named(&format!(
             "duration_s = 1.0\n{cases}[[cases]]\nalpha_deg = [45.0, \"x\"]\n"
