@@ -163,7 +163,11 @@ fn settings_with(overrides: &[rauv_sim::Override]) -> Result<Settings> {
     let text = rauv_sim::overrides::apply("", overrides)
         .map_err(|(key, reason)| anyhow::anyhow!("--set {key}: {reason}"))?;
     rauv_geometry::parse_toml(&text).map_err(|message| {
-        anyhow::anyhow!("--set: {}", rauv_sim::overrides::name_the_key(&message))
+        let named = rauv_sim::overrides::name_the_key(&message);
+        anyhow::anyhow!(
+            "--set: {}",
+            rauv_sim::scenario::with_supervisor_hint(&named, "")
+        )
     })
 }
 

@@ -579,6 +579,10 @@ fn set_overrides_an_allocator_setting() {
         ("supervisor.nope=1", "supervisor.nope"),
         ("objective=electrical", "use --objective"),
         ("wrench_weights=[1,2]", "wrench_weights"),
+        (
+            "horizon_s=3",
+            "is a setting of the supervisor: `supervisor.horizon_s`",
+        ),
     ] {
         let message = fails(&[&base[..], &["--set", set]].concat());
         assert!(message.contains(needle), "{set}: {message}");

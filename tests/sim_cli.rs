@@ -252,7 +252,7 @@ fn unknown_key_in_a_nested_table_names_it() {
 #[test]
 fn bad_values_name_the_key() {
     let dir = TempDir::new("sim-cli-bad-values");
-    let cases: [(&str, &str, &str); 12] = [
+    let cases: [(&str, &str, &str); 13] = [
         // Regression: a gain block the mission does not use was silently accepted.
         (
             "damping_feedforward_n_s2_m2 = [1.0, 1.0, 1.0]",
@@ -301,6 +301,12 @@ fn bad_values_name_the_key() {
             "[control.attitude]",
             "[control.attitude]\nquaternion = { kp_n_m = [8.0, 8.0, 8.0], kd_n_m_s = [4.0, 4.0, 4.0] }",
             "keep exactly one",
+        ),
+        // A supervisor setting in the allocator's table is pointed to its own.
+        (
+            "[allocator]",
+            "[allocator]\nhorizon_s = 3.0",
+            "`horizon_s` is a setting of the supervisor: `allocator.supervisor.horizon_s`",
         ),
         // Refused at load, not when the case starts: pinv has no corrector to honour it.
         (

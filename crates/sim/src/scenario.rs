@@ -424,6 +424,27 @@ impl Case {
     }
 }
 
+/// `message` with a hint when it refuses a supervisor setting written directly in the
+/// allocator's table (`key `{allocator}NAME`: unknown field `NAME``, `allocator` the table's
+/// path as the message writes it): where the key belongs.
+pub fn with_supervisor_hint(message: &str, allocator: &str) -> String {
+    let supervisor_keys = toml::Value::try_from(rauv_allocator::SupervisorSettings::default())
+        .ok()
+        .and_then(|v| v.as_table().map(|t| t.keys().cloned().collect::<Vec<_>>()))
+        .unwrap_or_default();
+    let misplaced = supervisor_keys.iter().find(|name| {
+        message.contains(&format!("key `{allocator}{name}`"))
+            && message.contains(&format!("unknown field `{name}`"))
+    });
+    match misplaced {
+        Some(name) => format!(
+            "{message}; `{name}` is a setting of the supervisor: `{allocator}supervisor.{name}` \
+             ([allocator.supervisor] in a scenario)"
+        ),
+        None => message.to_string(),
+    }
+}
+
 /// The mission the scenario defines (exactly one per file).
 #[derive(Clone, Debug)]
 pub enum Mission {
@@ -556,7 +577,7 @@ impl Scenario {
         let file: ScenarioFile =
             rauv_geometry::parse_toml(text).map_err(|message| SimError::Parse {
                 path: path.to_path_buf(),
-                message,
+                message: with_supervisor_hint(&message, "allocator."),
             })?;
         let invalid = |key: &str, reason: String| SimError::Invalid {
             path: path.to_path_buf(),
