@@ -21,7 +21,9 @@
 //! worst 1.23, none unmet; tilt3: about 30 % within 1 %): the tests of the issue's bounds
 //! are ignored, and karst is held to what it reaches ([`KARST_REACHED`]); karst's run also
 //! prints the numbers with a direction floor a hundred times lower ([`KARST_LOW_FLOOR`]),
-//! which reach the share but not the worst ratio. The other tests
+//! which reach the share but not the worst ratio. Two ignored tests show the bounds are
+//! reached by a search: the best of the paper's `local` scheme held from a grid of starts
+//! ([`best_of_local_starts`]) meets them on both robots. The other tests
 //! check the reference itself, and that no settled point beats it (so a wrong reference
 //! would show). Run with `--nocapture` for the measured numbers, `-- --include-ignored`
 //! for the issue's bounds.
@@ -475,8 +477,8 @@ fn check_reference(y: &Yardstick, run: &Run) {
 }
 
 /// The property on a run, to `bounds`.
-fn check_global(y: &Yardstick, run: &Run, bounds: Bounds) {
-    let s = summarise(&run.outcomes);
+fn check_global(y: &Yardstick, outcomes: &[Outcome], bounds: Bounds) {
+    let s = summarise(outcomes);
     assert!(
         s.within as f64 >= bounds.settled_fraction * s.cases as f64,
         "{}: {} of {} within 1 %",
@@ -493,6 +495,82 @@ fn check_global(y: &Yardstick, run: &Run, bounds: Bounds) {
     assert_eq!(s.unmet, 0, "{}: demands left unmet", y.name);
 }
 
+/// The best settled point (met before not, then least energy) of the paper's `local` scheme
+/// held from each of `per_joint^joints` starts, the centres of as many equal cells of each
+/// joint's range: what a search over local runs reaches on these demands.
+fn best_of_local_starts(
+    y: &Yardstick,
+    w: &Vector6<f64>,
+    reference: &GlobalOptimum,
+    per_joint: usize,
+) -> Outcome {
+    let joints = y.robot.joint_count();
+    let local = RunContext {
+        mode: Mode::Local,
+        ..RunContext::default()
+    };
+    let settled = (0..per_joint.pow(joints as u32)).map(|cell| {
+        let fractions: Vec<f64> = (0..joints)
+            .map(|j| ((cell / per_joint.pow(j as u32)) % per_joint) as f64 + 0.5)
+            .map(|c| c / per_joint as f64)
+            .collect();
+        let start = angles_from_fractions(&y.robot, &fractions);
+        let out = hold(&y.robot, local, &y.settings, &start, w, HOLD_SAMPLES);
+        let residual = out.residual_norm();
+        Outcome {
+            start_deg: degrees(&start),
+            settled_deg: degrees(&out.alpha_rad),
+            energy: out.energy,
+            residual,
+            reference: reference.clone(),
+            met: residual <= unmet_above(&y.robot, &y.settings),
+        }
+    });
+    settled
+        .min_by(|a, b| b.met.cmp(&a.met).then(a.energy.total_cmp(&b.energy)))
+        .expect("at least one start")
+}
+
+/// The issue's bounds, reached by a search: the best of the paper's local scheme from a
+/// grid of starts meets them on both robots (seen: karst 599 of 600 demands within 1 %,
+/// worst 1.020, with 5 x 5 starts, 591 and 1.205 with 3 x 3; tilt3 150 of 150, worst 1.000,
+/// with 3 x 3 x 3, 143 and 1.439 with 2 x 2 x 2), while from each start the supervisor
+/// takes every run to the basin its map prices best (tilt3 3 x 3 x 3 in `dynamic`: 43 of
+/// 150). So the supervisor holds a basin well once there and what it lacks is the search.
+/// Ignored: 25 and 27 held runs per demand (a few seconds in release, minutes in debug).
+fn check_best_of_local_starts(y: &Yardstick, run: &Run, per_joint: usize) {
+    let best: Vec<Outcome> = run
+        .demands
+        .iter()
+        .zip(&run.references)
+        .map(|(d, reference)| best_of_local_starts(y, &d.w, reference, per_joint))
+        .collect();
+    let s = summarise(&best);
+    eprintln!(
+        "{}: best of {per_joint}^{} local starts: {} of {} within 1 %, worst met ratio {:.3}, \
+         {} unmet",
+        y.name,
+        y.robot.joint_count(),
+        s.within,
+        s.cases,
+        s.worst,
+        s.unmet
+    );
+    check_global(y, &best, TARGET);
+}
+
+#[test]
+#[ignore = "evidence for docs/results.md: 25 held runs per demand"]
+fn karst_best_of_local_starts_settles_at_the_global_optimum() {
+    check_best_of_local_starts(&karst_yardstick(), karst_run(), 5);
+}
+
+#[test]
+#[ignore = "evidence for docs/results.md: 27 held runs per demand"]
+fn tilt3_best_of_local_starts_settles_at_the_global_optimum() {
+    check_best_of_local_starts(&tilt3_yardstick(), tilt3_run(), 3);
+}
+
 #[test]
 fn karst_reference_bounds_every_settled_point() {
     check_reference(&karst_yardstick(), karst_run());
@@ -501,12 +579,12 @@ fn karst_reference_bounds_every_settled_point() {
 #[test]
 #[ignore = "issue 7's target, not reached: see KARST_REACHED and docs/results.md"]
 fn karst_held_demands_settle_at_the_global_optimum() {
-    check_global(&karst_yardstick(), karst_run(), TARGET);
+    check_global(&karst_yardstick(), &karst_run().outcomes, TARGET);
 }
 
 #[test]
 fn karst_held_demands_settle_near_the_global_optimum() {
-    check_global(&karst_yardstick(), karst_run(), KARST_REACHED);
+    check_global(&karst_yardstick(), &karst_run().outcomes, KARST_REACHED);
 }
 
 #[test]
@@ -517,7 +595,7 @@ fn tilt3_reference_bounds_every_settled_point() {
 #[test]
 #[ignore = "issue 7's target, not reached on tilt3 (28 % within 1 %, a quarter unmet)"]
 fn tilt3_held_demands_settle_at_the_global_optimum() {
-    check_global(&tilt3_yardstick(), tilt3_run(), TARGET);
+    check_global(&tilt3_yardstick(), &tilt3_run().outcomes, TARGET);
 }
 
 #[test]
@@ -536,7 +614,11 @@ fn supply_vessel_reference_bounds_every_settled_point() {
 #[test]
 #[ignore = "issue 9's target, not reached on the supply vessel (90 % within 1 %)"]
 fn supply_vessel_held_demands_settle_at_the_global_optimum() {
-    check_global(&supply_vessel_yardstick(), supply_vessel_run(), TARGET);
+    check_global(
+        &supply_vessel_yardstick(),
+        &supply_vessel_run().outcomes,
+        TARGET,
+    );
 }
 
 /// What the supervisor reaches on the supply vessel with the default settings (seen:
@@ -550,7 +632,7 @@ const SUPPLY_VESSEL_REACHED: Bounds = Bounds {
 fn supply_vessel_held_demands_settle_near_the_global_optimum() {
     check_global(
         &supply_vessel_yardstick(),
-        supply_vessel_run(),
+        &supply_vessel_run().outcomes,
         SUPPLY_VESSEL_REACHED,
     );
 }
