@@ -104,14 +104,15 @@ pub fn sim(args: SimArgs) -> Result<()> {
         let written = write_outputs(claim.staging(), &scenario, &finished, &failed)
             .and_then(|_| claim.commit());
         stage.set(Stage::DONE);
-        written.map(|dir| (finished, failed, dir))
+        written.map(|_| (finished, failed))
     });
-    let (finished, failed, dir) =
+    let (finished, failed) =
         outcome.with_context(|| format!("writing the outputs to {}", out.display()))?;
+    // The folder as the user named it (the claim holds it made absolute).
     let report = format!(
         "{}outputs in {}\n",
         comparison_table(&finished),
-        dir.display()
+        out.display()
     );
     crate::print_stdout(&report)?;
     if !failed.is_empty() {

@@ -70,11 +70,12 @@ pub fn sweep(args: SweepArgs) -> Result<()> {
     let csv_path = claim.staging().join("sweep.csv");
     std::fs::write(&csv_path, sweep_csv(&args.set, &rows))
         .with_context(|| format!("writing {}", csv_path.display()))?;
-    let dir = claim.commit()?;
+    claim.commit()?;
+    // The folder as the user named it (the claim holds it made absolute).
     crate::print_stdout(&format!(
         "{}sweep.csv in {}\n",
         table(&args.set, &rows, args.one_at_a_time),
-        dir.display()
+        out.display()
     ))?;
     let failed = rows.iter().filter(|r| r.outcome.is_err()).count();
     if failed > 0 {

@@ -415,6 +415,9 @@ fn shipped_scenarios_run_without_the_source_tree() {
     };
     let output = run(&["sim", "pool", "--duration-s", "1"]);
     assert!(output.status.success(), "{}", stderr(&output));
+    // The folder is named as the README shows it, relative to where rauv ran.
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(stdout.ends_with("outputs in out/pool\n"), "{stdout}");
     let summary: Value = summary(&cwd.join("out/pool"));
     let file = summary["run"]["scenario_file"].as_str().expect("path");
     assert!(file.starts_with(cache.to_str().unwrap()), "{file}");
