@@ -33,8 +33,8 @@ pub fn read_text_file_up_to(path: &Path, max_bytes: u64) -> Result<String, Strin
     String::from_utf8(bytes).map_err(|_| "not UTF-8 text".to_string())
 }
 
-/// Parses `text` as a `T`, with every error on one line (`line L, column C: message` or
-/// `key `K`: message`). Beyond what serde checks, a fixed-size array written with extra
+/// Parses `text` as a `T`, with every error on one line (`line L, column C, key `K`:
+/// message`, the key left out where the error points at none, or `key `K`: message`). Beyond what serde checks, a fixed-size array written with extra
 /// values is an error: serde reads the first N values of a longer TOML array and drops the
 /// rest without a word, which would let a typo such as a fourth gain pass unnoticed.
 pub fn parse_toml<T: DeserializeOwned + Serialize>(text: &str) -> Result<T, String> {
@@ -83,8 +83,9 @@ fn check_lengths(key: &str, written: &toml::Value, read: &toml::Value) -> Result
     }
 }
 
-/// A TOML parse error of `text` on one line, `line L, column C: message`: toml's own
-/// `Display` is a multi-line snippet, which breaks one-line error reports.
+/// A TOML parse error of `text` on one line, `line L, column C, key `K`: message` (the key
+/// by its path, left out where the error points at none): toml's own `Display` is a
+/// multi-line snippet, which breaks one-line error reports.
 pub fn toml_error_line(text: &str, e: &toml::de::Error) -> String {
     let mut message = e.message().trim().replace('\n', "; ");
     // serde's words for a table that must name exactly one kind (`[mission.legs]`,
@@ -109,51 +110,47 @@ pub fn toml_error_line(text: &str, e: &toml::de::Error) -> String {
     }
 }
 
-/// serde's Rust type names in an error (`expected f64`, `expected usize`, `expected struct
-/// SupervisorSettings`) in the words of a TOML file.
+/// serde's Rust type names in the last `expected ...` of an error (`f64`, `usize`, `struct
+/// SupervisorSettings with 11 elements`) in the words of a TOML file; the rest of the
+/// message (which may quote the user's own text) is left as it is.
 fn plain_types(message: &str) -> String {
-    let mut plain = message
-        .replace("expected f64", "expected a number")
-        .replace("expected usize", "expected a whole number, at least 0")
-        .replace("expected u64", "expected a whole number, at least 0");
-    while let Some(start) = plain.find("expected struct ") {
-        let name_start = start + "expected struct ".len();
-        let name_end = plain[name_start..]
-            .find(|c: char| !c.is_alphanumeric() && c != '_')
-            .map_or(plain.len(), |k| name_start + k);
-        plain.replace_range(start..name_end, "expected a table");
-    }
-    plain
+    let Some(at) = message.rfind("expected ") else {
+        return message.to_string();
+    };
+    let (head, tail) = message.split_at(at + "expected ".len());
+    let plain = match tail {
+        "f64" => "a number",
+        "usize" | "u64" | "u32" => "a whole number, at least 0",
+        _ if tail.starts_with("struct ") => "a table",
+        _ => tail,
+    };
+    format!("{head}{plain}")
 }
 
-/// The dotted path (`cases[2].alpha_deg`) of the key or innermost value of `text` whose
-/// span holds byte `at`; `None` when `text` does not parse or `at` is in neither (a table
-/// header, a comment).
+/// The dotted path (`cases[2].alpha_deg`) of the key, the innermost value or else the table
+/// of `text` whose span holds byte `at`; `None` when `text` does not parse or `at` is in
+/// none of them (a comment between tables).
 fn key_at(text: &str, at: usize) -> Option<String> {
     let document = toml_edit::ImDocument::parse(text).ok()?;
     let mut path = Vec::new();
     in_table(document.as_table(), at, &mut path).then(|| path.concat())
 }
 
-/// Whether a key or value of `table` holds `at`, its path pushed onto `path` if so.
+/// Whether a key, value or table inside `table` holds `at`, its path pushed onto `path`
+/// if so.
 fn in_table(table: &toml_edit::Table, at: usize, path: &mut Vec<String>) -> bool {
     table.iter().any(|(key, item)| {
-        let on_key = table
-            .get_key_value(key)
-            .is_some_and(|(k, _)| holds(k.span(), at));
-        let part = key_path_part(path, key);
-        descend(path, part, |path| {
-            on_key
-                || match item {
-                    toml_edit::Item::Value(value) => in_value(value, at, path),
-                    toml_edit::Item::Table(inner) => in_table(inner, at, path),
-                    toml_edit::Item::ArrayOfTables(tables) => {
-                        tables.iter().enumerate().any(|(k, t)| {
-                            descend(path, format!("[{k}]"), |path| in_table(t, at, path))
-                        })
-                    }
-                    toml_edit::Item::None => false,
-                }
+        let key_span = table.get_key_value(key).and_then(|(k, _)| k.span());
+        in_entry(path, key, key_span, at, |path| match item {
+            toml_edit::Item::Value(value) => in_value(value, at, path),
+            // A table's own span (its header) is where serde points for what it lacks.
+            toml_edit::Item::Table(inner) => in_table(inner, at, path) || holds(inner.span(), at),
+            toml_edit::Item::ArrayOfTables(tables) => tables.iter().enumerate().any(|(k, t)| {
+                descend(path, format!("[{k}]"), |path| {
+                    in_table(t, at, path) || holds(t.span(), at)
+                })
+            }),
+            toml_edit::Item::None => false,
         })
     })
 }
@@ -161,28 +158,38 @@ fn in_table(table: &toml_edit::Table, at: usize, path: &mut Vec<String>) -> bool
 /// Whether `value` holds `at`, the path of the innermost value inside it that does pushed
 /// onto `path`.
 fn in_value(value: &toml_edit::Value, at: usize, path: &mut Vec<String>) -> bool {
-    if !holds(value.span(), at) {
+    let span = value.span();
+    if span.as_ref().is_some_and(|span| !span.contains(&at)) {
         return false;
     }
-    match value {
-        toml_edit::Value::Array(array) => {
-            array
-                .iter()
-                .enumerate()
-                .any(|(k, v)| descend(path, format!("[{k}]"), |path| in_value(v, at, path)));
-        }
-        toml_edit::Value::InlineTable(table) => {
-            table.iter().any(|(key, v)| {
-                let on_key = table
-                    .get_key_value(key)
-                    .is_some_and(|(k, _)| holds(k.span(), at));
-                let part = key_path_part(path, key);
-                descend(path, part, |path| on_key || in_value(v, at, path))
-            });
-        }
-        _ => {}
-    }
-    true
+    let inside = match value {
+        toml_edit::Value::Array(array) => array
+            .iter()
+            .enumerate()
+            .any(|(k, v)| descend(path, format!("[{k}]"), |path| in_value(v, at, path))),
+        toml_edit::Value::InlineTable(table) => table.iter().any(|(key, v)| {
+            let key_span = table.get_key_value(key).and_then(|(k, _)| k.span());
+            in_entry(path, key, key_span, at, |path| in_value(v, at, path))
+        }),
+        _ => false,
+    };
+    // A value without a span (the implicit table of a dotted key, `{ a.x = 1 }`) holds `at`
+    // only through what is inside it.
+    inside || span.is_some()
+}
+
+/// Whether the entry `key` (its key's span `key_span`) or what `inside` searches holds `at`,
+/// with the key pushed onto `path` if so.
+fn in_entry(
+    path: &mut Vec<String>,
+    key: &str,
+    key_span: Option<std::ops::Range<usize>>,
+    at: usize,
+    inside: impl FnOnce(&mut Vec<String>) -> bool,
+) -> bool {
+    let on_key = holds(key_span, at);
+    let part = key_path_part(path, key);
+    descend(path, part, |path| on_key || inside(path))
 }
 
 /// Whether a span (of a key or a value) holds byte `at`.
@@ -255,6 +262,15 @@ mod key_tests {
             "invalid type: integer `1`, expected a table"
         );
         assert_eq!(plain_types("missing field `x`"), "missing field `x`");
+        assert_eq!(
+            plain_types("invalid length 1, expected struct Ellipse with 5 elements"),
+            "invalid length 1, expected a table"
+        );
+        // The user's own text is left alone; only the last `expected` is serde's.
+        assert_eq!(
+            plain_types("unknown variant `expected f64`, expected one of `fixed`, `dynamic`"),
+            "unknown variant `expected f64`, expected one of `fixed`, `dynamic`"
+        );
     }
 
     /// A value of the wrong type is named by its whole path, however deep: top-level key,
@@ -284,9 +300,21 @@ mod key_tests {
             e.starts_with("line 3, column 1, key `cases[0].alpha`: unknown field"),
             "{e}"
         );
-        // A key it lacks has no place in the file: line and column only.
+        // A key it lacks is named by the table that lacks it.
+        let e = named(&format!(
+            "duration_s = 1.0\n{cases}[[cases]]\nschedule = []\n"
+        ));
+        assert!(
+            e.starts_with("line 4, column 1, key `cases[1]`: missing field"),
+            "{e}"
+        );
         let e = named("[[cases]]\nalpha_deg = [1.0]\n");
-        assert!(e.starts_with("line ") && !e.contains("key `"), "{e}");
+        assert!(e.contains("missing field `duration_s`"), "{e}");
+        // The implicit table of a dotted key in an inline table has no span of its own.
+        let e = named(&format!(
+            "duration_s = 1.0\n{cases}schedule = [{{ time_s.x = 1.0 }}]\n"
+        ));
+        assert!(e.contains("key `cases[0].schedule[0].time_s"), "{e}");
     }
 }
 
