@@ -118,7 +118,7 @@ pub fn sim(args: SimArgs) -> Result<()> {
     if !failed.is_empty() {
         let names: Vec<String> = failed.iter().map(|f| f.error.clone()).collect();
         let written = if finished.is_empty() {
-            "no case's outputs are written"
+            "no case finished; summary.json records the failures"
         } else {
             "the others' outputs are written"
         };

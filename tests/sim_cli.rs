@@ -312,7 +312,7 @@ fn bad_values_name_the_key() {
         (
             "name = \"fixed-70-electrical\"\nmode = \"fixed\"",
             "name = \"fixed-70-electrical\"\nmode = \"pinv\"",
-            "cases[6]`: setting `objective` = \"electrical\" has no effect in mode `pinv`",
+            "`cases[6].objective`: case `fixed-70-electrical`: setting `objective` = \"electrical\" has no effect in mode `pinv`",
         ),
     ];
     for (from, to, key) in cases {
@@ -344,7 +344,7 @@ fn a_case_failing_at_run_time_is_reported_and_recorded() {
     fails_clearly(
         &output,
         &[
-            "1 of 1 cases failed (no case's outputs are written)",
+            "1 of 1 cases failed (no case finished; summary.json records the failures)",
             "case `dynamic` at t = 0.00 s",
             "not finite",
         ],
@@ -353,6 +353,32 @@ fn a_case_failing_at_run_time_is_reported_and_recorded() {
     assert_eq!(summary["cases"], serde_json::json!([]));
     assert_eq!(summary["failed"].as_array().map(Vec::len), Some(1));
     assert!(!out.join("dynamic.csv").exists());
+}
+
+/// A pinv case refused for a search it inherits from `[allocator]` is sent to that key.
+#[test]
+fn an_inherited_setting_pinv_cannot_honour_names_the_allocators_key() {
+    let dir = TempDir::new("sim-cli-pinv-inherited");
+    let path = edited_scenario(&dir.0, |t| {
+        t.replacen(
+            "[allocator]",
+            "[allocator]\ndead_zone_search = \"exact\"",
+            1,
+        )
+        .replacen(
+            "name = \"fixed-70\"\nmode = \"fixed\"",
+            "name = \"fixed-70\"\nmode = \"pinv\"",
+            1,
+        )
+    });
+    let output = rauv(&["sim", path.to_str().expect("utf-8")]);
+    fails_clearly(
+        &output,
+        &[
+            "edited.toml",
+            "`allocator.dead_zone_search`: case `fixed-70`: setting `dead_zone_search`",
+        ],
+    );
 }
 
 #[test]

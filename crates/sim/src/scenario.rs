@@ -675,10 +675,29 @@ impl Scenario {
         for (k, spec) in file.cases.iter().enumerate() {
             let case = check_case(spec, &robot, &mission)
                 .map_err(|(key, reason)| invalid(&format!("cases[{k}].{key}"), reason))?;
-            // Before any case runs: a mode that cannot honour the case's objective or search.
+            // Before any case runs: a mode that cannot honour the case's objective or search,
+            // named where it was written (the case's own key, else the allocator's).
             case.settings(&allocator)
                 .check_mode(crate::run::allocator_mode(case.mode))
-                .map_err(|e| invalid(&format!("cases[{k}]"), e.to_string()))?;
+                .map_err(|e| {
+                    let key = match &e {
+                        rauv_allocator::ConfigError::NotInMode { setting, .. } => {
+                            let own = if *setting == "objective" {
+                                case.objective.is_some()
+                            } else {
+                                case.dead_zone_search.is_some()
+                            };
+                            let table = if own {
+                                format!("cases[{k}]")
+                            } else {
+                                "allocator".into()
+                            };
+                            format!("{table}.{setting}")
+                        }
+                        _ => format!("cases[{k}]"),
+                    };
+                    invalid(&key, format!("case `{}`: {e}", case.name))
+                })?;
             if cases.iter().any(|c: &Case| c.name == case.name) {
                 return Err(invalid(
                     &format!("cases[{k}].name"),
