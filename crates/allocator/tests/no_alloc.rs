@@ -21,13 +21,16 @@ fn wrenches() -> Vec<Vector6<f64>> {
     ]
 }
 
-/// The modes that take `objective` and `search`: all of them at the defaults, the ones with
-/// a corrector otherwise (`pinv` refuses the others).
+/// The modes that take `objective` and `search` ([`Settings::check_mode`]).
 fn modes_taking(objective: Objective, search: DeadZoneSearch) -> impl Iterator<Item = Mode> {
-    let defaults = objective == Objective::default() && search == DeadZoneSearch::default();
+    let settings = Settings {
+        objective,
+        dead_zone_search: search,
+        ..Settings::default()
+    };
     Mode::ALL
         .into_iter()
-        .filter(move |mode| defaults || mode.uses_corrector())
+        .filter(move |&mode| settings.check_mode(mode).is_ok())
 }
 
 /// An allocator for `robot` in `mode` after one warm-up step on the first wrench times
