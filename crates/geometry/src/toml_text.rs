@@ -66,6 +66,12 @@ fn check_lengths(key: &str, written: &toml::Value, read: &toml::Value) -> Result
             }
             Ok(())
         }
+        // serde reads a struct from an array by position (`supervisor = [1, 2]` would set
+        // its first two fields): a table must be written as one.
+        (toml::Value::Array(w), toml::Value::Table(_)) => Err(format!(
+            "key `{key}`: {} values where a table of named keys is expected",
+            w.len()
+        )),
         (toml::Value::Array(w), toml::Value::Array(r)) => {
             if w.len() != r.len() {
                 return Err(format!(
@@ -398,6 +404,18 @@ mod tests {
             long("v = [1, 2, 3]\npoints = []\n[inner]\nw = [1, 2, 3]\n"),
             "key `inner.w`: 3 values where 2 are expected"
         );
+    }
+
+    /// Regression: `inner = [[1, 2]]` set `inner.w` by position without a word.
+    #[test]
+    fn a_table_written_as_an_array_is_refused() {
+        let e = parse_toml::<Sample>("v = [1, 2, 3]\npoints = []\ninner = [[1, 2]]\n").unwrap_err();
+        assert_eq!(
+            e,
+            "key `inner`: 1 values where a table of named keys is expected"
+        );
+        let s: Sample = parse_toml("v = [1, 2, 3]\npoints = []\n[inner]\nw = [1, 2]\n").unwrap();
+        assert_eq!(s.inner, Some(Inner { w: [1.0, 2.0] }));
     }
 
     #[test]
