@@ -34,9 +34,11 @@ pub fn read_text_file_up_to(path: &Path, max_bytes: u64) -> Result<String, Strin
 }
 
 /// Parses `text` as a `T`, with every error on one line (`line L, column C, key `K`:
-/// message`, the key left out where the error points at none, or `key `K`: message`). Beyond what serde checks, a fixed-size array written with extra
-/// values is an error: serde reads the first N values of a longer TOML array and drops the
-/// rest without a word, which would let a typo such as a fourth gain pass unnoticed.
+/// message`, the key left out where the error points at none, or `key `K`: message`).
+/// Beyond what serde checks, a fixed-size array written with extra values is an error:
+/// serde reads the first N values of a longer TOML array and drops the rest without a
+/// word, which would let a typo such as a fourth gain pass unnoticed; and so is a table
+/// written as an array, which serde reads by position.
 pub fn parse_toml<T: DeserializeOwned + Serialize>(text: &str) -> Result<T, String> {
     let parsed: T = toml::from_str(text).map_err(|e| toml_error_line(text, &e))?;
     let written: toml::Value = text
@@ -149,16 +151,21 @@ fn in_table(table: &toml_edit::Table, at: usize, path: &mut Vec<String>) -> bool
         let key_span = table.get_key_value(key).and_then(|(k, _)| k.span());
         in_entry(path, key, key_span, at, |path| match item {
             toml_edit::Item::Value(value) => in_value(value, at, path),
-            // A table's own span (its header) is where serde points for what it lacks.
-            toml_edit::Item::Table(inner) => in_table(inner, at, path) || holds(inner.span(), at),
+            toml_edit::Item::Table(inner) => in_table_or_header(inner, at, path),
             toml_edit::Item::ArrayOfTables(tables) => tables.iter().enumerate().any(|(k, t)| {
                 descend(path, format!("[{k}]"), |path| {
-                    in_table(t, at, path) || holds(t.span(), at)
+                    in_table_or_header(t, at, path)
                 })
             }),
             toml_edit::Item::None => false,
         })
     })
+}
+
+/// [`in_table`], or else the table's own span (its header), which is where serde points
+/// for a key the table lacks.
+fn in_table_or_header(table: &toml_edit::Table, at: usize, path: &mut Vec<String>) -> bool {
+    in_table(table, at, path) || holds(table.span(), at)
 }
 
 /// Whether `value` holds `at`, the path of the innermost value inside it that does pushed
