@@ -1,6 +1,7 @@
 //! Step times on one demand held for good in `dynamic` mode with the exact dead zone, for
 //! each objective: with `electrical` the samples of the supervisor's passes (which price
-//! map points by the exact electrical allocation) apart from the others. `rauv bench`'s
+//! map points by the exact electrical allocation) apart from the others, and with `effort`
+//! the samples of the basin search (local steps from spread starts). `rauv bench`'s
 //! 20-sample sequences never reach a long regime; docs/performance.md quotes this.
 //!
 //! Run with `cargo run --release -p rauv-allocator --example held_step_times [STEPS]
@@ -63,24 +64,29 @@ fn main() {
             ..RunContext::default()
         };
         let mut allocator = Allocator::new(robot.clone(), run, settings).expect("valid");
-        let (mut pass, mut other) = (Vec::new(), Vec::new());
+        let (mut pass, mut search, mut other) = (Vec::new(), Vec::new(), Vec::new());
         for k in 0..steps {
             let start = Instant::now();
-            let priced = allocator
-                .step(&demand)
-                .expect("finite")
-                .status
-                .configurations_priced;
+            let status = allocator.step(&demand).expect("finite").status;
             let ns = start.elapsed().as_nanos() as f64;
-            if k >= SETTLING {
-                if priced > 0 { &mut pass } else { &mut other }.push(ns);
+            // The basin search runs early in the regime: its samples are kept from the start.
+            if status.search_steps > 0 {
+                search.push(ns);
+            } else if k >= SETTLING {
+                if status.configurations_priced > 0 {
+                    &mut pass
+                } else {
+                    &mut other
+                }
+                .push(ns);
             }
         }
         if objective == Objective::Electrical {
             report("electrical, pass", &mut pass);
             report("electrical, other", &mut other);
         } else {
-            report("effort", &mut other);
+            report("effort, basin search", &mut search);
+            report("effort, other", &mut other);
         }
     }
 }

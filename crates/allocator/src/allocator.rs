@@ -4,13 +4,14 @@
 use nalgebra::{Cholesky, Vector6, U6};
 use rauv_geometry::{ColumnDerivatives, DeadZone, Robot, ThrusterModel};
 
+use crate::basin_search::BasinSearch;
 use crate::corrector::Corrector;
 use crate::error::{AllocError, ConfigError};
 use crate::faults::{Faults, Health};
 use crate::lsq::LsqOutcome;
 use crate::predictor::{Linearisation, Predictor, ThrustScaling};
 use crate::settings::{DeadZoneSearch, Mode, Objective, RunContext, Settings};
-use crate::supervisor::{fill_matrix, regularised_gram, travel_step, Plan, Supervisor};
+use crate::supervisor::{fill_matrix, regularised_gram, travel_step, Plan, SearchGate, Supervisor};
 use crate::thrust_cost::{BranchAndBound, PowerModel, SearchOutcome};
 
 /// Rows of a wrench.
@@ -57,6 +58,9 @@ pub struct Status {
     /// electrical pass priced this sample, each by one exact electrical allocation (at
     /// most [`crate::SupervisorSettings::electrical_points_per_step`]).
     pub configurations_priced: usize,
+    /// `dynamic` mode: local steps the supervisor's basin search took this sample (at
+    /// most [`crate::SupervisorSettings::search_steps_per_sample`]).
+    pub search_steps: usize,
     /// Thrusters out of the allocation ([`Health::Failed`], or degraded to no thrust);
     /// which ones: [`Allocator::thruster_health`].
     pub thrusters_out: usize,
@@ -162,6 +166,11 @@ pub struct Allocator {
     scaling: ThrustScaling,
     /// `dynamic` mode's configuration supervisor (`None` in the other modes).
     supervisor: Option<Supervisor>,
+    /// `dynamic` mode's basin search, with the `effort` objective (see `basin_search`).
+    basins: Option<BasinSearch>,
+    /// The thrusts commanded go through the dead zone (and the `electrical` objective's
+    /// solves); off in the basin search's shadow, which values the corrector's thrusts.
+    thrust_level_cost: bool,
     /// Columns of A and their derivatives at `alpha` (for the next predictor step) and at
     /// `alpha_new` (for this step's corrector); swapped when the step is committed.
     columns: Vec<ColumnDerivatives>,
@@ -345,7 +354,15 @@ impl Allocator {
         let slope = |i: usize| 2.0 * thrust_weights[i].powi(2) * min_n[i].abs().max(max_n[i]);
         let derived = (0..n).map(slope).fold(0.0, f64::max);
         let multiplier_limit = settings.multiplier_limit.unwrap_or(derived);
+        // The `electrical` objective searches by its own passes (see `supervisor`).
+        let basins = if run.mode == Mode::Dynamic && settings.objective == Objective::Effort {
+            BasinSearch::new(&robot, &settings, run.dt_s)?
+        } else {
+            None
+        };
         Ok(Self {
+            basins,
+            thrust_level_cost: true,
             multiplier_limit,
             demand_met: false,
             supervisor: (run.mode == Mode::Dynamic)
@@ -428,6 +445,9 @@ impl Allocator {
         self.forget_active_sets();
         if let Some(supervisor) = &mut self.supervisor {
             supervisor.reset(&self.alpha);
+        }
+        if let Some(basins) = &mut self.basins {
+            basins.abort();
         }
         Ok(())
     }
@@ -548,7 +568,58 @@ impl Allocator {
                 return Err(AllocError::ReducedMap);
             }
         }
+        if let Some(basins) = &mut self.basins {
+            basins.refit(&self.faults);
+        }
         Ok(())
+    }
+
+    /// The thrusts commanded are the corrector's, without the dead zone: for the basin
+    /// search's shadow, whose runs are valued before it.
+    pub(crate) fn skip_thrust_level_cost(&mut self) {
+        self.thrust_level_cost = false;
+    }
+
+    /// Takes the faults of another allocator of the same robot (the basin search's shadow).
+    pub(crate) fn take_faults(&mut self, faults: &Faults) {
+        self.faults.copy_from(faults);
+        self.faults.pin_stuck(&mut self.alpha);
+        // A shadow has no supervisor: this cannot fail.
+        let _ = self.refit();
+    }
+
+    /// The allocation of `wrench` at the fixed angles `alpha_rad` from a cold start, valued
+    /// as [`Allocator::objective_value`]: the basin search's price of staying.
+    pub(crate) fn value_at(
+        &mut self,
+        alpha_rad: &[f64],
+        wrench: &Vector6<f64>,
+    ) -> Result<f64, AllocError> {
+        let mode = self.run.mode;
+        self.run.mode = Mode::Fixed;
+        let value = self
+            .reset(alpha_rad)
+            .and_then(|()| self.step(wrench).map(|_| ()));
+        self.run.mode = mode;
+        value.map(|()| self.objective_value())
+    }
+
+    /// Eq. (15)'s objective `||W_F F||^2 + ||W_B (w - A F)||^2` at the last corrector
+    /// solution before the dead zone (the thrusts the next step linearises at): the cost
+    /// the predictor descends, so that a basin search's end is where the predictor settles
+    /// too.
+    pub(crate) fn objective_value(&self) -> f64 {
+        let thrust: f64 = (self.forces.iter().zip(&self.thrust_weights))
+            .map(|(f, w)| (w * f).powi(2))
+            .sum();
+        let wrench: f64 = (self
+            .out
+            .unattainable
+            .iter()
+            .zip(&self.settings.wrench_weights))
+        .map(|(r, w)| (w * r).powi(2))
+        .sum();
+        thrust + wrench
     }
 
     /// [`Allocator::step`] for a robot that measures its joint angles: the sample starts
@@ -692,6 +763,10 @@ impl Allocator {
             )
         });
         status.configurations_priced = self.price_electrical_probes();
+        let plan = match self.search_basins(&mut status) {
+            true => Some((Plan::Travel, true)),
+            false => plan,
+        };
         // The supervisor holds the joints for the `electrical` objective's measurements.
         let holding = matches!(plan, Some((Plan::Hold, _)));
         let mut held = holding;
@@ -757,6 +832,29 @@ impl Allocator {
             self.project_multipliers();
         }
         self.finish(wrench, status)
+    }
+
+    /// `dynamic` mode: this sample's share of the basin search (see `basin_search`), as the
+    /// supervisor allows it. Returns whether the supervisor moved its target to what the
+    /// search found.
+    fn search_basins(&mut self, status: &mut Status) -> bool {
+        let (Some(basins), Some(supervisor)) = (&mut self.basins, &mut self.supervisor) else {
+            return false;
+        };
+        match supervisor.search_gate() {
+            SearchGate::Stop => {
+                basins.abort();
+                return false;
+            }
+            SearchGate::Wait => return false,
+            SearchGate::Go(demand) => basins.begin(demand),
+        }
+        let (here, steps) = basins.advance(&self.alpha);
+        status.search_steps = steps;
+        here.is_some_and(|here| {
+            let ends = basins.ends();
+            supervisor.decide_search(&self.robot, ends, here, &self.alpha, &self.columns)
+        })
     }
 
     /// The angles move toward a target by at most the rate limit.
@@ -939,7 +1037,11 @@ impl Allocator {
         }
         self.unpin_thrusts();
         self.continuous.copy_from_slice(&self.corrected);
-        self.thrust_level(&w, status);
+        if self.thrust_level_cost {
+            self.thrust_level(&w, status);
+        } else {
+            self.out.forces_n.copy_from_slice(&self.continuous);
+        }
     }
 
     /// The `pinned` corrector at the thrust weights, on the whole thrust box.

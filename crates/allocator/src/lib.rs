@@ -80,6 +80,7 @@ mod reference;
 
 // The allocator (predictor + corrector + modes) and its settings and errors.
 mod allocator;
+mod basin_search;
 mod error;
 mod faults;
 mod settings;

@@ -386,12 +386,31 @@ pub struct SupervisorSettings {
     /// been steady (a demand held for a minute is expected to hold for another). Default
     /// 0.1.
     pub steady_tolerance: f64,
+    /// Most starts of the basin search: the centres of an equal grid of cells over the
+    /// joint box, `k` per joint with `k^joints` at most this (karst 5 x 5, a three-joint
+    /// robot 3 x 3 x 3). 0 turns the search off. Default 27.
+    pub search_starts: usize,
+    /// Local steps the basin search takes per sample (each about one `local` step's
+    /// work). Default 4.
+    pub search_steps_per_sample: usize,
+    /// A start of the basin search has settled when a step moves no joint by this much
+    /// (deg). Default 0.05.
+    pub search_settled_deg: f64,
+    /// How long (s) a demand held through the basin search is expected to go on when a
+    /// move to one of its ends is weighed against staying (or the regime's age, when
+    /// longer). The default, 1e5 (about a day), takes it to be held for good: a held
+    /// demand settles at the best end the search found unless the travel there costs
+    /// more than the saving over a day. Default 1e5.
+    pub search_horizon_s: f64,
 }
 
 /// The finest map spacing (deg): finer tells no basins apart and only costs memory.
 const MIN_MAP_STEP_DEG: f64 = 0.01;
 /// Most map points: each holds 22 numbers, and the first sample after a start scans them all.
 const MAX_MAP_POINTS: usize = 100_000;
+/// Most starts of the basin search: at a few tens of local steps each, 10 000 starts take
+/// hours of held demand at the default budget.
+const MAX_SEARCH_STARTS: usize = 10_000;
 /// The demand window spans from one sample to this many (beyond, `exp(-dt / window)`
 /// rounds to 1 and the window would never fill).
 const MIN_WINDOW_SAMPLES: f64 = 1.0;
@@ -411,6 +430,10 @@ impl Default for SupervisorSettings {
             electrical_points_per_step: 2,
             basin_radius_deg: 10.0,
             steady_tolerance: 0.1,
+            search_starts: 27,
+            search_steps_per_sample: 4,
+            search_settled_deg: 0.05,
+            search_horizon_s: 1e5,
         }
     }
 }
@@ -608,6 +631,7 @@ impl Settings {
         at_least_one("dead_zone_max_nodes", self.dead_zone_max_nodes)?;
         let sup = &self.supervisor;
         positive("supervisor.horizon_s", sup.horizon_s)?;
+        positive("supervisor.search_horizon_s", sup.search_horizon_s)?;
         positive("supervisor.basin_radius_deg", sup.basin_radius_deg)?;
         // Positive: with no floor, a demand window of fewer than six independent
         // directions prices every configuration at zero (its second moment is singular).
@@ -667,7 +691,25 @@ impl Settings {
                 reason: "must be at most 100000 (about 18 MB and the first sample's work)",
             });
         }
+        if sup.search_starts > MAX_SEARCH_STARTS {
+            return Err(ConfigError::InvalidCount {
+                name: "supervisor.search_starts",
+                value: sup.search_starts,
+                reason: "must be at most 10000 (each start is a run of local steps)",
+            });
+        }
         at_least_one("supervisor.scan_points_per_step", sup.scan_points_per_step)?;
+        at_least_one(
+            "supervisor.search_steps_per_sample",
+            sup.search_steps_per_sample,
+        )?;
+        within(
+            "supervisor.search_settled_deg",
+            sup.search_settled_deg,
+            0.0,
+            f64::INFINITY,
+            "must be finite and at least 0",
+        )?;
         at_least_one(
             "supervisor.electrical_points_per_step",
             sup.electrical_points_per_step,
@@ -699,7 +741,7 @@ mod tests {
 
     #[test]
     fn bad_values_are_rejected() {
-        let cases: [fn(&mut Settings); 18] = [
+        let cases: [fn(&mut Settings); 23] = [
             |s| s.supervisor.steady_tolerance = -0.1,
             |s| s.supervisor.steady_tolerance = f64::NAN,
             |s| s.dead_zone_max_nodes = 0,
@@ -720,6 +762,11 @@ mod tests {
             |s| s.supervisor.demand_window_s = 0.01,
             |s| s.supervisor.scan_points_per_step = 0,
             |s| s.supervisor.electrical_points_per_step = 0,
+            |s| s.supervisor.search_steps_per_sample = 0,
+            |s| s.supervisor.search_starts = 20_000,
+            |s| s.supervisor.search_settled_deg = -1.0,
+            |s| s.supervisor.search_horizon_s = 0.0,
+            |s| s.supervisor.search_horizon_s = f64::INFINITY,
         ];
         for spoil in cases {
             let mut s = Settings::default();

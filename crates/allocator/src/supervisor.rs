@@ -24,6 +24,16 @@
 //! mean demand. While the joints travel, the allocator moves them toward the target at the
 //! rate limit; then the predictor refines within `basin_radius_deg` of the target.
 //!
+//! # The basin search
+//! The map's price is a bound, and the best grid point's basin need not hold the best
+//! configuration (thrust limits, a basin's optimum between grid points). In a regime held
+//! for `demand_window_s` the allocator's basin search (`basin_search`) runs the paper's
+//! local scheme from spread starts at the window's mean demand; [`Supervisor::decide_search`]
+//! prices each end for the regime (its exact value plus the spread and the direction floor
+//! from the map's model) and moves the target to the end that saves most over
+//! `search_horizon_s` after the travel. Until the regime changes, the map then moves the
+//! joints only where the demand is unmet, and every predictor step is taken.
+//!
 //! # The `electrical` objective
 //! Watts are not a quadratic form: the T200's power floor (0.8 W per working thruster up to
 //! about 1 N) makes the best configuration the one where the fewest thrusters work, which
@@ -237,7 +247,7 @@ fn floor_axis_scale(reach: &Vector6<f64>) -> Vector6<f64> {
 const FLOOR_MIN_ARM_M: f64 = 1.0;
 
 /// The largest `k` with `k^joints <= cap` (at least 1): grid points per joint.
-fn points_per_joint(cap: usize, joints: usize) -> usize {
+pub(crate) fn points_per_joint(cap: usize, joints: usize) -> usize {
     if joints == 0 {
         // No joints: the map is one point whatever the cap.
         return 1;
@@ -415,6 +425,17 @@ pub(crate) enum Plan {
     Hold,
 }
 
+/// Whether the basin search runs this sample ([`Supervisor::search_gate`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) enum SearchGate {
+    /// No search: the regime is new (a search of the last one is forgotten).
+    Stop,
+    /// The joints travel, or the last decision is recent: the search waits.
+    Wait,
+    /// Search for this demand.
+    Go(Vector6<f64>),
+}
+
 /// The `electrical` objective's state (see the module docs).
 #[derive(Clone, Debug)]
 struct Electrical {
@@ -502,6 +523,12 @@ pub(crate) struct Supervisor {
     first_sweep: bool,
     target: Vec<f64>,
     travelling: bool,
+    /// The regime's age (s) when the basin search last decided in it (see
+    /// `basin_search`).
+    searched_at_s: Option<f64>,
+    /// The basin search moved the joints in this regime: the map's effort prices then move
+    /// them only where the demand is unmet, until the regime changes.
+    search_moved: bool,
     /// How long (s) the joints have not travelled, nor the electrical configuration been
     /// decided: an electrical pass starts once this reaches `horizon_s`.
     still_s: f64,
@@ -610,6 +637,8 @@ impl Supervisor {
             first_sweep: true,
             target: alpha.to_vec(),
             travelling: false,
+            searched_at_s: None,
+            search_moved: false,
             still_s: 0.0,
             here: None,
             rate_rad_s: robot.joints().iter().map(|j| j.rate_max_rad_s).collect(),
@@ -717,6 +746,8 @@ impl Supervisor {
     pub(crate) fn reset(&mut self, alpha: &[f64]) {
         self.target.copy_from_slice(alpha);
         self.travelling = false;
+        self.searched_at_s = None;
+        self.search_moved = false;
         self.still_s = 0.0;
         self.here = None;
         self.window.clear();
@@ -777,6 +808,10 @@ impl Supervisor {
         columns: &[ColumnDerivatives],
     ) -> (Plan, bool) {
         self.window.observe(wrench);
+        if self.window.steady_s == 0.0 {
+            self.searched_at_s = None;
+            self.search_moved = false;
+        }
         let mut demand_met = demand_met;
         if self.travelling {
             let arrived = alpha.iter().zip(&self.target).all(|(a, t)| a == t);
@@ -840,7 +875,7 @@ impl Supervisor {
             // (`decide_electrical`): the map's effort prices then only take the joints to
             // where an unmet demand can be made.
             let settled = self.window.weight >= WINDOW_FILLED;
-            let effort_moves = settled && !self.electrical_regime();
+            let effort_moves = settled && !self.electrical_regime() && !self.search_moved;
             if let Some((index, _)) = self.best.take() {
                 if !self.travelling && (effort_moves || !demand_met) {
                     moved = self.consider(robot, index, alpha, columns);
@@ -1111,12 +1146,19 @@ impl Supervisor {
     /// `proposed` (the columns of A at its step): the regime's expected cost `tr(P Sigma)`
     /// must not rise. The predictor follows each sample's demand; this keeps it from
     /// trading the regime's cost for one sample's (drifting into a singular corner between
-    /// two small roll demands, or swinging with each sample's direction).
+    /// two small roll demands, or swinging with each sample's direction). After a move of
+    /// the basin search in a held regime, every step is taken: the search chose the basin
+    /// by the allocation itself, which the predictor's steps follow within it, and the
+    /// direction floor in `tr(P Sigma)` would hold the joints short of its optimum.
     pub(crate) fn accepts(
         &mut self,
         columns: &[ColumnDerivatives],
         proposed: &[ColumnDerivatives],
     ) -> bool {
+        if self.search_moved {
+            self.here = None;
+            return true;
+        }
         self.factor_sigma();
         let Some(here) = self.factor_here(columns) else {
             return false;
@@ -1154,20 +1196,7 @@ impl Supervisor {
         };
         let stay = self.factor_cost(&here);
         let there = self.grid_cost(index);
-        let rows = self.faults.controlled.rows();
-        let diagonal_trace: f64 = DIAGONAL
-            .iter()
-            .zip(rows)
-            .filter(|(_, controlled)| *controlled)
-            .map(|(&k, _)| self.sigma[k])
-            .sum();
-        let capped = self.multiplier_limit * diagonal_trace.sqrt();
-        let mut along = stay.min(capped) + there.min(capped);
-        for fraction in PATH_FRACTIONS {
-            let k = self.path_point(alpha, travel_s, fraction);
-            along += self.grid_cost(k).min(capped);
-        }
-        along /= (PATH_FRACTIONS.len() + 2) as f64;
+        let along = self.along(alpha, travel_s, stay, there);
         if !self.pays([stay, along, there], travel_s, horizon) {
             return false;
         }
@@ -1193,6 +1222,117 @@ impl Supervisor {
         true
     }
 
+    /// The mean cost per second on the way from `alpha` to `candidate` (`travel_s` long):
+    /// the ends' costs `stay` and `there` and the map's prices along the path, each capped
+    /// at what the corrector pays at most while travelling.
+    fn along(&mut self, alpha: &[f64], travel_s: f64, stay: f64, there: f64) -> f64 {
+        let rows = self.faults.controlled.rows();
+        let diagonal_trace: f64 = DIAGONAL
+            .iter()
+            .zip(rows)
+            .filter(|(_, controlled)| *controlled)
+            .map(|(&k, _)| self.sigma[k])
+            .sum();
+        let capped = self.multiplier_limit * diagonal_trace.sqrt();
+        let mut along = stay.min(capped) + there.min(capped);
+        for fraction in PATH_FRACTIONS {
+            let k = self.path_point(alpha, travel_s, fraction);
+            along += self.grid_cost(k).min(capped);
+        }
+        along / (PATH_FRACTIONS.len() + 2) as f64
+    }
+
+    /// Whether the basin search may run this sample (see `basin_search`): in a regime
+    /// held for `demand_window_s`, with the joints not travelling, and after a search that
+    /// moved nothing once the regime's age has doubled since (a regime expected to last
+    /// longer may pay for a longer travel); its demand is the window's mean.
+    pub(crate) fn search_gate(&self) -> SearchGate {
+        let age = self.window.steady_s;
+        let held = self.window.weight >= WINDOW_FILLED && age >= self.settings.demand_window_s;
+        if !held {
+            SearchGate::Stop
+        } else if self.travelling
+            || self.search_moved
+            || self.searched_at_s.is_some_and(|at| age < 2.0 * at)
+        {
+            SearchGate::Wait
+        } else {
+            SearchGate::Go(self.window.mean())
+        }
+    }
+
+    /// The basin search has run: `ends` are the angles each of its starts reached and
+    /// their values at the searched demand, `here` the value at `alpha` (the current
+    /// angles, with `columns` the columns of A there). Each is priced for the regime: its
+    /// value plus what the map's price adds to the mean demand's there (the spread of the
+    /// demand about its mean and the direction floor), so that an end where the mean demand
+    /// is cheap but any other is dear (a singular corner) is not chosen for a mean. The
+    /// target moves to the end that saves most over the horizon after paying for the travel
+    /// (the cost along the way as in a map move), if that saving is more than `hysteresis`
+    /// of staying. Returns whether it moved.
+    pub(crate) fn decide_search<'a>(
+        &mut self,
+        robot: &Robot,
+        ends: impl Iterator<Item = (&'a [f64], f64)>,
+        here: f64,
+        alpha: &[f64],
+        columns: &[ColumnDerivatives],
+    ) -> bool {
+        let horizon = self.settings.search_horizon_s.max(self.window.steady_s);
+        self.searched_at_s = Some(self.window.steady_s);
+        self.factor_sigma();
+        let mean = self.window.mean();
+        let Some(factor) = self.factor_here(columns) else {
+            return false;
+        };
+        let here = here + self.regime_part(&factor, &mean);
+        let mut best: Option<f64> = None;
+        for (end, there) in ends {
+            if there >= (1.0 - self.settings.hysteresis) * here {
+                continue;
+            }
+            for (j, (p, (&e, &a))) in self.probe.iter_mut().zip(end.iter().zip(alpha)).enumerate() {
+                *p = self.map.target_angle(j, e, a);
+            }
+            std::mem::swap(&mut self.probe, &mut self.candidate);
+            self.faults
+                .columns_into(robot, &self.candidate, &mut self.columns);
+            let gram = gram(&self.columns, &self.inv_thrust_sq, &self.inv_wrench_sq);
+            let Some(factor) = Factor::new(gram, &self.axis_scale) else {
+                continue;
+            };
+            let there = there + self.regime_part(&factor, &mean);
+            let travel_s = (self.candidate.iter().zip(alpha).zip(&self.rate_rad_s))
+                .map(|((c, a), rate)| (c - a).abs() / rate)
+                .fold(0.0, f64::max);
+            let saving = if travel_s > 0.0 && travel_s < horizon {
+                let along = self.along(alpha, travel_s, here, there);
+                self.saving([here, along, there], travel_s, horizon)
+            } else {
+                f64::NEG_INFINITY
+            };
+            if saving > self.settings.hysteresis * horizon * here
+                && best.is_none_or(|b| saving > b)
+            {
+                best = Some(saving);
+                self.target.copy_from_slice(&self.candidate);
+            }
+        }
+        if best.is_none() {
+            return false;
+        }
+        self.search_moved = true;
+        self.travelling = true;
+        self.here = None;
+        true
+    }
+
+    /// What the regime's price at the angles of `factor` adds to the mean demand's
+    /// limit-free cost there: `tr(P Sigma)` with the capped floor, minus `m^T P m`.
+    fn regime_part(&self, factor: &Factor, mean: &Vector6<f64>) -> f64 {
+        (self.factor_cost(factor) - factor.quadratic(mean)).max(0.0)
+    }
+
     /// Grid point `index` as a target from `alpha`, into `candidate`.
     fn set_candidate(&mut self, index: usize, alpha: &[f64]) {
         self.map.target_angles(index, alpha, &mut self.candidate);
@@ -1216,9 +1356,14 @@ impl Supervisor {
 
     /// Whether a move pays over `horizon` (s): the costs per second of staying, along the
     /// way (for `travel_s`) and there; the saving must beat `hysteresis` of staying.
-    fn pays(&self, [stay, along, there]: [f64; 3], travel_s: f64, horizon: f64) -> bool {
-        let moving = travel_s * along + (horizon - travel_s) * there;
-        horizon * stay - moving > self.settings.hysteresis * horizon * stay
+    fn pays(&self, costs: [f64; 3], travel_s: f64, horizon: f64) -> bool {
+        self.saving(costs, travel_s, horizon) > self.settings.hysteresis * horizon * costs[0]
+    }
+
+    /// What a move saves over `horizon` (s), from the costs per second of staying, along
+    /// the way (for `travel_s`) and there.
+    fn saving(&self, [stay, along, there]: [f64; 3], travel_s: f64, horizon: f64) -> f64 {
+        horizon * stay - (travel_s * along + (horizon - travel_s) * there)
     }
 
     /// Exact corrector cost at the mean demand for the matrix in `self.a`, minus its

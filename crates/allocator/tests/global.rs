@@ -17,13 +17,17 @@
 //! The property the mode under test must show ([`MODE`]): of held demands from the
 //! nominal start and from random starts, at least 95 % settle within 1 % of the reference
 //! energy, none above 1.05 times it, and none is left unmet where the reference meets it.
-//! The supervised `dynamic` mode does not reach that yet (karst: 94.1 % within 1 %,
-//! worst 1.23, none unmet; tilt3: about 30 % within 1 %): the tests of the issue's bounds
-//! are ignored, and karst is held to what it reaches ([`KARST_REACHED`]); karst's run also
-//! prints the numbers with a direction floor a hundred times lower ([`KARST_LOW_FLOOR`]),
-//! which reach the share but not the worst ratio. Two ignored tests show the bounds are
-//! reached by a search: the best of the paper's `local` scheme held from a grid of starts
-//! ([`best_of_local_starts`]) meets them on both robots. The other tests
+//! The supervised `dynamic` mode, with its basin search (the paper's local scheme run
+//! from spread starts once a demand has held), reaches that share on tilt3 but not the
+//! worst ratio (93.3 % within 1 %, worst 1.068, none unmet; 28 % and 109 unmet without
+//! the search), and on karst neither (94.1 %, worst 1.234, none unmet, as without it: the
+//! direction floor keeps the joints off the near-singular valley where the worst cases'
+//! optimum lies): the tests of the issue's bounds are ignored, and each robot is held to
+//! what it reaches ([`KARST_REACHED`], [`TILT3_REACHED`]). Karst's run also prints the
+//! numbers with a direction floor a hundred times lower ([`KARST_LOW_FLOOR`]), tilt3's
+//! without the basin search. Two ignored tests show what the search's starts reach when
+//! each is held for the whole hold: the best of the paper's `local` scheme held from a
+//! grid of starts ([`best_of_local_starts`]) meets the bounds on both robots. The other tests
 //! check the reference itself, and that no settled point beats it (so a wrong reference
 //! would show). Run with `--nocapture` for the measured numbers, `-- --include-ignored`
 //! for the issue's bounds.
@@ -63,6 +67,13 @@ fn mode_run() -> RunContext {
 /// range (45 deg on karst, 180 deg on tilt3) in 15 or 60 samples at its rate limit.
 const HOLD_SAMPLES: usize = 400;
 
+/// What the supervisor reaches on tilt3 (seen: 93.3 % within 1 %, worst 1.068, none
+/// unmet; without the basin search 28 %, worst 4.2, 109 unmet).
+const TILT3_REACHED: Bounds = Bounds {
+    settled_fraction: 0.92,
+    worst_ratio: 1.08,
+};
+
 /// Settled within 1 % of the reference energy...
 const WITHIN: f64 = 1.01;
 /// ...for at least this fraction of the cases, and none above `WORST_RATIO`: issue 7's
@@ -72,8 +83,9 @@ const TARGET: Bounds = Bounds {
     worst_ratio: 1.05,
 };
 /// What the supervisor reaches on karst with the default settings (seen: 94.1 % within
-/// 1 %, worst 1.234; the worst cases have their optimum in the near-singular valley at
-/// alpha_B = 45 deg, which the supervisor's direction floor keeps away from).
+/// 1 %, worst 1.234, with or without the basin search; the worst cases have their optimum
+/// in the near-singular valley at alpha_B = 45 deg, which the direction floor keeps away
+/// from, in the map's prices and in the search's pricing of its ends).
 const KARST_REACHED: Bounds = Bounds {
     settled_fraction: 0.93,
     worst_ratio: 1.25,
@@ -124,8 +136,8 @@ fn unmet_above(robot: &Robot, settings: &Settings) -> f64 {
 }
 
 /// A direction floor a hundred times below the default: karst's held demands then settle
-/// at their optimum (seen 99.6 % within 1 %, worst 1.073), and the ellipse loses (648.0
-/// against 602.4 N^2 s at the default).
+/// at their optimum (seen 99.8 % within 1 %, worst 1.020; 99.6 % and 1.073 without the
+/// basin search), and the ellipse loses (648.0 against 602.4 N^2 s at the default).
 const KARST_LOW_FLOOR: f64 = 1e-6;
 
 fn karst_yardstick() -> Yardstick {
@@ -172,15 +184,26 @@ fn karst_yardstick() -> Yardstick {
 const TILT3_MULTIPLIER_LIMIT: f64 = 1000.0;
 const TILT3_SLACK_WEIGHT: f64 = 1e7;
 
+fn tilt3_settings() -> Settings {
+    Settings {
+        multiplier_limit: Some(TILT3_MULTIPLIER_LIMIT),
+        slack_weight: TILT3_SLACK_WEIGHT,
+        ..Settings::default()
+    }
+}
+
 fn tilt3_yardstick() -> Yardstick {
+    let without_search = Settings {
+        supervisor: SupervisorSettings {
+            search_starts: 0,
+            ..SupervisorSettings::default()
+        },
+        ..tilt3_settings()
+    };
     Yardstick {
         name: "tilt3",
         robot: without_dead_zone(&tilt3()),
-        settings: Settings {
-            multiplier_limit: Some(TILT3_MULTIPLIER_LIMIT),
-            slack_weight: TILT3_SLACK_WEIGHT,
-            ..Settings::default()
-        },
+        settings: tilt3_settings(),
         nominal_start: vec![0.0; 3],
         // 1 deg would be 181^3 = 5.9e6 solves per demand. At 6 deg (31^3 = 29791) with
         // every local minimum refined, `tilt3_reference_does_not_depend_on_the_grid` finds
@@ -199,8 +222,8 @@ fn tilt3_yardstick() -> Yardstick {
         demands: 150,
         random_starts: 2,
         seed: 0x0074_696c_7433,
-        // Today's scheme with the defaults, as the issue ran it.
-        baseline: Some(("the default settings", Settings::default())),
+        // What the basin search adds.
+        baseline: Some(("search_starts 0 (no basin search)", without_search)),
     }
 }
 
@@ -593,9 +616,14 @@ fn tilt3_reference_bounds_every_settled_point() {
 }
 
 #[test]
-#[ignore = "issue 7's target, not reached on tilt3 (28 % within 1 %, a quarter unmet)"]
+#[ignore = "issue 7's target, not reached: see TILT3_REACHED and docs/results.md"]
 fn tilt3_held_demands_settle_at_the_global_optimum() {
     check_global(&tilt3_yardstick(), &tilt3_run().outcomes, TARGET);
+}
+
+#[test]
+fn tilt3_held_demands_settle_near_the_global_optimum() {
+    check_global(&tilt3_yardstick(), &tilt3_run().outcomes, TILT3_REACHED);
 }
 
 #[test]
@@ -604,15 +632,15 @@ fn supply_vessel_reference_bounds_every_settled_point() {
 }
 
 /// Issue 9's target for the supply vessel: held demands settle within 1 % of the best
-/// configuration on at least 95 %. Not reached (90.0 %, worst 1.73): the vessel's 3 x 3
+/// configuration on at least 95 %, none above 1.05. The share is reached since the basin
+/// search (95.5 %; 90.0 % without it), the worst ratio not (1.139): the vessel's 3 x 3
 /// matrix is singular on the curve `0.85 sin(a_S - a_P) + 0.2 cos a_P cos a_S = 0`, which
 /// splits the joint box in two, and the misses are demands whose best configuration lies
-/// on the other side. Crossing costs what the supervisor prices it at (sampling the path
-/// at 15 exact points instead of 3 on the map gave 81 %, not better), more than the
-/// horizon saves even once it has grown with the steady demand (`steady_tolerance`: 85.2 %
-/// without; a fixed 30 s horizon gives 91 %).
+/// on the other side, where crossing costs more than the search's horizon saves or the
+/// direction floor prices the far side dear. (Before the search: sampling the path at 15
+/// exact points instead of 3 on the map gave 81 %, `steady_tolerance` off 85.2 %.)
 #[test]
-#[ignore = "issue 9's target, not reached on the supply vessel (90 % within 1 %)"]
+#[ignore = "issue 9's target, not reached on the supply vessel (worst 1.139)"]
 fn supply_vessel_held_demands_settle_at_the_global_optimum() {
     check_global(
         &supply_vessel_yardstick(),
@@ -622,10 +650,10 @@ fn supply_vessel_held_demands_settle_at_the_global_optimum() {
 }
 
 /// What the supervisor reaches on the supply vessel with the default settings (seen:
-/// 90.0 % within 1 %, worst 1.73, none unmet).
+/// 95.5 % within 1 %, worst 1.139, none unmet).
 const SUPPLY_VESSEL_REACHED: Bounds = Bounds {
-    settled_fraction: 0.89,
-    worst_ratio: 1.75,
+    settled_fraction: 0.95,
+    worst_ratio: 1.15,
 };
 
 #[test]
@@ -1106,9 +1134,8 @@ fn karst_random_held_demands_settle_near_the_global_optimum() {
 }
 
 #[test]
-#[ignore = "issue 7's target, not reached on tilt3 (see tilt3_held_demands_...)"]
 fn tilt3_random_held_demands_settle_near_the_global_optimum() {
     proptest_cases(&tilt3_yardstick(), |_, outcome| {
-        settles_near_the_optimum(outcome, TARGET.worst_ratio)
+        settles_near_the_optimum(outcome, TILT3_REACHED.worst_ratio)
     });
 }

@@ -200,11 +200,11 @@ fn electrical_configuration_passes_allocate_nothing() {
         objective: Objective::Electrical,
         ..Settings::default()
     };
-    let (_, priced) = held_steps_allocate_nothing(&common::karst(), &settings, 1800, 450);
+    let Work { priced, .. } = held_steps_allocate_nothing(&common::karst(), &settings, 1800, 450);
     // A pass prices the whole map (100 points on karst) per regime that holds.
     assert!(priced >= 200, "{priced} configurations priced");
     let jointless = common::shipped_robot("bluerov2-heavy");
-    let (_, priced) = held_steps_allocate_nothing(&jointless, &settings, 1800, 450);
+    let Work { priced, .. } = held_steps_allocate_nothing(&jointless, &settings, 1800, 450);
     assert_eq!(priced, 0, "configurations priced without joints");
 }
 
@@ -288,7 +288,7 @@ fn reduced_dofs_allocate_nothing() {
         .unwrap(),
         ..Settings::default()
     };
-    let (moves, _) = held_steps_allocate_nothing(&robot, &settings, 300, 30);
+    let Work { moves, .. } = held_steps_allocate_nothing(&robot, &settings, 300, 30);
     assert!(moves > 0, "the supervisor moved the target");
 }
 
@@ -324,6 +324,18 @@ fn limits_only_thrusters_allocate_nothing() {
     }
 }
 
+/// The basin search allocates nothing: demands held long enough for searches to run and
+/// decide, on karst and on the three-joint tilt3 (27 starts each).
+#[test]
+fn basin_searches_allocate_nothing() {
+    let settings = Settings::default();
+    for robot in [common::karst(), common::tilt3()] {
+        let Work { search_steps, .. } = held_steps_allocate_nothing(&robot, &settings, 1800, 450);
+        // Four regimes held for 45 s, each searched from 25 or 27 starts.
+        assert!(search_steps >= 400, "{search_steps} local steps searched");
+    }
+}
+
 /// Uneven thrust weights (the predictor's change of variables in use), in every mode.
 #[test]
 fn uneven_thrust_weights_allocate_nothing() {
@@ -338,16 +350,26 @@ fn uneven_thrust_weights_allocate_nothing() {
     held_steps_allocate_nothing(&robot, &settings, 120, 20);
 }
 
+/// What the supervisor did over [`held_steps_allocate_nothing`]'s steps, in every mode.
+#[derive(Default)]
+struct Work {
+    /// Samples in which it moved its target.
+    moves: usize,
+    /// Configurations its electrical passes priced.
+    priced: usize,
+    /// Local steps of its basin search.
+    search_steps: usize,
+}
+
 /// In every mode, after one warm-up step: `steps` steps holding each of [`wrenches`] for
-/// `hold` samples allocate nothing. Returns the samples in which the supervisor moved and
-/// the configurations its electrical passes priced.
+/// `hold` samples allocate nothing.
 fn held_steps_allocate_nothing(
     robot: &rauv_geometry::Robot,
     settings: &Settings,
     steps: usize,
     hold: usize,
-) -> (usize, usize) {
-    let (mut moves, mut priced) = (0, 0);
+) -> Work {
+    let mut work = Work::default();
     for mode in modes_taking(settings.objective, settings.dead_zone_search) {
         let run = RunContext {
             mode,
@@ -359,11 +381,12 @@ fn held_steps_allocate_nothing(
         let (count, ()) = rauv_testkit::allocations_during(|| {
             for k in 0..steps {
                 let out = allocator.step(&ws[(k / hold) % ws.len()]).unwrap();
-                moves += usize::from(out.status.target_moved);
-                priced += out.status.configurations_priced;
+                work.moves += usize::from(out.status.target_moved);
+                work.priced += out.status.configurations_priced;
+                work.search_steps += out.status.search_steps;
             }
         });
         assert_eq!(count, 0, "mode {mode} allocated");
     }
-    (moves, priced)
+    work
 }

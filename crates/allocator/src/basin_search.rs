@@ -1,0 +1,179 @@
+//! The basin search of `dynamic` mode: the paper's local scheme run from spread starts.
+//!
+//! The supervisor's map prices a configuration by a bound that ignores the thrust limits
+//! and where a basin's optimum lies between grid points; it sends the joints to the basin
+//! it prices best, and held there the predictor finds that basin's optimum, which need not
+//! be the best one (on a robot whose thrusters must tilt to make most wrenches, held
+//! demands settled within 1 % of the best configuration in 28 % of the cases). Which basin
+//! is best is found by running the basins: once a regime has held for `demand_window_s`, a
+//! shadow allocator in `local` mode runs the window's mean demand from the centre of each
+//! cell of an equal grid over the joint box (at most `search_starts` cells),
+//! `search_steps_per_sample` local steps per sample, each start until its joints move less
+//! than `search_settled_deg` in a step or for as many steps as they take to cross their
+//! range at the rate limit. A start's end is valued by eq. (15)'s objective at the
+//! corrector's thrusts there (before the dead zone: the cost the predictor descends, so
+//! that the predictor settles where the search ended). With every start run, the current
+//! angles are valued the same way at fixed angles, and the supervisor weighs a move to
+//! each end ([`crate::supervisor::Supervisor::decide_search`]). A change of regime forgets
+//! the search; a search that moved nothing decides again once the regime's age has
+//! doubled; one that moved the joints is the regime's last.
+
+use nalgebra::Vector6;
+use rauv_geometry::Robot;
+
+use crate::allocator::Allocator;
+use crate::error::{AllocError, ConfigError};
+use crate::faults::Faults;
+use crate::settings::{Mode, RunContext, Settings};
+
+/// The search's state (see the module docs).
+#[derive(Clone, Debug)]
+pub(crate) struct BasinSearch {
+    /// The paper's local scheme on the same robot, settings and faults.
+    shadow: Box<Allocator>,
+    /// Start angles, the joints of each start in turn; the end each start reached, and
+    /// its value (infinite before it is reached).
+    starts: Vec<f64>,
+    ends: Vec<f64>,
+    values: Vec<f64>,
+    /// Most steps from one start: the samples its slowest joint takes to cross its range.
+    steps_per_start: usize,
+    steps_per_sample: usize,
+    settled_rad: f64,
+    /// The demand searched for (`None`: no search).
+    demand: Option<Vector6<f64>>,
+    /// The start running (the count of starts once all have run) and its steps so far.
+    next: usize,
+    steps: usize,
+    /// The shadow's angles before its last step.
+    previous: Vec<f64>,
+}
+
+impl BasinSearch {
+    /// The search for `robot` (a copy of the allocator's), `None` when `search_starts` is 0
+    /// or the robot has no joints.
+    pub(crate) fn new(
+        robot: &Robot,
+        settings: &Settings,
+        dt_s: f64,
+    ) -> Result<Option<Self>, ConfigError> {
+        let s = &settings.supervisor;
+        let nj = robot.joint_count();
+        if s.search_starts == 0 || nj == 0 {
+            return Ok(None);
+        }
+        let local = RunContext::new(Mode::Local, dt_s);
+        let mut shadow = Allocator::new(robot.clone(), local, settings.clone())?;
+        shadow.skip_thrust_level_cost();
+        let per_joint = crate::supervisor::points_per_joint(s.search_starts, nj);
+        let count = per_joint.pow(nj as u32);
+        let mut starts = Vec::with_capacity(count * nj);
+        for cell in 0..count {
+            let mut rest = cell;
+            for joint in robot.joints() {
+                let [lo, hi] = joint.span_rad();
+                let centre = (rest % per_joint) as f64 + 0.5;
+                rest /= per_joint;
+                starts.push(lo + (hi - lo) * centre / per_joint as f64);
+            }
+        }
+        let steps_per_start = robot
+            .joints()
+            .iter()
+            .map(|j| {
+                let [lo, hi] = j.span_rad();
+                ((hi - lo) / (j.rate_max_rad_s * dt_s)).ceil() as usize
+            })
+            .max()
+            .unwrap_or(1)
+            .max(1);
+        Ok(Some(Self {
+            shadow: Box::new(shadow),
+            ends: starts.clone(),
+            starts,
+            values: vec![f64::INFINITY; count],
+            steps_per_start,
+            steps_per_sample: s.search_steps_per_sample,
+            settled_rad: s.search_settled_deg.to_radians(),
+            demand: None,
+            next: 0,
+            steps: 0,
+            previous: vec![0.0; nj],
+        }))
+    }
+
+    /// Starts a search for `demand`, unless one runs or has run since the last
+    /// [`BasinSearch::abort`].
+    pub(crate) fn begin(&mut self, demand: Vector6<f64>) {
+        if self.demand.is_none() {
+            self.demand = Some(demand);
+            self.next = 0;
+            self.steps = 0;
+            self.values.fill(f64::INFINITY);
+        }
+    }
+
+    /// Forgets the search, running or run.
+    pub(crate) fn abort(&mut self) {
+        self.demand = None;
+    }
+
+    /// The faults changed: the shadow takes them, and the search is forgotten.
+    pub(crate) fn refit(&mut self, faults: &Faults) {
+        self.shadow.take_faults(faults);
+        self.abort();
+    }
+
+    /// Each start's end and its value at the searched demand (infinite if not reached).
+    pub(crate) fn ends(&self) -> impl Iterator<Item = (&[f64], f64)> {
+        let nj = self.previous.len();
+        self.ends.chunks_exact(nj).zip(self.values.iter().copied())
+    }
+
+    /// Runs this sample's share of the search. Once every start has run, values the
+    /// angles `here` at the searched demand, returned with the local steps taken (one for
+    /// the valuation). A shadow step that fails ends the search with every end not
+    /// reached left out (it only advises).
+    pub(crate) fn advance(&mut self, here: &[f64]) -> (Option<f64>, usize) {
+        let Some(demand) = self.demand else {
+            return (None, 0);
+        };
+        let nj = self.previous.len();
+        let count = self.values.len();
+        for taken in 0..self.steps_per_sample {
+            if self.next < count && self.step(&demand, nj).is_err() {
+                self.next = count;
+            }
+            if self.next == count {
+                let value = self.shadow.value_at(here, &demand).ok();
+                return (value, taken + 1);
+            }
+        }
+        (None, self.steps_per_sample)
+    }
+
+    /// One local step from the running start (its first from the start itself).
+    fn step(&mut self, demand: &Vector6<f64>, nj: usize) -> Result<(), AllocError> {
+        let k = self.next;
+        if self.steps == 0 {
+            self.shadow.reset(&self.starts[k * nj..(k + 1) * nj])?;
+        }
+        self.previous.copy_from_slice(self.shadow.alpha_rad());
+        self.shadow.step(demand)?;
+        self.steps += 1;
+        let moved = self
+            .previous
+            .iter()
+            .zip(self.shadow.alpha_rad())
+            .fold(0.0, |m: f64, (a, b)| m.max((a - b).abs()));
+        // The first step from a start moves nothing (no thrust, no multipliers yet).
+        let settled = self.steps > 1 && moved < self.settled_rad;
+        if settled || self.steps == self.steps_per_start {
+            self.values[k] = self.shadow.objective_value();
+            self.ends[k * nj..(k + 1) * nj].copy_from_slice(self.shadow.alpha_rad());
+            self.next += 1;
+            self.steps = 0;
+        }
+        Ok(())
+    }
+}
