@@ -118,6 +118,9 @@ struct OverSteps {
     target_moves: usize,
     /// Configurations priced by the `electrical` objective's passes.
     configurations_priced: usize,
+    /// Local steps of the basin search (`dynamic` mode, a demand held for
+    /// `demand_window_s`).
+    search_steps: usize,
     /// Samples in which part of the demand was left out on purpose (`price_capped`).
     price_capped_samples: usize,
 }
@@ -134,6 +137,7 @@ impl OverSteps {
         self.travelling_samples += usize::from(status.travelling);
         self.target_moves += usize::from(status.target_moved);
         self.configurations_priced += status.configurations_priced;
+        self.search_steps += status.search_steps;
         self.price_capped_samples += usize::from(status.price_capped);
     }
 }

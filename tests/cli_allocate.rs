@@ -94,6 +94,19 @@ fn over_steps_sums_the_run() {
         "{travelling} travelling samples"
     );
     assert!(over["target_moves"].as_u64().unwrap() >= 1);
+    // Held for 40 s, the demand is searched from 25 starts of at least two steps each.
+    let searched = over["search_steps"].as_u64().unwrap();
+    assert!(searched >= 50, "{searched} search steps");
+    let unsearched = json(&[
+        "allocate",
+        "--wrench",
+        w,
+        "--steps",
+        "400",
+        "--set",
+        "supervisor.search_starts=0",
+    ]);
+    assert_eq!(unsearched["over_steps"]["search_steps"].as_u64(), Some(0));
     let fixed = json(&[
         "allocate", "--wrench", w, "--steps", "50", "--mode", "fixed",
     ]);
@@ -101,6 +114,7 @@ fn over_steps_sums_the_run() {
     assert_eq!(fixed["joint_travel_deg"].as_f64(), Some(0.0));
     assert_eq!(fixed["travelling_samples"].as_u64(), Some(0));
     assert_eq!(fixed["target_moves"].as_u64(), Some(0));
+    assert_eq!(fixed["search_steps"].as_u64(), Some(0));
     // The ellipse's cruise held for a minute: a pass prices the map (100 points on karst).
     let cruise = json(&[
         "allocate",

@@ -1311,8 +1311,7 @@ impl Supervisor {
             } else {
                 f64::NEG_INFINITY
             };
-            if saving > self.settings.hysteresis * horizon * here
-                && best.is_none_or(|b| saving > b)
+            if saving > self.settings.hysteresis * horizon * here && best.is_none_or(|b| saving > b)
             {
                 best = Some(saving);
                 self.target.copy_from_slice(&self.candidate);
