@@ -177,3 +177,103 @@ impl BasinSearch {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn shipped(name: &str) -> Robot {
+        let path = format!(
+            "{}/../../scenarios/robots/{name}.toml",
+            env!("CARGO_MANIFEST_DIR")
+        );
+        Robot::from_file(path).expect("a shipped robot")
+    }
+
+    /// The starts are the centres of `k^joints` equal cells of the joint box, and a start
+    /// runs at most as many steps as its slowest joint takes to cross its range.
+    #[test]
+    fn starts_are_cell_centres() {
+        let settings = Settings::default();
+        let karst = BasinSearch::new(&shipped("karst"), &settings, 0.1)
+            .unwrap()
+            .expect("karst has joints");
+        let centres: Vec<f64> = [49.5, 58.5, 67.5, 76.5, 85.5]
+            .iter()
+            .map(|d: &f64| d.to_radians())
+            .collect();
+        assert_eq!(karst.values.len(), 25);
+        for (k, start) in karst.starts.chunks_exact(2).enumerate() {
+            assert!(
+                (start[0] - centres[k % 5]).abs() < 1e-12,
+                "start {k}: {start:?}"
+            );
+            assert!(
+                (start[1] - centres[k / 5]).abs() < 1e-12,
+                "start {k}: {start:?}"
+            );
+        }
+        // 45 deg at 3 deg per sample.
+        assert_eq!(karst.steps_per_start, 15);
+        let tilt3 = BasinSearch::new(&shipped("tilt3"), &settings, 0.1)
+            .unwrap()
+            .expect("tilt3 has joints");
+        assert_eq!(tilt3.values.len(), 27);
+        let angles: Vec<f64> = tilt3.starts.iter().map(|a| a.to_degrees()).collect();
+        assert!(angles
+            .iter()
+            .all(|a| [-60.0, 0.0, 60.0].iter().any(|c| (a - c).abs() < 1e-9)));
+        let off = Settings {
+            supervisor: crate::settings::SupervisorSettings {
+                search_starts: 0,
+                ..Default::default()
+            },
+            ..Settings::default()
+        };
+        assert!(BasinSearch::new(&shipped("karst"), &off, 0.1)
+            .unwrap()
+            .is_none());
+        assert!(BasinSearch::new(&shipped("bluerov2-heavy"), &settings, 0.1)
+            .unwrap()
+            .is_none());
+    }
+
+    /// A search ends within its bound (every start's steps at the budget per sample, plus
+    /// the valuation), each end inside the joint box and valued, and it values the angles
+    /// it is asked about as a fixed-angle allocation there does; `abort` forgets it.
+    #[test]
+    fn a_search_ends_within_its_bound() {
+        let robot = shipped("karst");
+        let settings = Settings::default();
+        let mut search = BasinSearch::new(&robot, &settings, 0.1).unwrap().unwrap();
+        let demand = Vector6::new(-4.45, -1.87, -0.76, -0.30, -0.40, 0.15);
+        let here = [60f64.to_radians(), 80f64.to_radians()];
+        let bound = (25 * 15 + 1usize).div_ceil(settings.supervisor.search_steps_per_sample);
+        search.begin(demand);
+        let mut found = None;
+        let mut samples = 0;
+        while found.is_none() && samples <= bound {
+            let (value, steps) = search.advance(&here);
+            assert!(steps <= settings.supervisor.search_steps_per_sample);
+            found = value;
+            samples += 1;
+        }
+        let here_value = found.expect("the search ended within its bound");
+        for (end, value) in search.ends() {
+            assert!(value.is_finite(), "{end:?}");
+            for (a, joint) in end.iter().zip(robot.joints()) {
+                assert!((joint.min_rad..=joint.max_rad).contains(a), "{end:?}");
+            }
+        }
+        let run = RunContext::new(Mode::Fixed, 0.1);
+        let mut fixed = Allocator::new(robot, run, settings).unwrap();
+        fixed.reset(&here).unwrap();
+        fixed.skip_thrust_level_cost();
+        fixed.step(&demand).unwrap();
+        assert!((here_value - fixed.objective_value()).abs() <= 1e-9 * here_value);
+        // Asked again, it values the angles again without searching.
+        assert_eq!(search.advance(&here), (Some(here_value), 1));
+        search.abort();
+        assert_eq!(search.advance(&here), (None, 0));
+    }
+}

@@ -972,6 +972,29 @@ fn issue_cases_settle_at_the_global_optimum() {
     assert!(failures.is_empty(), "{failures:#?}");
 }
 
+/// A tilt3 demand (one of the yardstick's, written out) that the supervisor's map alone
+/// leaves in a poor basin from the nominal start: without the basin search the joints end
+/// at 90/-28.5/90 deg with 0.19 N of it unmet, where the optimum is 82.3 N^2 at
+/// -55.8/-35.0/68.0; with it, within 1 % of the optimum.
+#[test]
+fn tilt3_basin_search_leaves_a_poor_basin() {
+    let y = tilt3_yardstick();
+    let w = Vector6::new(
+        -7.052102606179473,
+        0.04876370758788484,
+        -3.76241633126548,
+        -0.2987607976960655,
+        2.9477105308331946,
+        1.189178625063214,
+    );
+    let reference = global_optimum(&y.robot, &y.settings, &w, y.grid);
+    let searched = settle(&y, &w, &y.nominal_start, &reference);
+    let (_, without_search) = y.baseline.as_ref().expect("tilt3's baseline");
+    let unsearched = settle_with(&y, without_search, &w, &y.nominal_start, &reference);
+    assert!(searched.within(), "with the search: {searched:?}");
+    assert!(!unsearched.met, "without the search: {unsearched:?}");
+}
+
 /// `without_dead_zone` rounds no thrust, where the shipped T200 model
 /// rounds every thrust between zero and 0.39 N; the thrust range is the same.
 #[test]
