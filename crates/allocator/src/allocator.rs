@@ -4,7 +4,7 @@
 use nalgebra::{Cholesky, Vector6, U6};
 use rauv_geometry::{ColumnDerivatives, DeadZone, Robot, ThrusterModel};
 
-use crate::basin_search::BasinSearch;
+use crate::basin_search::{BasinSearch, Progress};
 use crate::corrector::Corrector;
 use crate::error::{AllocError, ConfigError};
 use crate::faults::{Faults, Health};
@@ -58,8 +58,9 @@ pub struct Status {
     /// electrical pass priced this sample, each by one exact electrical allocation (at
     /// most [`crate::SupervisorSettings::electrical_points_per_step`]).
     pub configurations_priced: usize,
-    /// `dynamic` mode: local steps the supervisor's basin search took this sample (at
-    /// most [`crate::SupervisorSettings::search_steps_per_sample`]).
+    /// `dynamic` mode: local steps the supervisor's basin search took this sample, the
+    /// valuation of the current angles that ends a search counted as one (at most
+    /// [`crate::SupervisorSettings::search_steps_per_sample`]).
     pub search_steps: usize,
     /// Thrusters out of the allocation ([`Health::Failed`], or degraded to no thrust);
     /// which ones: [`Allocator::thruster_health`].
@@ -585,7 +586,8 @@ impl Allocator {
         self.faults.copy_from(faults);
         self.faults.pin_stuck(&mut self.alpha);
         // A shadow has no supervisor: this cannot fail.
-        let _ = self.refit();
+        let refitted = self.refit();
+        debug_assert!(refitted.is_ok());
     }
 
     /// The allocation of `wrench` at the fixed angles `alpha_rad` from a cold start, valued
@@ -739,6 +741,9 @@ impl Allocator {
             if let Some(supervisor) = &mut self.supervisor {
                 supervisor.reset(&self.alpha);
             }
+            if let Some(basins) = &mut self.basins {
+                basins.abort();
+            }
             return Err(error);
         }
         Ok(&self.out)
@@ -849,12 +854,19 @@ impl Allocator {
             SearchGate::Wait => return false,
             SearchGate::Go(demand) => basins.begin(demand),
         }
-        let (here, steps) = basins.advance(&self.alpha);
+        let (progress, steps) = basins.advance(&self.alpha);
         status.search_steps = steps;
-        here.is_some_and(|here| {
-            let ends = basins.ends();
-            supervisor.decide_search(&self.robot, ends, here, &self.alpha, &self.columns)
-        })
+        match progress {
+            Progress::Running => false,
+            Progress::Failed => {
+                supervisor.search_failed();
+                false
+            }
+            Progress::Done { here } => {
+                let ends = basins.ends();
+                supervisor.decide_search(&self.robot, ends, here, &self.alpha, &self.columns)
+            }
+        }
     }
 
     /// The angles move toward a target by at most the rate limit.

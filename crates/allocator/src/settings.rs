@@ -393,9 +393,9 @@ pub struct SupervisorSettings {
     /// Local steps the basin search takes per sample (each about one `local` step's
     /// work). Default 4.
     pub search_steps_per_sample: usize,
-    /// A start of the basin search has settled when a step moves no joint by this much
-    /// (deg). Default 0.05.
-    pub search_settled_deg: f64,
+    /// A start of the basin search has settled when a step moves every joint by less than
+    /// this fraction of its rate limit (of `rate_max * dt`). Default 0.02.
+    pub search_settled_fraction: f64,
     /// How long (s) a demand held through the basin search is expected to go on when a
     /// move to one of its ends is weighed against staying (or the regime's age, when
     /// longer). The default, 1e5 (about a day), takes it to be held for good: a held
@@ -432,7 +432,7 @@ impl Default for SupervisorSettings {
             steady_tolerance: 0.1,
             search_starts: 27,
             search_steps_per_sample: 4,
-            search_settled_deg: 0.05,
+            search_settled_fraction: 0.02,
             search_horizon_s: 1e5,
         }
     }
@@ -704,11 +704,11 @@ impl Settings {
             sup.search_steps_per_sample,
         )?;
         within(
-            "supervisor.search_settled_deg",
-            sup.search_settled_deg,
+            "supervisor.search_settled_fraction",
+            sup.search_settled_fraction,
             0.0,
-            f64::INFINITY,
-            "must be finite and at least 0",
+            1.0,
+            "must be at least 0 and below 1",
         )?;
         at_least_one(
             "supervisor.electrical_points_per_step",
@@ -741,7 +741,7 @@ mod tests {
 
     #[test]
     fn bad_values_are_rejected() {
-        let cases: [fn(&mut Settings); 23] = [
+        let cases: [fn(&mut Settings); 24] = [
             |s| s.supervisor.steady_tolerance = -0.1,
             |s| s.supervisor.steady_tolerance = f64::NAN,
             |s| s.dead_zone_max_nodes = 0,
@@ -764,7 +764,8 @@ mod tests {
             |s| s.supervisor.electrical_points_per_step = 0,
             |s| s.supervisor.search_steps_per_sample = 0,
             |s| s.supervisor.search_starts = 20_000,
-            |s| s.supervisor.search_settled_deg = -1.0,
+            |s| s.supervisor.search_settled_fraction = -1.0,
+            |s| s.supervisor.search_settled_fraction = 1.0,
             |s| s.supervisor.search_horizon_s = 0.0,
             |s| s.supervisor.search_horizon_s = f64::INFINITY,
         ];

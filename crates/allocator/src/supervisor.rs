@@ -113,28 +113,35 @@ impl ConfigurationMap {
         }
     }
 
-    /// Point `k` as targets for joints at `alpha` ([`ConfigurationMap::target_angle`]),
-    /// into `out`.
-    fn target_angles(&self, k: usize, alpha: &[f64], out: &mut [f64]) {
-        let nj = alpha.len();
-        let point = &self.points[k * nj..(k + 1) * nj];
+    /// The angles `point` as targets for joints at `alpha`
+    /// ([`ConfigurationMap::target_angle`]), into `out`.
+    fn targets(&self, point: &[f64], alpha: &[f64], out: &mut [f64]) {
         for (j, (o, (&p, &a))) in out.iter_mut().zip(point.iter().zip(alpha)).enumerate() {
             *o = self.target_angle(j, p, a);
         }
+    }
+
+    /// Point `k` as targets for joints at `alpha`, into `out`.
+    fn target_angles(&self, k: usize, alpha: &[f64], out: &mut [f64]) {
+        let nj = alpha.len();
+        self.targets(&self.points[k * nj..(k + 1) * nj], alpha, out);
     }
 
     /// The time (s) joints at `alpha` moving at `rate_rad_s` take to reach point `k` (as
     /// [`ConfigurationMap::target_angle`]).
     fn travel_s(&self, k: usize, alpha: &[f64], rate_rad_s: &[f64]) -> f64 {
         let nj = alpha.len();
-        self.points[k * nj..(k + 1) * nj]
-            .iter()
-            .zip(alpha)
-            .zip(rate_rad_s)
-            .enumerate()
-            .map(|(j, ((&p, &a), rate))| (self.target_angle(j, p, a) - a).abs() / rate)
-            .fold(0.0, f64::max)
+        let point = self.points[k * nj..(k + 1) * nj].iter().enumerate();
+        let targets = point.map(|(j, &p)| self.target_angle(j, p, alpha[j]));
+        travel_time(targets, alpha, rate_rad_s)
     }
+}
+
+/// The time (s) joints at `alpha` moving at `rate_rad_s` take to reach `targets`.
+fn travel_time(targets: impl Iterator<Item = f64>, alpha: &[f64], rate_rad_s: &[f64]) -> f64 {
+    (targets.zip(alpha).zip(rate_rad_s))
+        .map(|((t, a), rate)| (t - a).abs() / rate)
+        .fold(0.0, f64::max)
 }
 
 /// The `(row, column)` of each entry of a packed symmetric 6 x 6 matrix: its upper
@@ -425,6 +432,19 @@ pub(crate) enum Plan {
     Hold,
 }
 
+/// A regime the basin search works for ([`Supervisor::follow_searched_regime`]).
+#[derive(Clone, Copy, Debug)]
+struct SearchedRegime {
+    /// The window's mean when it began: the demand searched for.
+    demand: Vector6<f64>,
+    /// How long (s) the demand has held, from the start of its steady stretch.
+    age_s: f64,
+    /// Its age when the search last decided (`None` before the first decision).
+    decided_at_s: Option<f64>,
+    /// The search moved the joints, and no other move has followed.
+    moved: bool,
+}
+
 /// Whether the basin search runs this sample ([`Supervisor::search_gate`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(crate) enum SearchGate {
@@ -523,12 +543,8 @@ pub(crate) struct Supervisor {
     first_sweep: bool,
     target: Vec<f64>,
     travelling: bool,
-    /// The regime's age (s) when the basin search last decided in it (see
-    /// `basin_search`).
-    searched_at_s: Option<f64>,
-    /// The basin search moved the joints in this regime: the map's effort prices then move
-    /// them only where the demand is unmet, until the regime changes.
-    search_moved: bool,
+    /// The regime the basin search works for (see `basin_search`), once one has held.
+    searched: Option<SearchedRegime>,
     /// How long (s) the joints have not travelled, nor the electrical configuration been
     /// decided: an electrical pass starts once this reaches `horizon_s`.
     still_s: f64,
@@ -637,8 +653,7 @@ impl Supervisor {
             first_sweep: true,
             target: alpha.to_vec(),
             travelling: false,
-            searched_at_s: None,
-            search_moved: false,
+            searched: None,
             still_s: 0.0,
             here: None,
             rate_rad_s: robot.joints().iter().map(|j| j.rate_max_rad_s).collect(),
@@ -746,8 +761,7 @@ impl Supervisor {
     pub(crate) fn reset(&mut self, alpha: &[f64]) {
         self.target.copy_from_slice(alpha);
         self.travelling = false;
-        self.searched_at_s = None;
-        self.search_moved = false;
+        self.searched = None;
         self.still_s = 0.0;
         self.here = None;
         self.window.clear();
@@ -808,10 +822,7 @@ impl Supervisor {
         columns: &[ColumnDerivatives],
     ) -> (Plan, bool) {
         self.window.observe(wrench);
-        if self.window.steady_s == 0.0 {
-            self.searched_at_s = None;
-            self.search_moved = false;
-        }
+        self.follow_searched_regime();
         let mut demand_met = demand_met;
         if self.travelling {
             let arrived = alpha.iter().zip(&self.target).all(|(a, t)| a == t);
@@ -875,7 +886,7 @@ impl Supervisor {
             // (`decide_electrical`): the map's effort prices then only take the joints to
             // where an unmet demand can be made.
             let settled = self.window.weight >= WINDOW_FILLED;
-            let effort_moves = settled && !self.electrical_regime() && !self.search_moved;
+            let effort_moves = settled && !self.electrical_regime() && !self.in_searched_basin();
             if let Some((index, _)) = self.best.take() {
                 if !self.travelling && (effort_moves || !demand_met) {
                     moved = self.consider(robot, index, alpha, columns);
@@ -1155,7 +1166,7 @@ impl Supervisor {
         columns: &[ColumnDerivatives],
         proposed: &[ColumnDerivatives],
     ) -> bool {
-        if self.search_moved {
+        if self.in_searched_basin() {
             self.here = None;
             return true;
         }
@@ -1219,6 +1230,10 @@ impl Supervisor {
         }
         self.target.copy_from_slice(&self.candidate);
         self.travelling = true;
+        // The joints leave the search's end (a demand it could not make there).
+        if let Some(regime) = &mut self.searched {
+            regime.moved = false;
+        }
         true
     }
 
@@ -1242,22 +1257,66 @@ impl Supervisor {
         along / (PATH_FRACTIONS.len() + 2) as f64
     }
 
-    /// Whether the basin search may run this sample (see `basin_search`): in a regime
-    /// held for `demand_window_s`, with the joints not travelling, and after a search that
-    /// moved nothing once the regime's age has doubled since (a regime expected to last
-    /// longer may pay for a longer travel); its demand is the window's mean.
-    pub(crate) fn search_gate(&self) -> SearchGate {
-        let age = self.window.steady_s;
-        let held = self.window.weight >= WINDOW_FILLED && age >= self.settings.demand_window_s;
-        if !held {
-            SearchGate::Stop
-        } else if self.travelling
-            || self.search_moved
-            || self.searched_at_s.is_some_and(|at| age < 2.0 * at)
-        {
-            SearchGate::Wait
+    /// The regime the basin search works for: it begins once a demand has held for
+    /// `demand_window_s` (with the window holding one time constant) and lasts while the
+    /// window's mean stays within `steady_tolerance` of the window's RMS from the searched
+    /// demand, so that a single sample off the regime does not throw the search away.
+    fn follow_searched_regime(&mut self) {
+        let w = &self.window;
+        let rms = if w.weight > 0.0 {
+            (w.second.trace() / w.weight).sqrt()
         } else {
-            SearchGate::Go(self.window.mean())
+            0.0
+        };
+        let mean = w.mean();
+        self.searched = match self.searched.take() {
+            Some(mut regime) if (mean - regime.demand).norm() <= w.steady_tolerance * rms => {
+                regime.age_s += w.dt_s;
+                Some(regime)
+            }
+            _ if w.weight >= WINDOW_FILLED && w.steady_s >= self.settings.demand_window_s => {
+                Some(SearchedRegime {
+                    demand: mean,
+                    age_s: w.steady_s,
+                    decided_at_s: None,
+                    moved: false,
+                })
+            }
+            _ => None,
+        };
+    }
+
+    /// The basin search moved the joints in this regime and they have not left its end for
+    /// another target: the map's effort prices then move them only where the demand is
+    /// unmet, and every predictor step is taken.
+    fn in_searched_basin(&self) -> bool {
+        self.searched.as_ref().is_some_and(|r| r.moved)
+    }
+
+    /// Whether the basin search may run this sample (see `basin_search`): in a searched
+    /// regime ([`Supervisor::follow_searched_regime`]), with the joints not travelling,
+    /// not yet moved by a search, and after a decision that moved nothing once the
+    /// regime's age has doubled since (a regime expected to last longer may pay for a
+    /// longer travel).
+    pub(crate) fn search_gate(&self) -> SearchGate {
+        match &self.searched {
+            None => SearchGate::Stop,
+            Some(r)
+                if self.travelling
+                    || r.moved
+                    || r.decided_at_s.is_some_and(|at| r.age_s < 2.0 * at) =>
+            {
+                SearchGate::Wait
+            }
+            Some(r) => SearchGate::Go(r.demand),
+        }
+    }
+
+    /// The basin search could not value the current angles: it decides nothing until the
+    /// regime's age has doubled.
+    pub(crate) fn search_failed(&mut self) {
+        if let Some(r) = &mut self.searched {
+            r.decided_at_s = Some(r.age_s);
         }
     }
 
@@ -1278,8 +1337,11 @@ impl Supervisor {
         alpha: &[f64],
         columns: &[ColumnDerivatives],
     ) -> bool {
-        let horizon = self.settings.search_horizon_s.max(self.window.steady_s);
-        self.searched_at_s = Some(self.window.steady_s);
+        let Some(regime) = &mut self.searched else {
+            return false;
+        };
+        regime.decided_at_s = Some(regime.age_s);
+        let horizon = self.settings.search_horizon_s.max(regime.age_s);
         self.factor_sigma();
         let mean = self.window.mean();
         let Some(factor) = self.factor_here(columns) else {
@@ -1288,13 +1350,7 @@ impl Supervisor {
         let here = here + self.regime_part(&factor, &mean);
         let mut best: Option<f64> = None;
         for (end, there) in ends {
-            if there >= (1.0 - self.settings.hysteresis) * here {
-                continue;
-            }
-            for (j, (p, (&e, &a))) in self.probe.iter_mut().zip(end.iter().zip(alpha)).enumerate() {
-                *p = self.map.target_angle(j, e, a);
-            }
-            std::mem::swap(&mut self.probe, &mut self.candidate);
+            self.map.targets(end, alpha, &mut self.candidate);
             self.faults
                 .columns_into(robot, &self.candidate, &mut self.columns);
             let gram = gram(&self.columns, &self.inv_thrust_sq, &self.inv_wrench_sq);
@@ -1302,9 +1358,7 @@ impl Supervisor {
                 continue;
             };
             let there = there + self.regime_part(&factor, &mean);
-            let travel_s = (self.candidate.iter().zip(alpha).zip(&self.rate_rad_s))
-                .map(|((c, a), rate)| (c - a).abs() / rate)
-                .fold(0.0, f64::max);
+            let travel_s = travel_time(self.candidate.iter().copied(), alpha, &self.rate_rad_s);
             let saving = if travel_s > 0.0 && travel_s < horizon {
                 let along = self.along(alpha, travel_s, here, there);
                 self.saving([here, along, there], travel_s, horizon)
@@ -1320,7 +1374,9 @@ impl Supervisor {
         if best.is_none() {
             return false;
         }
-        self.search_moved = true;
+        if let Some(regime) = &mut self.searched {
+            regime.moved = true;
+        }
         self.travelling = true;
         self.here = None;
         true
