@@ -22,14 +22,17 @@ const PLAN: HeldPlan = HeldPlan {
     seed: 0x5eed_0001,
 };
 /// Issue 9's target for the supply vessel: at least 95 % of held demands within reach
-/// settle within 1 % of the best configuration (seen: 72 of 75, 96 %; the worst, 7.15, is
-/// a demand whose best configuration lies across the singular curve from the start).
-/// Before the supervisor's direction floor priced torques at the robot's arm, 13 %.
+/// settle within 1 % of the best configuration (seen: 73 of 75, 97 %, worst 1.043; before
+/// the allocator's basin search 72 of 75, the worst, 7.15, a demand whose best
+/// configuration lies across the singular curve from the start). Before the supervisor's
+/// direction floor priced torques at the robot's arm, 13 %.
 const TARGET_WITHIN: f64 = 0.95;
-/// The large demands, 1.5 times the limits (seen: 19 of 25 within 1 %).
+/// The large demands, 1.5 times the limits (seen: 20 of 25 within 1 %; 19 before the
+/// basin search).
 const REACHED_LARGE: f64 = 0.7;
-/// Check (a)'s branch with a thrust at a bound must run this often (seen: 10).
-const MIN_AT_BOUND: usize = 8;
+/// Check (a)'s branch with a thrust at a bound must run this often (seen: 7; 10 before the
+/// basin search, which settles more of the large demands where no thrust is at a bound).
+const MIN_AT_BOUND: usize = 5;
 
 /// The held cases split into those within reach and the large ones, with the count of
 /// demands that had a thrust at a bound.
