@@ -411,6 +411,9 @@ const MAX_MAP_POINTS: usize = 100_000;
 /// Most starts of the basin search: at a few tens of local steps each, 10 000 starts take
 /// hours of held demand at the default budget.
 const MAX_SEARCH_STARTS: usize = 10_000;
+/// Most local steps of the basin search per sample: its work budget stays a fraction of
+/// the sample period.
+const MAX_SEARCH_STEPS_PER_SAMPLE: usize = 100;
 /// The demand window spans from one sample to this many (beyond, `exp(-dt / window)`
 /// rounds to 1 and the window would never fill).
 const MIN_WINDOW_SAMPLES: f64 = 1.0;
@@ -703,6 +706,13 @@ impl Settings {
             "supervisor.search_steps_per_sample",
             sup.search_steps_per_sample,
         )?;
+        if sup.search_steps_per_sample > MAX_SEARCH_STEPS_PER_SAMPLE {
+            return Err(ConfigError::InvalidCount {
+                name: "supervisor.search_steps_per_sample",
+                value: sup.search_steps_per_sample,
+                reason: "must be at most 100 (each is a local step, about 2 us on karst)",
+            });
+        }
         within(
             "supervisor.search_settled_fraction",
             sup.search_settled_fraction,
@@ -741,7 +751,7 @@ mod tests {
 
     #[test]
     fn bad_values_are_rejected() {
-        let cases: [fn(&mut Settings); 24] = [
+        let cases: [fn(&mut Settings); 25] = [
             |s| s.supervisor.steady_tolerance = -0.1,
             |s| s.supervisor.steady_tolerance = f64::NAN,
             |s| s.dead_zone_max_nodes = 0,
@@ -763,6 +773,7 @@ mod tests {
             |s| s.supervisor.scan_points_per_step = 0,
             |s| s.supervisor.electrical_points_per_step = 0,
             |s| s.supervisor.search_steps_per_sample = 0,
+            |s| s.supervisor.search_steps_per_sample = 101,
             |s| s.supervisor.search_starts = 20_000,
             |s| s.supervisor.search_settled_fraction = -1.0,
             |s| s.supervisor.search_settled_fraction = 1.0,
