@@ -611,17 +611,8 @@ impl Allocator {
     /// the predictor descends, so that a basin search's end is where the predictor settles
     /// too.
     pub(crate) fn objective_value(&self) -> f64 {
-        let thrust: f64 = (self.forces.iter().zip(&self.thrust_weights))
-            .map(|(f, w)| (w * f).powi(2))
-            .sum();
-        let wrench: f64 = (self
-            .out
-            .unattainable
-            .iter()
-            .zip(&self.settings.wrench_weights))
-        .map(|(r, w)| (w * r).powi(2))
-        .sum();
-        thrust + wrench
+        // The main corrector's last problem is this sample's (no price cap outside travel).
+        self.corrector.objective(&self.forces)
     }
 
     /// [`Allocator::step`] for a robot that measures its joint angles: the sample starts
@@ -768,9 +759,10 @@ impl Allocator {
             )
         });
         status.configurations_priced = self.price_electrical_probes();
-        let plan = match self.search_basins(&mut status) {
-            true => Some((Plan::Travel, true)),
-            false => plan,
+        let plan = if self.search_basins(&mut status) {
+            Some((Plan::Travel, true))
+        } else {
+            plan
         };
         // The supervisor holds the joints for the `electrical` objective's measurements.
         let holding = matches!(plan, Some((Plan::Hold, _)));

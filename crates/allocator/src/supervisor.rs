@@ -379,11 +379,7 @@ impl DemandWindow {
         let mut w = *w;
         // Gated against the RMS once the window holds one time constant, and never down to
         // zero: a robot at rest (zero demand) must not close the window for good.
-        let rms = if self.weight > 0.0 {
-            (self.second.trace() / self.weight).sqrt()
-        } else {
-            0.0
-        };
+        let rms = self.rms();
         let norm = w.norm();
         let steady = (w - self.mean()).norm() <= self.steady_tolerance * rms;
         self.steady_s = if steady {
@@ -398,6 +394,15 @@ impl DemandWindow {
         self.weight = keep * self.weight + (1.0 - keep);
         self.mean = keep * self.mean + (1.0 - keep) * w;
         self.second.ger(1.0 - keep, &w, &w, keep);
+    }
+
+    /// The RMS demand (0 before any).
+    fn rms(&self) -> f64 {
+        if self.weight > 0.0 {
+            (self.second.trace() / self.weight).sqrt()
+        } else {
+            0.0
+        }
     }
 
     /// The mean demand.
@@ -1263,12 +1268,7 @@ impl Supervisor {
     /// demand, so that a single sample off the regime does not throw the search away.
     fn follow_searched_regime(&mut self) {
         let w = &self.window;
-        let rms = if w.weight > 0.0 {
-            (w.second.trace() / w.weight).sqrt()
-        } else {
-            0.0
-        };
-        let mean = w.mean();
+        let (rms, mean) = (w.rms(), w.mean());
         self.searched = match self.searched.take() {
             Some(mut regime) if (mean - regime.demand).norm() <= w.steady_tolerance * rms => {
                 regime.age_s += w.dt_s;
