@@ -32,7 +32,8 @@
 //! prices each end for the regime (its exact value plus the spread and the direction floor
 //! from the map's model) and moves the target to the end that saves most over
 //! `search_horizon_s` after the travel. Until the regime changes, the map then moves the
-//! joints only where the demand is unmet, and every predictor step is taken.
+//! joints only where the demand is unmet, and every predictor step is taken; with
+//! redundant thrusters the joints hold at the end while the demand is met.
 //!
 //! # The `electrical` objective
 //! Watts are not a quadratic form: the T200's power floor (0.8 W per working thruster up to
@@ -431,9 +432,10 @@ pub(crate) enum Plan {
     Travel,
     /// The predictor refines within [`Supervisor::basin`] of the target.
     Refine,
-    /// The joints stay where they are: with the `electrical` objective in a long regime
-    /// while the demand is met (its prices, not the predictor's effort gradient, choose
-    /// the angles then).
+    /// The joints stay where they are while the demand is met: with the `electrical`
+    /// objective in a long regime (its prices, not the predictor's effort gradient, choose
+    /// the angles then), and at the end of a basin search's move with redundant thrusters
+    /// ([`Supervisor::holds_searched_end`]).
     Hold,
 }
 
@@ -920,7 +922,7 @@ impl Supervisor {
             // The angles move without `accepts`: price them afresh after the travel.
             self.here = None;
             Plan::Travel
-        } else if regime && demand_met {
+        } else if (regime || self.holds_searched_end()) && demand_met {
             Plan::Hold
         } else {
             Plan::Refine
@@ -1163,9 +1165,10 @@ impl Supervisor {
     /// must not rise. The predictor follows each sample's demand; this keeps it from
     /// trading the regime's cost for one sample's (drifting into a singular corner between
     /// two small roll demands, or swinging with each sample's direction). After a move of
-    /// the basin search in a held regime, every step is taken: the search chose the basin
-    /// by the allocation itself, which the predictor's steps follow within it, and the
-    /// direction floor in `tr(P Sigma)` would hold the joints short of its optimum.
+    /// the basin search in a held regime (the predictor runs there only while the demand
+    /// is unmet, or without redundant thrusters), every step is taken: the search chose
+    /// the basin by the allocation itself, and the direction floor in `tr(P Sigma)` would
+    /// hold the joints short of where the demand is made.
     pub(crate) fn accepts(
         &mut self,
         columns: &[ColumnDerivatives],
@@ -1288,9 +1291,25 @@ impl Supervisor {
 
     /// The basin search moved the joints in this regime and they have not left its end for
     /// another target: the map's effort prices then move them only where the demand is
-    /// unmet, and every predictor step is taken.
+    /// unmet; the joints hold at the end while it is met if the thrusters left are
+    /// redundant ([`Supervisor::holds_searched_end`]), and otherwise every predictor step
+    /// is taken.
     fn in_searched_basin(&self) -> bool {
         self.searched.as_ref().is_some_and(|r| r.moved)
+    }
+
+    /// Whether the joints hold at the end of a basin search's move while the demand is
+    /// met: with more working thrusters than rows allocated, the corrector makes a demand
+    /// near the search's settled end at the angles held, and a predictor refining about it
+    /// only follows each sample's rounding by the dead zone (a limit cycle of 0.2 deg every
+    /// 0.4 s on the ellipse at W_B = 30, 436 deg of joint travel against 319 held).
+    /// Without redundancy (tilt3: four thrusters; karst with a thruster out) a demand is
+    /// made only on a curve of the joint box, which the predictor follows and a settled
+    /// end misses by a little (held there, a user trial's tilt3 demands left up to 40
+    /// times the energy to the residual).
+    fn holds_searched_end(&self) -> bool {
+        let working = self.faults.out.len() - self.faults.counts.0;
+        self.in_searched_basin() && working > self.faults.controlled.count()
     }
 
     /// Whether the basin search may run this sample (see `basin_search`): in a searched
@@ -1624,7 +1643,7 @@ mod tests {
                         }
                     }
                     Plan::Refine => alpha[j] + rng.uniform(-step, step),
-                    // Only with the `electrical` objective.
+                    // Only with the `electrical` objective or after a basin search's move.
                     Plan::Hold => unreachable!("effort settings hold no joint"),
                 };
                 alpha[j] = next.clamp(joint.min_rad, joint.max_rad);
