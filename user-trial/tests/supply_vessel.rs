@@ -22,15 +22,16 @@ const PLAN: HeldPlan = HeldPlan {
     seed: 0x5eed_0001,
 };
 /// Issue 9's target for the supply vessel: at least 95 % of held demands within reach
-/// settle within 1 % of the best configuration (seen: 73 of 75, 97 %, worst 1.043; before
-/// the allocator's basin search 72 of 75, the worst, 7.15, a demand whose best
-/// configuration lies across the singular curve from the start). Before the supervisor's
+/// settle within 1 % of the best configuration (seen: 75 of 75, worst 1.0097; 73, worst
+/// 1.043, while the basin search priced its ends with the direction floor; before the
+/// search 72 of 75, the worst, 7.15, a demand whose best configuration lies across the
+/// singular curve from the start). Before the supervisor's
 /// direction floor priced torques at the robot's arm, 13 %.
 const TARGET_WITHIN: f64 = 0.95;
-/// The large demands, 1.5 times the limits (seen: 20 of 25 within 1 %; 19 before the
-/// basin search).
+/// The large demands, 1.5 times the limits (seen: 21 of 25 within 1 %; 20 with the
+/// search's floor pricing, 19 before the basin search).
 const REACHED_LARGE: f64 = 0.7;
-/// Check (a)'s branch with a thrust at a bound must run this often (seen: 7; 10 before the
+/// Check (a)'s branch with a thrust at a bound must run this often (seen: 6; 10 before the
 /// basin search, which settles more of the large demands where no thrust is at a bound).
 const MIN_AT_BOUND: usize = 5;
 

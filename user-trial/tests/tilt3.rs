@@ -85,13 +85,14 @@ fn measure() -> Vec<Reached> {
 
 /// What holds today, over the 60 demands, with the allocator's basin search: with the
 /// defaults 7 within 1 % (12 %), worst 9.8e8, 3 still travelling price-capped after 40 s,
-/// 10 with a thrust at a bound; tuned 49 (82 %), worst 1.65, none unmet, 10 at a bound,
-/// and 9 where the allocator beats the reference by over 1 % (its grid misses basins: the
-/// share within 1 % of the true optimum may be lower). Before the search: defaults 1
+/// 10 with a thrust at a bound; tuned 52 (87 %; 49 while the search priced its ends with
+/// the direction floor), worst 1.65, none unmet, 10 at a bound, and 10 where the
+/// allocator beats the reference by over 1 % (its grid misses basins: the share within
+/// 1 % of the true optimum may be lower). Before the search: defaults 1
 /// (2 %), worst 6.4e7, 12 unmet; tuned 18 (30 %), worst 1.6e7, 6 unmet. Asserted a little
 /// below, so that a regression fails and an improvement shows in the printed numbers.
 const REACHED_DEFAULTS: f64 = 0.1;
-const REACHED_TUNED: f64 = 0.75;
+const REACHED_TUNED: f64 = 0.8;
 /// Check (a)'s branch with a thrust at a bound must run this often per variant.
 const MIN_AT_BOUND: usize = 5;
 /// The target: 95 % within 1 %, none worse than 1.05.

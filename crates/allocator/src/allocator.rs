@@ -256,7 +256,7 @@ const PINV_ROUNDING: f64 = 1e-9;
 
 /// Cap on the iterations of the 6 x 6 symmetric eigen-solver (it converges in well under
 /// 30 for any 6 x 6 matrix; the cap only bounds the work).
-const EIGEN_MAX_ITERATIONS: usize = 100;
+pub(crate) const EIGEN_MAX_ITERATIONS: usize = 100;
 
 /// The part of `wrench` whose price stays within `limit`: along each eigenvector `u_k` of
 /// `A W_F^-2 A^T` (eigenvalue `s_k^2`), making the component `d_k = u_k . w` costs

@@ -398,9 +398,12 @@ pub struct SupervisorSettings {
     pub search_settled_fraction: f64,
     /// How long (s) a demand held through the basin search is expected to go on when a
     /// move to one of its ends is weighed against staying (or the regime's age, when
-    /// longer). The default, 1e5 (about a day), takes it to be held for good: a held
-    /// demand settles at the best end the search found unless the travel there costs
-    /// more than the saving over a day. Default 1e5.
+    /// longer), and the memory of the demand's spread each end is priced for (the demand
+    /// over the last `search_horizon_s` is what is expected over the next). The default,
+    /// 1e5 (about a day), takes a held demand to be held for good, and remembers the whole
+    /// mission: a held demand settles at the best end the search found unless the travel
+    /// there, or the spread the mission's demand has shown, costs more there than the
+    /// saving over a day. Default 1e5.
     pub search_horizon_s: f64,
 }
 

@@ -29,10 +29,10 @@
 //! configuration (thrust limits, a basin's optimum between grid points). In a regime held
 //! for `demand_window_s` the allocator's basin search (`basin_search`) runs the paper's
 //! local scheme from spread starts at the window's mean demand; [`Supervisor::decide_search`]
-//! prices each end for the regime (its exact value plus the spread and the direction floor
-//! from the map's model) and moves the target to the end that saves most over
-//! `search_horizon_s` after the travel. Until the regime changes, the map then moves the
-//! joints only where the demand is unmet, and every predictor step is taken; with
+//! prices each end for the horizon (its exact value plus the limit-free price there of the
+//! demand's spread over `search_horizon_s`) and moves the target to the end that saves most
+//! over `search_horizon_s` after the travel. Until the regime changes, the map then moves
+//! the joints only where the demand is unmet, and every predictor step is taken; with
 //! redundant thrusters the joints hold at the end while the demand is met.
 //!
 //! # The `electrical` objective
@@ -56,9 +56,10 @@
 //! # Memory
 //! [`Supervisor::new`] allocates the map and every buffer; the rest allocates nothing.
 
-use nalgebra::{Matrix6, Vector6};
+use nalgebra::{Matrix6, SymmetricEigen, Vector6, U6};
 use rauv_geometry::{ColumnDerivatives, Joint, Robot};
 
+use crate::allocator::EIGEN_MAX_ITERATIONS;
 use crate::corrector::Corrector;
 use crate::error::ConfigError;
 use crate::faults::Faults;
@@ -369,6 +370,20 @@ struct DemandWindow {
 }
 
 impl DemandWindow {
+    /// An empty window of time constant `window_s` at sample time `dt_s`.
+    fn new(window_s: f64, dt_s: f64, gate: f64, steady_tolerance: f64) -> Self {
+        Self {
+            decay: (-dt_s / window_s).exp(),
+            gate,
+            weight: 0.0,
+            mean: Vector6::zeros(),
+            second: Matrix6::zeros(),
+            dt_s,
+            steady_tolerance,
+            steady_s: 0.0,
+        }
+    }
+
     fn clear(&mut self) {
         self.weight = 0.0;
         self.mean = Vector6::zeros();
@@ -412,6 +427,16 @@ impl DemandWindow {
             self.mean / self.weight
         } else {
             Vector6::zeros()
+        }
+    }
+
+    /// The covariance of the demand about its mean.
+    fn covariance(&self) -> Matrix6<f64> {
+        if self.weight > 0.0 {
+            let m = self.mean();
+            self.second / self.weight - m * m.transpose()
+        } else {
+            Matrix6::zeros()
         }
     }
 
@@ -528,6 +553,9 @@ pub(crate) struct Supervisor {
     settings: SupervisorSettings,
     map: ConfigurationMap,
     window: DemandWindow,
+    /// The demand over `search_horizon_s`: its spread about the mean is what the basin
+    /// search expects of the demand over the horizon it weighs a move over.
+    history: DemandWindow,
     /// Second moment of this sample (with the direction floor), packed for the map, and
     /// its lower Cholesky factor (positive definite with a positive floor; the zero matrix
     /// before any demand).
@@ -632,16 +660,13 @@ impl Supervisor {
         let probe = vec![0.0; nj];
         let faults = Faults::new(robot, settings.controlled_dofs);
         let mut supervisor = Self {
-            window: DemandWindow {
-                decay: (-dt_s / s.demand_window_s).exp(),
-                gate: s.outlier_gate,
-                weight: 0.0,
-                mean: Vector6::zeros(),
-                second: Matrix6::zeros(),
+            window: DemandWindow::new(s.demand_window_s, dt_s, s.outlier_gate, s.steady_tolerance),
+            history: DemandWindow::new(
+                s.search_horizon_s,
                 dt_s,
-                steady_tolerance: s.steady_tolerance,
-                steady_s: 0.0,
-            },
+                s.outlier_gate,
+                s.steady_tolerance,
+            ),
             map: ConfigurationMap {
                 axes,
                 points: vec![0.0; count * nj],
@@ -758,9 +783,9 @@ impl Supervisor {
                 .map(|(&k, s)| s * s * p[k])
                 .sum();
         }
-        let window = self.window.clone();
+        let (window, history) = (self.window.clone(), self.history.clone());
         self.reset(alpha);
-        self.window = window;
+        (self.window, self.history) = (window, history);
         true
     }
 
@@ -772,6 +797,7 @@ impl Supervisor {
         self.still_s = 0.0;
         self.here = None;
         self.window.clear();
+        self.history.clear();
         self.cursor = 0;
         self.best = None;
         self.first_sweep = true;
@@ -829,6 +855,7 @@ impl Supervisor {
         columns: &[ColumnDerivatives],
     ) -> (Plan, bool) {
         self.window.observe(wrench);
+        self.history.observe(wrench);
         self.follow_searched_regime();
         let mut demand_met = demand_met;
         if self.travelling {
@@ -1341,10 +1368,11 @@ impl Supervisor {
 
     /// The basin search has run: `ends` are the angles each of its starts reached and
     /// their values at the searched demand, `here` the value at `alpha` (the current
-    /// angles, with `columns` the columns of A there). Each is priced for the regime: its
-    /// value plus what the map's price adds to the mean demand's there (the spread of the
-    /// demand about its mean and the direction floor), so that an end where the mean demand
-    /// is cheap but any other is dear (a singular corner) is not chosen for a mean. The
+    /// angles, with `columns` the columns of A there). Each is priced for the horizon: its
+    /// value plus the price of the demand's spread over `search_horizon_s` there
+    /// ([`Supervisor::spread_cost`]), so that an end where the held demand is cheap but the
+    /// demands of the mission so far are dear (a singular corner) is not chosen for one
+    /// regime, while a demand that has not varied is priced by its value alone. The
     /// target moves to the end that saves most over the horizon after paying for the travel
     /// (the cost along the way as in a map move), if that saving is more than `hysteresis`
     /// of staying. Returns whether it moved.
@@ -1361,12 +1389,15 @@ impl Supervisor {
         };
         regime.decided_at_s = Some(regime.age_s);
         let horizon = self.settings.search_horizon_s.max(regime.age_s);
-        self.factor_sigma();
-        let mean = self.window.mean();
+        let covariance = self.controlled(self.history.covariance());
+        let Some(spread) = covariance.try_symmetric_eigen(f64::EPSILON, EIGEN_MAX_ITERATIONS)
+        else {
+            return false;
+        };
         let Some(factor) = self.factor_here(columns) else {
             return false;
         };
-        let here = here + self.regime_part(&factor, &mean);
+        let here = here + self.spread_cost(&factor, &spread);
         let mut best: Option<f64> = None;
         for (end, there) in ends {
             self.map.targets(end, alpha, &mut self.candidate);
@@ -1376,7 +1407,7 @@ impl Supervisor {
             let Some(factor) = Factor::new(gram, &self.axis_scale) else {
                 continue;
             };
-            let there = there + self.regime_part(&factor, &mean);
+            let there = there + self.spread_cost(&factor, &spread);
             let travel_s = travel_time(self.candidate.iter().copied(), alpha, &self.rate_rad_s);
             let saving = if travel_s > 0.0 && travel_s < horizon {
                 let along = self.along(alpha, travel_s, here, there);
@@ -1401,10 +1432,33 @@ impl Supervisor {
         true
     }
 
-    /// What the regime's price at the angles of `factor` adds to the mean demand's
-    /// limit-free cost there: `tr(P Sigma)` with the capped floor, minus `m^T P m`.
-    fn regime_part(&self, factor: &Factor, mean: &Vector6<f64>) -> f64 {
-        (self.factor_cost(factor) - factor.quadratic(mean)).max(0.0)
+    /// `m` with the rows and columns of the rows not controlled zeroed: their demand is
+    /// never allocated and costs nothing.
+    fn controlled(&self, mut m: Matrix6<f64>) -> Matrix6<f64> {
+        for (i, controlled) in self.faults.controlled.rows().into_iter().enumerate() {
+            if !controlled {
+                m.row_mut(i).fill(0.0);
+                m.column_mut(i).fill(0.0);
+            }
+        }
+        m
+    }
+
+    /// The limit-free cost per second, at the angles of `factor`, of a demand that varies
+    /// about its mean as `spread` (the covariance's eigenpairs): per direction `u` of
+    /// variance `v`, `v u^T P u`, at most `multiplier_limit sqrt(v)` (the most the
+    /// corrector pays per unit of a demand it cannot make, as along a travel).
+    fn spread_cost(&self, factor: &Factor, spread: &SymmetricEigen<f64, U6>) -> f64 {
+        let directions = spread
+            .eigenvalues
+            .iter()
+            .zip(spread.eigenvectors.column_iter());
+        directions
+            .filter(|(v, _)| **v > 0.0)
+            .map(|(v, u)| {
+                (v * factor.quadratic(&u.into_owned())).min(self.multiplier_limit * v.sqrt())
+            })
+            .sum()
     }
 
     /// Grid point `index` as a target from `alpha`, into `candidate`.

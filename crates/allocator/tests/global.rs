@@ -18,19 +18,15 @@
 //! nominal start and from random starts, at least 95 % settle within 1 % of the reference
 //! energy, none above 1.05 times it, and none is left unmet where the reference meets it.
 //! The supervised `dynamic` mode, with its basin search (the paper's local scheme run
-//! from spread starts once a demand has held), comes close on tilt3 (93.3 % within 1 %,
-//! worst 1.068, none unmet; 28 % and 109 unmet without the search) and reaches neither
-//! bound on karst (94.1 %, worst 1.234, none unmet, as without it: the
-//! direction floor keeps the joints off the near-singular valley where the worst cases'
-//! optimum lies): the tests of the issue's bounds are ignored, and each robot is held to
-//! what it reaches ([`KARST_REACHED`], [`TILT3_REACHED`]). Karst's run also prints the
-//! numbers with a direction floor a hundred times lower ([`KARST_LOW_FLOOR`]), tilt3's
-//! without the basin search. Two ignored tests show what the search's starts reach when
-//! each is held for the whole hold: the best of the paper's `local` scheme held from a
-//! grid of starts ([`best_of_local_starts`]) meets the bounds on both robots. The other tests
-//! check the reference itself, and that no settled point beats it (so a wrong reference
-//! would show). Run with `--nocapture` for the measured numbers, `-- --include-ignored`
-//! for the issue's bounds.
+//! from spread starts once a demand has held, its ends priced by their value and the
+//! spread the demand has shown), meets the bounds on all three robots (seen: karst 99.8 %
+//! within 1 %, worst 1.024; tilt3 98.7 %, 1.038; the supply vessel 100 %, 1.010; none
+//! unmet). Karst's and tilt3's runs also print the numbers without the basin search
+//! (karst 94.1 %, worst 1.234; tilt3 28.0 %, 4.32, 109 unmet). Two ignored tests show what
+//! the search's starts reach when each is held for the whole hold: the best of the
+//! paper's `local` scheme held from a grid of starts ([`best_of_local_starts`]). The other
+//! tests check the reference itself, and that no settled point beats it (so a wrong
+//! reference would show). Run with `--nocapture` for the measured numbers.
 
 mod common;
 
@@ -67,13 +63,6 @@ fn mode_run() -> RunContext {
 /// range (45 deg on karst, 180 deg on tilt3) in 15 or 60 samples at its rate limit.
 const HOLD_SAMPLES: usize = 400;
 
-/// What the supervisor reaches on tilt3 (seen: 93.3 % within 1 %, worst 1.068, none
-/// unmet; without the basin search 28.0 %, worst 4.32, 109 unmet).
-const TILT3_REACHED: Bounds = Bounds {
-    settled_fraction: 0.92,
-    worst_ratio: 1.08,
-};
-
 /// Settled within 1 % of the reference energy...
 const WITHIN: f64 = 1.01;
 /// ...for at least this fraction of the cases, and none above `WORST_RATIO`: issue 7's
@@ -82,15 +71,6 @@ const TARGET: Bounds = Bounds {
     settled_fraction: 0.95,
     worst_ratio: 1.05,
 };
-/// What the supervisor reaches on karst with the default settings (seen: 94.1 % within
-/// 1 %, worst 1.234, with or without the basin search; the worst cases have their optimum
-/// in the near-singular valley at alpha_B = 45 deg, which the direction floor keeps away
-/// from, in the map's prices and in the search's pricing of its ends).
-const KARST_REACHED: Bounds = Bounds {
-    settled_fraction: 0.93,
-    worst_ratio: 1.25,
-};
-
 /// The share of cases within 1 % and the largest ratio a run must show; every run must
 /// also meet every demand.
 #[derive(Clone, Copy)]
@@ -135,11 +115,6 @@ fn unmet_above(robot: &Robot, settings: &Settings) -> f64 {
     allocator.multiplier_limit() / settings.slack_weight
 }
 
-/// A direction floor a hundred times below the default: karst's held demands then settle
-/// at their optimum (seen 99.8 % within 1 %, worst 1.020; 99.6 % and 1.073 without the
-/// basin search), and the ellipse loses (648.0 against 602.4 N^2 s at the default).
-const KARST_LOW_FLOOR: f64 = 1e-6;
-
 fn karst_yardstick() -> Yardstick {
     Yardstick {
         name: "karst",
@@ -155,17 +130,10 @@ fn karst_yardstick() -> Yardstick {
         demands: 600,
         random_starts: 2,
         seed: 0x006b_6172_7374,
-        // The direction floor is what keeps the default settings from the target here
-        // (docs/results.md, "Targets of the global configuration").
+        // What the basin search adds.
         baseline: Some((
-            "direction_floor 1e-6",
-            Settings {
-                supervisor: SupervisorSettings {
-                    direction_floor: KARST_LOW_FLOOR,
-                    ..SupervisorSettings::default()
-                },
-                ..Settings::default()
-            },
+            "search_starts 0 (no basin search)",
+            without_basin_search(Settings::default()),
         )),
     }
 }
@@ -192,14 +160,18 @@ fn tilt3_settings() -> Settings {
     }
 }
 
-fn tilt3_yardstick() -> Yardstick {
-    let without_search = Settings {
+/// `settings` with the basin search off.
+fn without_basin_search(settings: Settings) -> Settings {
+    Settings {
         supervisor: SupervisorSettings {
             search_starts: 0,
-            ..SupervisorSettings::default()
+            ..settings.supervisor
         },
-        ..tilt3_settings()
-    };
+        ..settings
+    }
+}
+
+fn tilt3_yardstick() -> Yardstick {
     Yardstick {
         name: "tilt3",
         robot: without_dead_zone(&tilt3()),
@@ -223,7 +195,10 @@ fn tilt3_yardstick() -> Yardstick {
         random_starts: 2,
         seed: 0x0074_696c_7433,
         // What the basin search adds.
-        baseline: Some(("search_starts 0 (no basin search)", without_search)),
+        baseline: Some((
+            "search_starts 0 (no basin search)",
+            without_basin_search(tilt3_settings()),
+        )),
     }
 }
 
@@ -600,14 +575,8 @@ fn karst_reference_bounds_every_settled_point() {
 }
 
 #[test]
-#[ignore = "issue 7's target, not reached: see KARST_REACHED and docs/results.md"]
 fn karst_held_demands_settle_at_the_global_optimum() {
     check_global(&karst_yardstick(), &karst_run().outcomes, TARGET);
-}
-
-#[test]
-fn karst_held_demands_settle_near_the_global_optimum() {
-    check_global(&karst_yardstick(), &karst_run().outcomes, KARST_REACHED);
 }
 
 #[test]
@@ -616,14 +585,8 @@ fn tilt3_reference_bounds_every_settled_point() {
 }
 
 #[test]
-#[ignore = "issue 7's target, not reached: see TILT3_REACHED and docs/results.md"]
 fn tilt3_held_demands_settle_at_the_global_optimum() {
     check_global(&tilt3_yardstick(), &tilt3_run().outcomes, TARGET);
-}
-
-#[test]
-fn tilt3_held_demands_settle_near_the_global_optimum() {
-    check_global(&tilt3_yardstick(), &tilt3_run().outcomes, TILT3_REACHED);
 }
 
 #[test]
@@ -631,37 +594,17 @@ fn supply_vessel_reference_bounds_every_settled_point() {
     check_reference(&supply_vessel_yardstick(), supply_vessel_run());
 }
 
-/// Issue 9's target for the supply vessel: held demands settle within 1 % of the best
-/// configuration on at least 95 %, none above 1.05. The share is reached since the basin
-/// search (95.5 %; 90.0 % without it), the worst ratio not (1.139): the vessel's 3 x 3
-/// matrix is singular on the curve `0.85 sin(a_S - a_P) + 0.2 cos a_P cos a_S = 0`, which
-/// splits the joint box in two, and the misses are demands whose best configuration lies
-/// on the other side, where crossing costs more than the search's horizon saves or the
-/// direction floor prices the far side dear. (Before the search: sampling the path at 15
-/// exact points instead of 3 on the map gave 81 %, `steady_tolerance` off 85.2 %.)
+/// Issue 9's target for the supply vessel, the same as issue 7's: its 3 x 3 matrix is
+/// singular on the curve `0.85 sin(a_S - a_P) + 0.2 cos a_P cos a_S = 0`, which splits the
+/// joint box in two, and the basin search's starts on both sides find demands whose best
+/// configuration lies across it (95.5 % within 1 %, worst 1.139 when the search priced its
+/// ends with the map's direction floor; 90.0 %, 1.731 before the search).
 #[test]
-#[ignore = "issue 9's target, not reached on the supply vessel (worst 1.139)"]
 fn supply_vessel_held_demands_settle_at_the_global_optimum() {
     check_global(
         &supply_vessel_yardstick(),
         &supply_vessel_run().outcomes,
         TARGET,
-    );
-}
-
-/// What the supervisor reaches on the supply vessel with the default settings (seen:
-/// 95.5 % within 1 %, worst 1.139, none unmet).
-const SUPPLY_VESSEL_REACHED: Bounds = Bounds {
-    settled_fraction: 0.95,
-    worst_ratio: 1.15,
-};
-
-#[test]
-fn supply_vessel_held_demands_settle_near_the_global_optimum() {
-    check_global(
-        &supply_vessel_yardstick(),
-        &supply_vessel_run().outcomes,
-        SUPPLY_VESSEL_REACHED,
     );
 }
 
@@ -1195,13 +1138,13 @@ fn tilt3_reference_bounds_random_held_demands() {
 #[test]
 fn karst_random_held_demands_settle_near_the_global_optimum() {
     proptest_cases(&karst_yardstick(), |_, outcome| {
-        settles_near_the_optimum(outcome, KARST_REACHED.worst_ratio)
+        settles_near_the_optimum(outcome, TARGET.worst_ratio)
     });
 }
 
 #[test]
 fn tilt3_random_held_demands_settle_near_the_global_optimum() {
     proptest_cases(&tilt3_yardstick(), |_, outcome| {
-        settles_near_the_optimum(outcome, TILT3_REACHED.worst_ratio)
+        settles_near_the_optimum(outcome, TARGET.worst_ratio)
     });
 }

@@ -134,7 +134,10 @@ fn ellipse_dynamic_is_no_worse_than_the_better_fixed_case_with_disturbances() {
 /// Regression: with a low corrector weight the corrector leaves about `|lambda| / (2 W_B^2)`
 /// of the demand on purpose; read as an unmet demand, it turned the supervisor's filter of
 /// the predictor's steps off and the joints chattered (1222 deg on the ellipse at W_B = 30;
-/// now 161, settled by 26 s).
+/// then 161, settled by 26 s). Now 319: at W_B = 30 a residual is cheap, and the basin
+/// search takes each long stretch of the lap to 45/45, the map out again where the path's
+/// heave needs it (580 instead of 608 N^2 s). With the predictor refining about the
+/// search's end instead of holding there, the joints dithered by 0.2 deg every 0.4 s (436).
 #[test]
 fn ellipse_joints_settle_with_a_low_wrench_weight() {
     let results = run("ellipse", |t| {
@@ -144,7 +147,7 @@ fn ellipse_joints_settle_with_a_low_wrench_weight() {
         )
     });
     let (_, travel) = total(&results, "dynamic");
-    assert!(travel <= 300.0, "joint travel {travel} deg at W_B = 30");
+    assert!(travel <= 400.0, "joint travel {travel} deg at W_B = 30");
 }
 
 /// The pool: no more than 250 N^2 s (seen 186) and 400 deg of joint travel (seen 167;
