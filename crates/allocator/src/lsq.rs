@@ -941,8 +941,17 @@ pub(crate) mod tests {
             prop_assert!(out.converged, "not converged after {} iterations", out.iterations);
             check_kkt(&inst, &x, lsq.gradient())?;
             let reference = solve_with_clarabel(&inst.problem()).map_err(TestCaseError::fail)?;
+            // Where the two differ, Clarabel's point must be the worse one: on a badly
+            // scaled instance its tolerance, not ours, sets the gap (seen: 4.6e-6 apart
+            // with objectives 2.162437485268e11 here against ...2889e11 there).
             let diff = max_abs_diff(&x, &reference);
-            prop_assert!(diff <= 1e-6, "differs from Clarabel by {}", diff);
+            prop_assert!(
+                diff <= 1e-6 || inst.objective(&x) <= inst.objective(&reference),
+                "differs from Clarabel by {} with objective {} against {}",
+                diff,
+                inst.objective(&x),
+                inst.objective(&reference)
+            );
         }
 
         /// Zero, repeated columns and wide matrices: the minimiser need not be unique, so
