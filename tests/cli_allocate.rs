@@ -107,6 +107,9 @@ fn over_steps_sums_the_run() {
         "supervisor.search_starts=0",
     ]);
     assert_eq!(unsearched["over_steps"]["search_steps"].as_u64(), Some(0));
+    // A robot at rest has nothing to search for (53 steps before it was skipped).
+    let at_rest = json(&["allocate", "--wrench=0,0,0,0,0,0", "--steps", "400"]);
+    assert_eq!(at_rest["over_steps"]["search_steps"].as_u64(), Some(0));
     let fixed = json(&[
         "allocate", "--wrench", w, "--steps", "50", "--mode", "fixed",
     ]);

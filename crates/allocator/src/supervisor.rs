@@ -1295,7 +1295,9 @@ impl Supervisor {
     /// The regime the basin search works for: it begins once a demand has held for
     /// `demand_window_s` (with the window holding one time constant) and lasts while the
     /// window's mean stays within `steady_tolerance` of the window's RMS from the searched
-    /// demand, so that a single sample off the regime does not throw the search away.
+    /// demand, so that a single sample off the regime does not throw the search away. A
+    /// robot at rest (no demand in the window) has no regime to search: every
+    /// configuration costs nothing.
     fn follow_searched_regime(&mut self) {
         let w = &self.window;
         let (rms, mean) = (w.rms(), w.mean());
@@ -1304,7 +1306,10 @@ impl Supervisor {
                 regime.age_s += w.dt_s;
                 Some(regime)
             }
-            _ if w.weight >= WINDOW_FILLED && w.steady_s >= self.settings.demand_window_s => {
+            _ if w.weight >= WINDOW_FILLED
+                && w.steady_s >= self.settings.demand_window_s
+                && rms > 0.0 =>
+            {
                 Some(SearchedRegime {
                     demand: mean,
                     age_s: w.steady_s,
