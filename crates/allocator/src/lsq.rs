@@ -943,10 +943,11 @@ pub(crate) mod tests {
             let reference = solve_with_clarabel(&inst.problem()).map_err(TestCaseError::fail)?;
             // Where the two differ, Clarabel's point must be the worse one: on a badly
             // scaled instance its tolerance, not ours, sets the gap (seen: 4.6e-6 apart
-            // with objectives 2.162437485268e11 here against ...2889e11 there).
+            // with objectives 2.162437485268e11 here against ...2889e11 there). A gross
+            // gap fails either way.
             let diff = max_abs_diff(&x, &reference);
             prop_assert!(
-                diff <= 1e-6 || inst.objective(&x) <= inst.objective(&reference),
+                diff <= 1e-6 || diff <= 1e-3 && inst.objective(&x) <= inst.objective(&reference),
                 "differs from Clarabel by {} with objective {} against {}",
                 diff,
                 inst.objective(&x),
