@@ -1296,8 +1296,10 @@ impl Supervisor {
     /// `demand_window_s` (with the window holding one time constant) and lasts while the
     /// window's mean stays within `steady_tolerance` of the window's RMS from the searched
     /// demand, so that a single sample off the regime does not throw the search away. A
-    /// robot at rest (no demand in the window) has no regime to search: every
-    /// configuration costs nothing.
+    /// robot at rest has no regime to search (every configuration costs nothing): a
+    /// regime begins only where the window's mean is more than `steady_tolerance` of its
+    /// RMS (after the robot stops, the mean decays faster than the RMS, and the zero
+    /// demand turns steady only once the mean is below that).
     fn follow_searched_regime(&mut self) {
         let w = &self.window;
         let (rms, mean) = (w.rms(), w.mean());
@@ -1308,7 +1310,7 @@ impl Supervisor {
             }
             _ if w.weight >= WINDOW_FILLED
                 && w.steady_s >= self.settings.demand_window_s
-                && rms > 0.0 =>
+                && mean.norm() > w.steady_tolerance * rms =>
             {
                 Some(SearchedRegime {
                     demand: mean,

@@ -48,6 +48,31 @@ fn settle_after(robot: &Robot, before: &[Vector6<f64>]) -> (f64, bool) {
 /// Regression: a first sample of exactly zero demand (a controller at rest) made the
 /// window's RMS zero, and every later demand was gated down to zero: the supervisor never
 /// moved again (290 against 86 N^2 on a surge demand).
+/// Regression: after the robot stops, the window's mean decays faster than its RMS, so
+/// the zero demand turned steady and searches ran at rest (229 local steps over 2 min,
+/// the first 28 s after stopping), priced by the spread alone.
+#[test]
+fn a_robot_at_rest_after_moving_searches_nothing() {
+    let robot = without_dead_zone(&karst());
+    let mut alloc = Allocator::new(robot, run(Mode::Dynamic), Settings::default()).unwrap();
+    alloc.reset(&start()).unwrap();
+    let moving = Vector6::new(20.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+    let moved: usize = (0..HOLD_SAMPLES)
+        .map(|_| alloc.step(&moving).unwrap().status.search_steps)
+        .sum();
+    assert!(moved > 0, "the held demand was never searched");
+    // The search of the held demand may take one more valuation as the robot stops.
+    let stopping = 100;
+    let rest = Vector6::zeros();
+    for _ in 0..stopping {
+        alloc.step(&rest).unwrap();
+    }
+    let at_rest: usize = (0..3 * HOLD_SAMPLES)
+        .map(|_| alloc.step(&rest).unwrap().status.search_steps)
+        .sum();
+    assert_eq!(at_rest, 0, "searched at rest");
+}
+
 #[test]
 fn a_zero_first_demand_does_not_close_the_demand_window() {
     let robot = without_dead_zone(&karst());
