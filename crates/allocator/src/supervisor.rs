@@ -661,12 +661,9 @@ impl Supervisor {
         let faults = Faults::new(robot, settings.controlled_dofs);
         let mut supervisor = Self {
             window: DemandWindow::new(s.demand_window_s, dt_s, s.outlier_gate, s.steady_tolerance),
-            history: DemandWindow::new(
-                s.search_horizon_s,
-                dt_s,
-                s.outlier_gate,
-                s.steady_tolerance,
-            ),
+            // Ungated: with the default horizon the gate would engage only after a day,
+            // silently; a pulse in the spread costs its share of a whole mission.
+            history: DemandWindow::new(s.search_horizon_s, dt_s, f64::INFINITY, s.steady_tolerance),
             map: ConfigurationMap {
                 axes,
                 points: vec![0.0; count * nj],
@@ -1333,7 +1330,8 @@ impl Supervisor {
     }
 
     /// Whether the joints hold at the end of a basin search's move while the demand is
-    /// met: with more working thrusters than rows allocated, the corrector makes a demand
+    /// met: with more working thrusters than rows allocated (a count, not the rank of A
+    /// at the end: a near-singular end still holds), the corrector makes a demand
     /// near the search's settled end at the angles held, and a predictor refining about it
     /// only follows each sample's rounding by the dead zone (a limit cycle of 0.2 deg every
     /// 0.4 s on the ellipse at W_B = 30, 436 deg of joint travel against 319 held).
@@ -1396,7 +1394,8 @@ impl Supervisor {
         };
         regime.decided_at_s = Some(regime.age_s);
         let horizon = self.settings.search_horizon_s.max(regime.age_s);
-        let covariance = self.controlled(self.history.covariance());
+        // (The rows not controlled have no demand, so their covariance is zero.)
+        let covariance = self.history.covariance();
         let Some(spread) = covariance.try_symmetric_eigen(f64::EPSILON, EIGEN_MAX_ITERATIONS)
         else {
             return false;
@@ -1437,18 +1436,6 @@ impl Supervisor {
         self.travelling = true;
         self.here = None;
         true
-    }
-
-    /// `m` with the rows and columns of the rows not controlled zeroed: their demand is
-    /// never allocated and costs nothing.
-    fn controlled(&self, mut m: Matrix6<f64>) -> Matrix6<f64> {
-        for (i, controlled) in self.faults.controlled.rows().into_iter().enumerate() {
-            if !controlled {
-                m.row_mut(i).fill(0.0);
-                m.column_mut(i).fill(0.0);
-            }
-        }
-        m
     }
 
     /// The limit-free cost per second, at the angles of `factor`, of a demand that varies
