@@ -116,6 +116,8 @@ struct OverSteps {
     travelling_samples: usize,
     /// Samples in which the supervisor moved its target.
     target_moves: usize,
+    /// Samples in which the supervisor held the joints (`joints_held`).
+    held_samples: usize,
     /// Configurations priced by the `electrical` objective's passes.
     configurations_priced: usize,
     /// Local steps of the basin search (`dynamic` mode, a demand held for
@@ -136,6 +138,7 @@ impl OverSteps {
         let status = &out.status;
         self.travelling_samples += usize::from(status.travelling);
         self.target_moves += usize::from(status.target_moved);
+        self.held_samples += usize::from(status.joints_held);
         self.configurations_priced += status.configurations_priced;
         self.search_steps += status.search_steps;
         self.price_capped_samples += usize::from(status.price_capped);

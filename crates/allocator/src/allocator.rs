@@ -44,6 +44,10 @@ pub struct Status {
     pub travelling: bool,
     /// `dynamic` mode: the supervisor moved its target this sample.
     pub target_moved: bool,
+    /// `dynamic` mode: the supervisor held the joints where they are (the predictor
+    /// rests): with the `electrical` objective in a long regime, or at a basin search's
+    /// end with redundant thrusters, while the demand is met.
+    pub joints_held: bool,
     /// `dynamic` mode, while travelling: meeting the demand would have cost more than the
     /// multiplier limit per unit of wrench (near a singular configuration), so the part
     /// priced above it was left in the residual.
@@ -764,7 +768,8 @@ impl Allocator {
         } else {
             plan
         };
-        // The supervisor holds the joints for the `electrical` objective's measurements.
+        // The supervisor holds the joints for the `electrical` objective's measurements, and
+        // at a basin search's end.
         let holding = matches!(plan, Some((Plan::Hold, _)));
         let mut held = holding;
         match (self.run.mode, plan) {
@@ -776,7 +781,10 @@ impl Allocator {
                         self.move_toward(Target::Supervisor);
                     }
                     Plan::Refine => self.predict(wrench, solver, 1, true, &mut status)?,
-                    Plan::Hold => self.alpha_new.copy_from_slice(&self.alpha),
+                    Plan::Hold => {
+                        status.joints_held = true;
+                        self.alpha_new.copy_from_slice(&self.alpha);
+                    }
                 }
             }
             (Mode::Dynamic | Mode::Local, _) => {
@@ -814,7 +822,7 @@ impl Allocator {
         } else {
             self.correct(wrench, &mut status);
         }
-        if holding {
+        if holding && self.settings.objective == Objective::Electrical {
             let value = self.electrical_value(&self.out.forces_n, &(*wrench).into());
             if let Some(supervisor) = &mut self.supervisor {
                 supervisor.record_held(value);

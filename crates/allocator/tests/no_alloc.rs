@@ -325,14 +325,28 @@ fn limits_only_thrusters_allocate_nothing() {
 }
 
 /// The basin search allocates nothing: demands held long enough for searches to run and
-/// decide, on karst and on the three-joint tilt3 (27 starts each).
+/// decide (and, on karst, whose seven thrusters are redundant, to hold at a search's end),
+/// on karst and on the three-joint tilt3 (27 starts each).
 #[test]
 fn basin_searches_allocate_nothing() {
     let settings = Settings::default();
     for robot in [common::karst(), common::tilt3()] {
-        let Work { search_steps, .. } = held_steps_allocate_nothing(&robot, &settings, 1800, 450);
+        let work = held_steps_allocate_nothing(&robot, &settings, 1800, 450);
         // Four regimes held for 45 s, each searched from 25 or 27 starts.
+        let Work {
+            search_steps,
+            search_moves,
+            held_at_search_end,
+            ..
+        } = work;
         assert!(search_steps >= 400, "{search_steps} local steps searched");
+        assert!(search_moves >= 1, "{}: no search moved", robot.name());
+        if robot.thruster_count() > 6 {
+            assert!(
+                held_at_search_end >= 1,
+                "karst never held at a search's end"
+            );
+        }
     }
 }
 
@@ -359,6 +373,10 @@ struct Work {
     priced: usize,
     /// Local steps of its basin search.
     search_steps: usize,
+    /// Samples in which a basin search moved the target, and samples after such a move in
+    /// the same held demand with the joints held there.
+    search_moves: usize,
+    held_at_search_end: usize,
 }
 
 /// In every mode, after one warm-up step: `steps` steps holding each of [`wrenches`] for
@@ -378,12 +396,20 @@ fn held_steps_allocate_nothing(
         let mut allocator = Allocator::new(robot.clone(), run, settings.clone()).unwrap();
         allocator.step(&wrenches()[0]).unwrap();
         let ws = wrenches();
+        let mut searched_in = None;
         let (count, ()) = rauv_testkit::allocations_during(|| {
             for k in 0..steps {
                 let out = allocator.step(&ws[(k / hold) % ws.len()]).unwrap();
-                work.moves += usize::from(out.status.target_moved);
-                work.priced += out.status.configurations_priced;
-                work.search_steps += out.status.search_steps;
+                let status = &out.status;
+                work.moves += usize::from(status.target_moved);
+                work.priced += status.configurations_priced;
+                work.search_steps += status.search_steps;
+                if status.target_moved && status.search_steps > 0 {
+                    work.search_moves += 1;
+                    searched_in = Some(k / hold);
+                } else if searched_in == Some(k / hold) && status.joints_held {
+                    work.held_at_search_end += 1;
+                }
             }
         });
         assert_eq!(count, 0, "mode {mode} allocated");
