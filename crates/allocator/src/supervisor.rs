@@ -1611,6 +1611,70 @@ mod tests {
         assert_eq!(floor_axis_scale(&short), Vector6::repeat(1.0));
     }
 
+    /// The basin search's spread: the window's covariance is the exponentially weighted
+    /// covariance of what it observed, and its price at a factor is `tr(G^-1 C)` while no
+    /// direction is capped, `multiplier_limit` times the sum of the square roots of the
+    /// variances when all are.
+    #[test]
+    fn the_spread_is_priced_as_its_covariance() {
+        let mut rng = Rng::new(11);
+        let (window_s, dt_s) = (50.0, 0.1);
+        let mut window = DemandWindow::new(window_s, dt_s, f64::INFINITY, 0.1);
+        let demands: Vec<Vector6<f64>> = (0..300)
+            .map(|_| Vector6::from_fn(|_, _| rng.uniform(-5.0, 5.0)))
+            .collect();
+        for w in &demands {
+            window.observe(w);
+        }
+        let keep = (-dt_s / window_s).exp();
+        let weights: Vec<f64> = (0..demands.len())
+            .map(|k| (1.0 - keep) * keep.powi((demands.len() - 1 - k) as i32))
+            .collect();
+        let total: f64 = weights.iter().sum();
+        let mean = demands
+            .iter()
+            .zip(&weights)
+            .map(|(w, a)| w * *a)
+            .sum::<Vector6<f64>>()
+            / total;
+        let expected = demands
+            .iter()
+            .zip(&weights)
+            .map(|(w, a)| (w - mean) * (w - mean).transpose() * *a)
+            .sum::<Matrix6<f64>>()
+            / total;
+        let covariance = window.covariance();
+        assert!((covariance - expected).norm() <= 1e-10 * expected.norm());
+
+        let karst = Robot::from_file(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../scenarios/robots/karst.toml"
+        ))
+        .expect("karst robot");
+        let start = vec![std::f64::consts::FRAC_PI_4; 2];
+        let mut supervisor =
+            Supervisor::new(&karst, &Settings::default(), &[1.0; 7], dt_s, 103.0, &start).unwrap();
+        let spread = covariance
+            .try_symmetric_eigen(f64::EPSILON, EIGEN_MAX_ITERATIONS)
+            .unwrap();
+        for _ in 0..20 {
+            let a = Matrix6::from_fn(|_, _| rng.uniform(-1.0, 1.0));
+            let gram = a * a.transpose() + Matrix6::identity() * rng.uniform(0.01, 1.0);
+            let factor = Factor::new(gram, &Vector6::repeat(1.0)).unwrap();
+            supervisor.multiplier_limit = 1e12;
+            let uncapped = (gram.try_inverse().unwrap() * covariance).trace();
+            let cost = supervisor.spread_cost(&factor, &spread);
+            assert!(
+                (cost - uncapped).abs() <= 1e-9 * uncapped,
+                "{cost} vs {uncapped}"
+            );
+            supervisor.multiplier_limit = 1e-9;
+            let capped: f64 = spread.eigenvalues.iter().map(|v| 1e-9 * v.sqrt()).sum();
+            let cost = supervisor.spread_cost(&factor, &spread);
+            assert!((cost - capped).abs() <= 1e-9 * capped, "{cost} vs {capped}");
+        }
+    }
+
     /// A joint without limits: its axis covers one turn without repeating its start, and a
     /// grid angle is taken to the turn nearest the joint, never more than half a turn away.
     #[test]
