@@ -166,6 +166,14 @@ fn settings_with(overrides: &[rauv_sim::Override]) -> Result<Settings> {
         if let Some((_, flag)) = OWN_FLAGS.iter().find(|(key, _)| *key == o.key()) {
             bail!("--set {}: use {flag} for it", o.key());
         }
+        // `rauv sim --set` takes a scenario's keys, `allocate` the `[allocator]` section's.
+        if let Some(inner) = o.key().strip_prefix("allocator.") {
+            bail!(
+                "--set {}: `allocate` takes the keys of a scenario's [allocator] section \
+                 without `allocator.` (`--set {inner}=...`)",
+                o.key()
+            );
+        }
     }
     let text = rauv_sim::overrides::apply("", overrides)
         .map_err(|(key, reason)| anyhow::anyhow!("--set {key}: {reason}"))?;

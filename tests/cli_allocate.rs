@@ -595,6 +595,10 @@ fn set_overrides_an_allocator_setting() {
         ("multiplier_limit=-1", "multiplier_limit"),
         ("supervisor.nope=1", "supervisor.nope"),
         ("objective=electrical", "use --objective"),
+        (
+            "allocator.supervisor.search_starts=3",
+            "without `allocator.` (`--set supervisor.search_starts=...`)",
+        ),
         ("wrench_weights=[1,2]", "wrench_weights"),
         (
             "horizon_s=3",
