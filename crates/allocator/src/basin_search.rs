@@ -221,10 +221,11 @@ impl BasinSearch {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
-    fn shipped(name: &str) -> Robot {
+    /// A robot of `scenarios/robots/` by name (the supervisor's tests load them too).
+    pub(crate) fn shipped(name: &str) -> Robot {
         let path = format!(
             "{}/../../scenarios/robots/{name}.toml",
             env!("CARGO_MANIFEST_DIR")

@@ -1551,6 +1551,7 @@ fn grid_point(axes: &[Vec<f64>], mut index: usize, out: &mut [f64]) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::basin_search::tests::shipped;
     use crate::lsq::tests::Rng;
     use nalgebra::Vector3;
 
@@ -1594,11 +1595,7 @@ mod tests {
     /// at its tens of metres.
     #[test]
     fn the_floor_prices_torques_at_the_robots_arm() {
-        let karst = Robot::from_file(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../../scenarios/robots/karst.toml"
-        ))
-        .expect("karst robot");
+        let karst = shipped("karst");
         let settings = Settings::default();
         let start = vec![std::f64::consts::FRAC_PI_4; 2];
         let supervisor = Supervisor::new(&karst, &settings, &[1.0; 7], 0.1, 103.0, &start).unwrap();
@@ -1646,11 +1643,7 @@ mod tests {
         let covariance = window.covariance();
         assert!((covariance - expected).norm() <= 1e-10 * expected.norm());
 
-        let karst = Robot::from_file(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../../scenarios/robots/karst.toml"
-        ))
-        .expect("karst robot");
+        let karst = shipped("karst");
         let start = vec![std::f64::consts::FRAC_PI_4; 2];
         let mut supervisor =
             Supervisor::new(&karst, &Settings::default(), &[1.0; 7], dt_s, 103.0, &start).unwrap();
@@ -1700,11 +1693,7 @@ mod tests {
     /// while travelling, some step within it otherwise) and restarts at random angles.
     #[test]
     fn skipped_sweeps_change_no_decision() {
-        let robot = Robot::from_file(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../../scenarios/robots/karst.toml"
-        ))
-        .expect("karst robot");
+        let robot = shipped("karst");
         let settings = Settings::default();
         let dt_s = 0.1;
         let start: Vec<f64> = robot.joints().iter().map(|j| j.min_rad).collect();
