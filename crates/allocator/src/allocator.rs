@@ -771,6 +771,7 @@ impl Allocator {
         // The supervisor holds the joints for the `electrical` objective's measurements, and
         // at a basin search's end.
         let holding = matches!(plan, Some((Plan::Hold, _)));
+        status.joints_held = holding;
         let mut held = holding;
         match (self.run.mode, plan) {
             (Mode::Dynamic, Some((plan, moved))) => {
@@ -781,10 +782,7 @@ impl Allocator {
                         self.move_toward(Target::Supervisor);
                     }
                     Plan::Refine => self.predict(wrench, solver, 1, true, &mut status)?,
-                    Plan::Hold => {
-                        status.joints_held = true;
-                        self.alpha_new.copy_from_slice(&self.alpha);
-                    }
+                    Plan::Hold => self.alpha_new.copy_from_slice(&self.alpha),
                 }
             }
             (Mode::Dynamic | Mode::Local, _) => {
